@@ -1,0 +1,32 @@
+# Two commands on a fresh machine (see README):
+#   make run   - set up .venv with the ROS 2 wheels, install the package, run the main job
+#   make test  - set up the same way and run the whole test suite
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+
+# Keep DDS on loopback unless the user chose otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: install run test bench clean
+
+$(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py) $(wildcard config/*.yaml)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet '.[ros,test]'
+	touch $@
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/building-vibration model
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q test
+
+bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet '.[bench]'
+	$(BIN)/python bench/bench_integrator.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

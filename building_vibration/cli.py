@@ -1,0 +1,158 @@
+"""
+The offline command line, ``building-vibration`` (also ``python -m building_vibration``).
+
+Every sub-command loads the same building YAML the ROS nodes use, applies ``--set``
+overrides and reports in SI.  Bad input ends with one ``error:`` line on stderr and exit
+status 2; nothing is half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from building_vibration.config import ConfigError, load_config
+from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
+from building_vibration.modal import modal_analysis
+from building_vibration.parameters import resolve
+from building_vibration.records import RecordError, read_input_csv, write_csv
+from building_vibration.structure import DOF_NAMES, DOF_UNITS, assemble
+
+__all__ = ["main", "build_parser"]
+
+EXIT_BAD_INPUT = 2
+
+
+class CliError(Exception):
+    """An error to report on one line and exit with status 2."""
+
+
+def _add_config_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", help="building YAML (default: the "
+                        "reference building config/building.yaml shipped with the package)")
+    parser.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
+                        dest="overrides",
+                        help="override one configuration value, e.g. --set building.c=200 "
+                        "or --set 'soil.E_d=30.6e6 kp/m^2'; numbers are SI unless a unit "
+                        "is written; repeatable")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of the ``building-vibration`` command."""
+    parser = argparse.ArgumentParser(
+        prog="building-vibration",
+        description="Offline tools of building_vibration: the 6-DOF model of a tall "
+        "building and its foundation on soil (DOF z1, y1, phi1 of the foundation and z2, "
+        "y2, phi2 of the tower; m and rad), excited by wind and ground motion. All "
+        "values are SI.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    model = sub.add_parser("model", help="print the matrices, modes and resolved parameters",
+                           description="Resolve the building configuration and print M, R, "
+                           "K, B (DOF order z1, y1, phi1, z2, y2, phi2; inputs Uz, Uz', Uy, "
+                           "Uy', W, M_W), natural frequencies [Hz], modal damping ratios, "
+                           "mass-normalised mode shapes and every physical parameter (SI).")
+    _add_config_options(model)
+    model.add_argument("--json", action="store_true", help="print one JSON object instead "
+                       "of a table")
+
+    sim = sub.add_parser("simulate", help="integrate the model for an input record",
+                         description="Integrate the model exactly (first-order hold) for an "
+                         "input CSV with columns t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
+                         "N m; uniform time step; a missing column is zero). Writes t, "
+                         "z1..phi2, dz1..dphi2, ddz1..ddphi2 (SI), starting from rest.")
+    _add_config_options(sim)
+    sim.add_argument("--input", required=True, metavar="IN.csv", help="input record")
+    sim.add_argument("--output", required=True, metavar="OUT.csv", help="response file "
+                     "to write")
+    return parser
+
+
+def _model_report(args: argparse.Namespace) -> dict:
+    params = resolve(load_config(args.config, args.overrides))
+    model = assemble(params)
+    modal = modal_analysis(model)
+    return {
+        "dof": list(DOF_NAMES),
+        "dof_units": list(DOF_UNITS),
+        "inputs": ["Uz", "dUz", "Uy", "dUy", "W", "Mw"],
+        "M": model.M.tolist(), "R": model.R.tolist(), "K": model.K.tolist(),
+        "B": model.B.tolist(),
+        "frequencies_hz": modal.frequencies_hz.tolist(),
+        "damping_ratios": modal.damping_ratios.tolist(),
+        "mode_shapes": modal.shapes.tolist(),
+        "damping_nonproportionality": modal.nonproportionality,
+        "complex_modes": {
+            "frequencies_hz": modal.complex.frequencies_hz.tolist(),
+            "damping_ratios": modal.complex.damping_ratios.tolist(),
+        },
+        "parameters": params.as_dict(),
+    }
+
+
+def _print_model_table(report: dict) -> None:
+    print("building_vibration model (SI units)\n")
+    print("mode  f [Hz]    damping [-]  f damped-complex [Hz]  damping complex [-]")
+    for n, (f, z, fc, zc) in enumerate(zip(report["frequencies_hz"], report["damping_ratios"],
+                                           report["complex_modes"]["frequencies_hz"],
+                                           report["complex_modes"]["damping_ratios"]), 1):
+        print(f"{n:>4}  {f:8.4f}  {z:11.4f}  {fc:21.4f}  {zc:19.4f}")
+    print(f"\ndamping non-proportionality ||offdiag||/||diag|| of chi^T R chi: "
+          f"{report['damping_nonproportionality']:.3f}")
+    print("\nmode shapes (columns, mass-normalised):")
+    print("      " + "".join(f"{'mode ' + str(n):>12}" for n in range(1, 7)))
+    for name, unit, row in zip(report["dof"], report["dof_units"], report["mode_shapes"]):
+        print(f"{name:>5} " + "".join(f"{v:12.3e}" for v in row) + f"   [{unit}/sqrt(kg)]")
+    print("\nparameters:")
+    for key, value in report["parameters"].items():
+        print(f"  {key:<12} {value:.6g}")
+
+
+def _cmd_model(args: argparse.Namespace) -> None:
+    report = _model_report(args)
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        _print_model_table(report)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> None:
+    model = assemble(resolve(load_config(args.config, args.overrides)))
+    t, u = read_input_csv(args.input)
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    y = simulate(discretise(model, dt), u)
+    write_csv(args.output, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
+
+
+COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """
+    Run the command line.
+
+    Returns
+    -------
+    int
+        0 on success, 2 on bad input (configuration, record or arguments).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        COMMANDS[args.command](args)
+    except (ConfigError, RecordError, CliError) as exc:
+        print(f"building-vibration: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        print(f"building-vibration: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""
+Modal analysis (paper §4.1-4.3): real modes of (K, M), modal damping, complex modes.
+
+The paper decouples the equations with the undamped modes and keeps only the diagonal
+of chi^T R chi.  R here is not proportional to M and K, so that is an approximation;
+:attr:`ModalAnalysis.nonproportionality` measures what is dropped and the complex
+modes of the full damped system show its effect on frequencies and damping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+from numpy.typing import NDArray
+
+from building_vibration.structure import StructuralModel
+
+__all__ = ["ModalAnalysis", "ComplexModes", "modal_analysis", "complex_modes"]
+
+
+@dataclass(frozen=True)
+class ComplexModes:
+    """
+    Eigen-solution of the damped first-order system, one entry per mode.
+
+    Attributes
+    ----------
+    eigenvalues : (6,) complex ndarray
+        lambda_n with positive imaginary part (one of each conjugate pair) [1/s].
+    frequencies_hz : (6,) ndarray
+        Undamped-equivalent natural frequencies |lambda_n| / 2 pi [Hz].
+    damping_ratios : (6,) ndarray
+        -Re(lambda_n) / |lambda_n| [-].
+    shapes : (6, 6) complex ndarray
+        Displacement part of each eigenvector (columns), scaled so the component of
+        largest modulus is 1.
+    """
+
+    eigenvalues: NDArray[np.complex128]
+    frequencies_hz: NDArray[np.float64]
+    damping_ratios: NDArray[np.float64]
+    shapes: NDArray[np.complex128]
+
+
+@dataclass(frozen=True)
+class ModalAnalysis:
+    """
+    Real (classical) modal analysis of the model.
+
+    Attributes
+    ----------
+    omegas : (6,) ndarray
+        Undamped natural circular frequencies omega_n, ascending [rad/s].
+    shapes : (6, 6) ndarray
+        Mass-normalised mode shapes chi (columns): chi^T M chi = I.
+    modal_damping : (6, 6) ndarray
+        chi^T R chi [1/s]; its diagonal is 2 D_n omega_n.
+    damping_ratios : (6,) ndarray
+        D_n = (chi^T R chi)_nn / (2 omega_n) [-].
+    complex : ComplexModes
+        The damped system's complex modes, matched to the real ones.
+    """
+
+    omegas: NDArray[np.float64]
+    shapes: NDArray[np.float64]
+    modal_damping: NDArray[np.float64]
+    damping_ratios: NDArray[np.float64]
+    complex: ComplexModes
+
+    @property
+    def frequencies_hz(self) -> NDArray[np.float64]:
+        """Undamped natural frequencies [Hz]."""
+        return self.omegas / (2.0 * np.pi)
+
+    @property
+    def nonproportionality(self) -> float:
+        """
+        Size of the damping coupling the paper neglects [-].
+
+        ||offdiag(chi^T R chi)||_F / ||diag(chi^T R chi)||_F: zero for proportional
+        (classical) damping.
+        """
+        c = self.modal_damping
+        diag = np.diag(np.diag(c))
+        return float(np.linalg.norm(c - diag) / np.linalg.norm(diag))
+
+    @property
+    def coupling_indices(self) -> NDArray[np.float64]:
+        """Pairwise damping coupling |C_ij| / sqrt(C_ii C_jj), zero on the diagonal."""
+        c = self.modal_damping
+        d = np.sqrt(np.abs(np.diag(c)))
+        idx = np.abs(c) / np.outer(d, d)
+        np.fill_diagonal(idx, 0.0)
+        return idx
+
+
+def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] | None = None
+                  ) -> ComplexModes:
+    """
+    Complex modes of the damped system x' = A x.
+
+    Parameters
+    ----------
+    model : StructuralModel
+    reference_shapes : (6, 6) ndarray, optional
+        Real mode shapes to order the complex modes by (modal assurance criterion);
+        without it the modes are sorted by frequency.
+
+    Returns
+    -------
+    ComplexModes
+    """
+    a, _ = model.state_space()
+    lam, vec = np.linalg.eig(a)
+    upper = np.nonzero(lam.imag > 0)[0]
+    if upper.size != 6:
+        raise ValueError("the damped system has an overdamped mode; complex modes need "
+                         "6 oscillatory pairs")
+    lam, shapes = lam[upper], vec[:6, upper]
+    if reference_shapes is None:
+        order = np.argsort(np.abs(lam))
+    else:
+        mac = np.abs(reference_shapes.T @ shapes) ** 2 / np.outer(
+            np.sum(reference_shapes ** 2, axis=0), np.sum(np.abs(shapes) ** 2, axis=0))
+        order = _assign(mac)
+    lam, shapes = lam[order], shapes[:, order]
+    peak = shapes[np.argmax(np.abs(shapes), axis=0), np.arange(6)]
+    return ComplexModes(eigenvalues=lam, frequencies_hz=np.abs(lam) / (2 * np.pi),
+                        damping_ratios=-lam.real / np.abs(lam), shapes=shapes / peak)
+
+
+def _assign(score: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Column for each row maximising the total score (a permutation)."""
+    rows, cols = scipy.optimize.linear_sum_assignment(-score)
+    order = np.empty(score.shape[0], dtype=np.intp)
+    order[rows] = cols
+    return order
+
+
+def modal_analysis(model: StructuralModel) -> ModalAnalysis:
+    """
+    Solve (K - omega^2 M) chi = 0 and project the damping (paper §4.1-4.3).
+
+    Parameters
+    ----------
+    model : StructuralModel
+
+    Returns
+    -------
+    ModalAnalysis
+    """
+    w2, chi = scipy.linalg.eigh(model.K, model.M)
+    # A deterministic sign: the largest component of each shape is positive.
+    signs = np.sign(chi[np.argmax(np.abs(chi), axis=0), np.arange(6)])
+    chi = chi * signs
+    omegas = np.sqrt(w2)
+    c = chi.T @ model.R @ chi
+    return ModalAnalysis(omegas=omegas, shapes=chi, modal_damping=c,
+                         damping_ratios=np.diag(c) / (2.0 * omegas),
+                         complex=complex_modes(model, chi))
+

@@ -1,0 +1,229 @@
+"""
+Physical parameters of the building-foundation-soil model, all in SI.
+
+:func:`resolve` turns a validated configuration (:mod:`building_vibration.config`)
+into :class:`PhysicalParameters`: the given dimensions and material values plus every
+derived quantity of the paper's appendix (foundation and co-vibrating soil masses and
+inertias, tower mass and inertia), the soil springs and dashpots
+(:mod:`building_vibration.soil`) and the building-foundation connection.
+
+Connection rule (``connection.model: sway_target``)
+-------------------------------------------------------
+With the foundation held fixed, the tower's horizontal and rocking coordinates
+(y2, phi2) form a 2-DOF system with stiffness
+``[[2 k_H, -c k_H], [-c k_H, c^2/2 k_H + b^2/2 k_V]]`` and mass ``diag(m2, J2)``.
+k_H is set from the uncoupled base-shear frequency,
+``2 k_H / m2 = (ratio * omega_s)^2``, and k_V is then solved in closed form so that the
+lower eigenvalue of that 2-DOF system is exactly ``omega_s^2`` (the target fixed-base
+sway frequency).  Dashpots are stiffness-proportional, ``r = (2 zeta / omega_s) k``, which
+gives the fixed-base sway mode exactly the damping ratio zeta.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from building_vibration.config import Config, ConfigError
+from building_vibration.soil import SoilImpedance, richart_circular
+from building_vibration.units import STANDARD_GRAVITY
+
+__all__ = ["PhysicalParameters", "resolve", "LORENZ_SOIL_MASS_COEFFICIENT",
+           "sway_target_connection"]
+
+#: Lorenz (1955): co-vibrating soil weight W_S = 0.835 A_F^(4/3) tonne-force, A_F in m^2,
+#: i.e. a mass of 835 A_F^(4/3) kg.
+LORENZ_SOIL_MASS_COEFFICIENT = 835.0  # kg / m^(8/3)
+
+
+@dataclass(frozen=True)
+class PhysicalParameters:
+    """
+    Every resolved physical parameter of the model [SI].
+
+    Geometry [m]: a, b, c (tower), a_F, e, d (foundation), h (co-vibrating soil layer
+    thickness), l_F, l_S (distances of the block's and the soil's centroids from the
+    combined centroid).  Densities [kg/m^3]: rho_1, rho_2, rho_S.  Masses [kg]: m_F,
+    m_S, m1, m2; inertias about the x axis through each centroid [kg m^2]: J_F, J_S,
+    J1, J2.  Soil: unit_weight [N/m^3], E_d, G_S [Pa], v_S [m/s], poisson [-],
+    r_b [N s/m^3] (paper's radiation damping constant per unit area).  Springs [N/m,
+    N m/rad] and dashpots [N s/m, N m s/rad]: k_EV, k_EH, k_EK, r_EV, r_EH, r_EK (soil),
+    k_V, k_H, r_V, r_H (connection, per point C/D).
+    """
+
+    a: float
+    b: float
+    c: float
+    a_F: float
+    e: float
+    d: float
+    rho_1: float
+    rho_2: float
+    m_F: float
+    J_F: float
+    m_S: float
+    h: float
+    J_S: float
+    l_F: float
+    l_S: float
+    m1: float
+    J1: float
+    m2: float
+    J2: float
+    unit_weight: float
+    rho_S: float
+    E_d: float
+    G_S: float
+    v_S: float
+    poisson: float
+    r_b: float
+    k_EV: float
+    k_EH: float
+    k_EK: float
+    r_EV: float
+    r_EH: float
+    r_EK: float
+    k_V: float
+    k_H: float
+    r_V: float
+    r_H: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Return the parameters as a plain mapping (for JSON reports)."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: float) -> "PhysicalParameters":
+        """Return a copy with some fields changed (no re-derivation)."""
+        return dataclasses.replace(self, **changes)
+
+
+def sway_target_connection(*, m2: float, J2: float, b: float, c: float,
+                           sway_frequency: float, damping_ratio: float,
+                           shear_frequency_ratio: float) -> tuple[float, float, float, float]:
+    """
+    Connection springs and dashpots giving a target fixed-base sway mode.
+
+    Parameters
+    ----------
+    m2, J2 : float
+        Tower mass [kg] and centroidal inertia [kg m^2].
+    b, c : float
+        Tower depth along the wind and height [m].
+    sway_frequency : float
+        Target fixed-base fundamental frequency [Hz].
+    damping_ratio : float
+        Target damping ratio of that mode [-].
+    shear_frequency_ratio : float
+        sqrt(2 k_H / m2) / omega_s [-], > 1.
+
+    Returns
+    -------
+    tuple of float
+        (k_V, k_H, r_V, r_H) per connection point [N/m, N/m, N s/m, N s/m].
+    """
+    w2 = (2.0 * math.pi * sway_frequency) ** 2
+    k_h = 0.5 * m2 * shear_frequency_ratio ** 2 * w2
+    # det([[2kH - w2 m2, -c kH], [-c kH, c^2/2 kH + b^2/2 kV - w2 J2]]) = 0, solved for kV;
+    # 2kH > w2 m2 makes w2 the lower root and kV > 0.
+    k_v = 2.0 / b ** 2 * (c ** 2 * k_h ** 2 / (2.0 * k_h - w2 * m2) + w2 * J2
+                          - 0.5 * c ** 2 * k_h)
+    beta = 2.0 * damping_ratio / math.sqrt(w2)
+    return k_v, k_h, beta * k_v, beta * k_h
+
+
+def _soil(config: Config, *, rho_s: float, g_s: float, a_f: float, e: float,
+          rocking_inertia: float) -> SoilImpedance:
+    soil = config["soil"]
+    keys = ("k_EV", "k_EH", "k_EK", "r_EV", "r_EH", "r_EK")
+    if soil["model"] == "direct":
+        missing = [k for k in keys if soil[k] is None]
+        if missing:
+            raise ConfigError(f"soil.model = 'direct' needs soil.{', soil.'.join(missing)}")
+        return SoilImpedance(**{k: soil[k] for k in keys})
+    given = [k for k in keys if soil[k] is not None]
+    if given:
+        raise ConfigError(f"soil.{given[0]} is given but soil.model = {soil['model']!r} "
+                          f"derives it; set soil.model: direct to give springs directly")
+    return richart_circular(length_y=e, width_x=a_f, shear_modulus=g_s,
+                            poisson=soil["poisson"], density=rho_s,
+                            rocking_inertia=rocking_inertia)
+
+
+def _connection(config: Config, *, m2: float, J2: float, b: float, c: float
+                ) -> tuple[float, float, float, float]:
+    conn = config["connection"]
+    direct = ("k_V", "k_H", "r_V", "r_H")
+    target = ("sway_frequency", "sway_damping_ratio")
+    if conn["model"] == "direct":
+        missing = [k for k in direct if conn[k] is None]
+        if missing:
+            raise ConfigError(f"connection.model = 'direct' needs connection."
+                              f"{', connection.'.join(missing)}")
+        return conn["k_V"], conn["k_H"], conn["r_V"], conn["r_H"]
+    missing = [k for k in target if conn[k] is None]
+    if missing:
+        raise ConfigError(f"connection.model = 'sway_target' needs connection."
+                          f"{', connection.'.join(missing)}")
+    given = [k for k in direct if conn[k] is not None]
+    if given:
+        raise ConfigError(f"connection.{given[0]} is given but connection.model = "
+                          f"'sway_target' derives it; set connection.model: direct")
+    return sway_target_connection(m2=m2, J2=J2, b=b, c=c,
+                                  sway_frequency=conn["sway_frequency"],
+                                  damping_ratio=conn["sway_damping_ratio"],
+                                  shear_frequency_ratio=conn["shear_frequency_ratio"])
+
+
+def resolve(config: Config) -> PhysicalParameters:
+    """
+    Derive every physical parameter from a validated configuration (paper, appendix).
+
+    Parameters
+    ----------
+    config : dict
+        Output of :func:`building_vibration.config.load_config`.
+
+    Returns
+    -------
+    PhysicalParameters
+
+    Raises
+    ------
+    ConfigError
+        If a model choice lacks the values it needs or is given values it derives.
+    """
+    bld, fnd, soil = config["building"], config["foundation"], config["soil"]
+    a, b, c = bld["a"], bld["b"], bld["c"]
+    a_f, e, d, rho_1 = fnd["a_F"], fnd["e"], fnd["d"], fnd["rho_1"]
+
+    m_f = rho_1 * a_f * e * d
+    j_f = m_f * (d ** 2 + e ** 2) / 12.0
+    area = a_f * e
+    m_s = LORENZ_SOIL_MASS_COEFFICIENT * area ** (4.0 / 3.0)
+    h = m_s * STANDARD_GRAVITY / (area * soil["unit_weight"])
+    j_s = m_s * (h ** 2 + e ** 2) / 12.0
+    ratio = m_s / m_f
+    l_f = ratio * 0.5 * (d + h) / (1.0 + ratio)
+    l_s = 0.5 * (d + h) - l_f
+    m1 = m_f + m_s
+    j1 = j_f + m_f * l_f ** 2 + j_s + m_s * l_s ** 2
+
+    rho_2 = bld["density_ratio"] * rho_1
+    m2 = rho_2 * a * b * c
+    j2 = m2 * (b ** 2 + c ** 2) / 12.0
+
+    rho_s = soil["unit_weight"] / STANDARD_GRAVITY
+    g_s = soil["E_d"] / (2.0 * (1.0 + soil["poisson"]))
+    imp = _soil(config, rho_s=rho_s, g_s=g_s, a_f=a_f, e=e, rocking_inertia=j1)
+    k_v, k_h, r_v, r_h = _connection(config, m2=m2, J2=j2, b=b, c=c)
+
+    return PhysicalParameters(
+        a=a, b=b, c=c, a_F=a_f, e=e, d=d, rho_1=rho_1, rho_2=rho_2,
+        m_F=m_f, J_F=j_f, m_S=m_s, h=h, J_S=j_s, l_F=l_f, l_S=l_s, m1=m1, J1=j1,
+        m2=m2, J2=j2, unit_weight=soil["unit_weight"], rho_S=rho_s, E_d=soil["E_d"],
+        G_S=g_s, v_S=soil["v_S"], poisson=soil["poisson"], r_b=soil["E_d"] / soil["v_S"],
+        k_EV=imp.k_EV, k_EH=imp.k_EH, k_EK=imp.k_EK,
+        r_EV=imp.r_EV, r_EH=imp.r_EH, r_EK=imp.r_EK,
+        k_V=k_v, k_H=k_h, r_V=r_v, r_H=r_h,
+    )

@@ -1,0 +1,140 @@
+"""
+CSV records of inputs and responses, with the checks that make a file usable.
+
+Input files hold a header and the columns ``t,Uz,dUz,Uy,dUy,W,Mw`` (SI: s, m, m/s, m,
+m/s, N, N m); ``t`` is required, a missing input column means zero, and the time step
+must be uniform.  Output files hold ``t``, the six displacements, their velocities
+``dz1..dphi2`` and accelerations ``ddz1..ddphi2``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from building_vibration.structure import INPUT_NAMES
+
+__all__ = ["RecordError", "read_input_csv", "write_csv", "INPUT_COLUMNS"]
+
+INPUT_COLUMNS = ("t",) + INPUT_NAMES
+_UNIFORM_TOLERANCE = 1e-6  # relative deviation of a time step from the mean step
+
+
+class RecordError(ValueError):
+    """A record file that cannot be used; the message names the line."""
+
+
+def _bad_line(path: Path, lines: list[str], n_columns: int) -> str:
+    """Find the first line whose cells are not all finite numbers."""
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = next(csv.reader([line]))
+        if len(cells) != n_columns:
+            return f"{path}:{number}: expected {n_columns} cells, found {len(cells)}"
+        for name_index, cell in enumerate(cells):
+            try:
+                value = float(cell)
+            except ValueError:
+                return f"{path}:{number}: cell {name_index + 1} {cell.strip()!r} is not a number"
+            if not math.isfinite(value):
+                return f"{path}:{number}: cell {name_index + 1} is {cell.strip()}, not finite"
+    return f"{path}: cannot be read as numbers"
+
+
+def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    Read an input record.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    t : (N,) ndarray
+        Sample times [s], uniformly spaced.
+    u : (N, 6) ndarray
+        Inputs [Uz, Uz', Uy, Uy', W, M_W] in SI.
+
+    Raises
+    ------
+    RecordError
+        For a missing or unknown column, a non-numeric or non-finite cell, fewer than two
+        rows, or a time column that decreases or is not uniform (the message gives the
+        line).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RecordError(f"cannot read {path}: {exc.strerror}") from None
+    lines = text.splitlines()
+    if not lines:
+        raise RecordError(f"{path}: empty file; expected a header line "
+                          f"{','.join(INPUT_COLUMNS)}")
+    header = [h.strip() for h in next(csv.reader([lines[0]]))]
+    unknown = [h for h in header if h not in INPUT_COLUMNS]
+    if unknown:
+        raise RecordError(f"{path}:1: unknown column {unknown[0]!r} (allowed: "
+                          f"{', '.join(INPUT_COLUMNS)})")
+    if "t" not in header:
+        raise RecordError(f"{path}:1: the time column 't' is missing")
+    if len(set(header)) != len(header):
+        raise RecordError(f"{path}:1: a column name appears twice")
+    try:
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError:
+        raise RecordError(_bad_line(path, lines, len(header))) from None
+    if data.shape[1] != len(header):
+        raise RecordError(_bad_line(path, lines, len(header)))
+    finite = np.isfinite(data)
+    if not finite.all():
+        row, col = np.argwhere(~finite)[0]
+        raise RecordError(f"{path}:{row + 2}: cell {col + 1} ({header[col]}) is "
+                          f"{data[row, col]}, not finite")
+    if len(data) < 2:
+        raise RecordError(f"{path}: needs at least 2 rows of samples, found {len(data)}")
+    t = data[:, header.index("t")]
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        k = int(np.argmax(steps <= 0))
+        raise RecordError(f"{path}:{k + 3}: time {t[k + 1]!r} s does not increase "
+                          f"(previous {t[k]!r} s)")
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    off = np.abs(steps - dt) > _UNIFORM_TOLERANCE * dt
+    if off.any():
+        k = int(np.argmax(off))
+        raise RecordError(f"{path}:{k + 3}: time step {steps[k]!r} s differs from the "
+                          f"uniform step {dt!r} s; the time step must be uniform")
+    u = np.zeros((len(t), 6))
+    for j, name in enumerate(INPUT_NAMES):
+        if name in header:
+            u[:, j] = data[:, header.index(name)]
+    return t, u
+
+
+def write_csv(path: str | os.PathLike, columns: list[str] | tuple[str, ...],
+              data: NDArray[np.float64]) -> None:
+    """
+    Write a header and rows of numbers (full double precision) to a CSV file.
+
+    Parameters
+    ----------
+    path : path-like
+    columns : sequence of str
+        Header names, one per column of ``data``.
+    data : (N, len(columns)) ndarray
+    """
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[1] != len(columns):
+        raise ValueError(f"data shape {data.shape} does not match {len(columns)} columns")
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(columns) + "\n")
+        np.savetxt(fh, data, delimiter=",", fmt="%.17g")

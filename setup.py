@@ -1,0 +1,37 @@
+"""Install building_vibration: an ament_python package that also installs with pip."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "building_vibration"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="Tall building and foundation under stochastic wind and earthquake: "
+    "6-DOF model, spectra, real-time ROS 2 streaming",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
+    ],
+    install_requires=["numpy>=1.24", "scipy>=1.10", "mcap>=1.1", "PyYAML>=6"],
+    extras_require={
+        # ROS 2 Jazzy from PyPI wheels, for machines without a ROS install.
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "test": ["pytest>=7", "sympy>=1.12"],
+        "bench": ["openseespy>=3.5"],
+    },
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "building-vibration = building_vibration.cli:main",
+        ],
+    },
+)
