@@ -105,14 +105,14 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
     steps = np.diff(t)
     if (steps <= 0).any():
         k = int(np.argmax(steps <= 0))
-        raise RecordError(f"{path}:{k + 3}: time {t[k + 1]!r} s does not increase "
-                          f"(previous {t[k]!r} s)")
-    dt = (t[-1] - t[0]) / (len(t) - 1)
+        raise RecordError(f"{path}:{k + 3}: time {float(t[k + 1]):g} s does not increase "
+                          f"(previous {float(t[k]):g} s)")
+    dt = float(steps[0])
     off = np.abs(steps - dt) > _UNIFORM_TOLERANCE * dt
     if off.any():
         k = int(np.argmax(off))
-        raise RecordError(f"{path}:{k + 3}: time step {steps[k]!r} s differs from the "
-                          f"uniform step {dt!r} s; the time step must be uniform")
+        raise RecordError(f"{path}:{k + 3}: time step {float(steps[k]):.9g} s differs from "
+                          f"the first step {dt:.9g} s; the time step must be uniform")
     u = np.zeros((len(t), 6))
     for j, name in enumerate(INPUT_NAMES):
         if name in header:

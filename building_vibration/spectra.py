@@ -117,8 +117,8 @@ def frequency_grid(modal: ModalAnalysis, *, f_min: float = 1e-3, f_max: float = 
     """
     A frequency grid fine enough to integrate lightly damped resonances [Hz].
 
-    A log-spaced grid from ``f_min`` to ``f_max`` merged with dense, linearly spaced
-    points within +/- 20 half-power bandwidths of each natural frequency.
+    Zero, then a log-spaced grid from ``f_min`` to ``f_max`` merged with dense, linearly
+    spaced points within +/- 20 half-power bandwidths of each natural frequency.
     """
     if not 0 < f_min < f_max:
         raise ValueError(f"frequency grid needs 0 < f_min < f_max, got {f_min}, {f_max}")
@@ -130,4 +130,4 @@ def frequency_grid(modal: ModalAnalysis, *, f_min: float = 1e-3, f_max: float = 
         lo, hi = max(f - half, f_min), min(f + half, f_max)
         if lo < hi:
             parts.append(np.linspace(lo, hi, points_per_peak))
-    return np.unique(np.concatenate(parts))
+    return np.unique(np.concatenate([[0.0], *parts]))

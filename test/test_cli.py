@@ -1,0 +1,103 @@
+"""The offline command line: model report, simulate, and refusal of bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from building_vibration.cli import main
+from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "building_vibration", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_model_json_reports_matrices_modes_and_parameters(model, modal, params):
+    proc = run_cli("model", "--json")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["dof"] == ["z1", "y1", "phi1", "z2", "y2", "phi2"]
+    for key in ("M", "R", "K", "B"):
+        np.testing.assert_allclose(report[key], getattr(model, key), rtol=1e-15)
+    np.testing.assert_allclose(report["frequencies_hz"], modal.frequencies_hz, rtol=1e-12)
+    np.testing.assert_allclose(report["damping_ratios"], modal.damping_ratios, rtol=1e-12)
+    chi = np.array(report["mode_shapes"])
+    np.testing.assert_allclose(chi.T @ model.M @ chi, np.eye(6), atol=1e-10)
+    for key in ("a", "b", "c", "k_EV", "k_EH", "k_EK", "r_EV", "r_EH", "r_EK",
+                "k_V", "k_H", "r_V", "r_H", "m1", "J1", "m2", "J2", "m_S", "l_F"):
+        assert report["parameters"][key] == pytest.approx(getattr(params, key), rel=1e-15)
+
+
+def test_model_set_override_and_table(capsys):
+    assert main(["model", "--json", "--set", "building.c=200"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["parameters"]["c"] == 200.0
+    assert report["parameters"]["m2"] == pytest.approx(250 * 40 * 40 * 200)
+    assert main(["model"]) == 0
+    table = capsys.readouterr().out
+    assert "f [Hz]" in table and "k_EV" in table
+
+
+def test_bad_parameter_exits_2_with_one_line():
+    proc = run_cli("model", "--set", "building.c=-5")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("building-vibration: error: building.c = -5: must be > 0 m "
+                                   "(tower height)")
+    assert "Traceback" not in proc.stderr
+
+
+def write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+def test_simulate_writes_the_response(tmp_path, model, rng):
+    dt = 0.01
+    t = np.arange(500) * dt
+    w = 1e7 * rng.normal(size=len(t))
+    uy = 1e-3 * np.sin(2 * np.pi * 0.5 * t)
+    inp = tmp_path / "in.csv"
+    np.savetxt(inp, np.column_stack([t, uy, w]), delimiter=",", header="t,Uy,W",
+               comments="", fmt="%.17g")
+    out = tmp_path / "out.csv"
+    assert main(["simulate", "--input", str(inp), "--output", str(out)]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    assert header == ["t", *OUTPUT_NAMES]
+    assert header[1:7] == ["z1", "y1", "phi1", "z2", "y2", "phi2"]
+    assert header[7] == "dz1" and header[13] == "ddz1"
+    got = np.loadtxt(out, delimiter=",", skiprows=1)
+    u = np.zeros((len(t), 6))
+    u[:, 2], u[:, 4] = uy, w
+    np.testing.assert_array_equal(got[:, 0], t)
+    np.testing.assert_allclose(got[:, 1:], simulate(discretise(model, dt), u), rtol=1e-15)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("t,W\n0,1\n0.1,abc\n0.2,3\n", "in.csv:3: cell 2 'abc' is not a number"),
+    ("t,W\n0,1\n0.1,nan\n0.2,3\n", "in.csv:3: cell 2 (W) is nan, not finite"),
+    ("t,W\n0,1\n0.1,2\n0.2,inf\n", "in.csv:4: cell 2 (W) is inf, not finite"),
+    ("t,W\n0,1\n0.2,2\n0.1,3\n", "in.csv:4: time 0.1 s does not increase"),
+    ("t,W\n0,1\n0.1,2\n0.25,3\n0.35,4\n", "in.csv:4: time step 0.15"),
+    ("t,W\n0,1\n0.1,2,5\n", "in.csv:3: expected 2 cells, found 3"),
+    ("t,Wind\n0,1\n0.1,2\n", "in.csv:1: unknown column 'Wind'"),
+    ("W\n1\n2\n", "in.csv:1: the time column 't' is missing"),
+    ("t,W\n0,1\n", "needs at least 2 rows"),
+    ("", "empty file"),
+])
+def test_malformed_input_is_refused_with_the_line(tmp_path, capsys, text, message):
+    path = write(tmp_path / "in.csv", text)
+    out = tmp_path / "out.csv"
+    assert main(["simulate", "--input", path, "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert not out.exists()
+
+
+def test_help_explains_units():
+    proc = run_cli("simulate", "--help")
+    assert proc.returncode == 0
+    assert "t,Uz,dUz,Uy,dUy,W,Mw" in proc.stdout and "N m" in proc.stdout

@@ -1,0 +1,54 @@
+"""Modal analysis: orthogonality, modal damping, complex modes."""
+
+import numpy as np
+import pytest
+
+from building_vibration.modal import modal_analysis
+from building_vibration.structure import StructuralModel
+
+
+def test_modes_are_mass_and_stiffness_orthogonal(model, modal):
+    chi = modal.shapes
+    np.testing.assert_allclose(chi.T @ model.M @ chi, np.eye(6), atol=1e-10)
+    np.testing.assert_allclose(chi.T @ model.K @ chi, np.diag(modal.omegas ** 2),
+                               rtol=1e-10, atol=1e-8 * modal.omegas.max() ** 2)
+    for n in range(6):
+        residual = (model.K - modal.omegas[n] ** 2 * model.M) @ chi[:, n]
+        assert np.linalg.norm(residual) < 1e-8 * np.linalg.norm(model.K @ chi[:, n])
+    assert np.all(np.diff(modal.omegas) > 0)
+
+
+def test_modal_damping_is_the_diagonal_of_the_projection(model, modal):
+    c = modal.shapes.T @ model.R @ modal.shapes
+    np.testing.assert_allclose(2 * modal.damping_ratios * modal.omegas, np.diag(c), rtol=1e-12)
+    assert modal.nonproportionality > 0.01  # the reference soil damping is not classical
+
+
+def test_fundamental_is_the_tower_sway(modal):
+    shape = modal.shapes[:, 0]
+    assert np.argmax(np.abs(shape[[0, 1, 3, 4]])) == 3  # y2 dominates the translations
+    assert 0.2 < modal.frequencies_hz[0] < 0.3  # the 0.3 Hz fixed-base sway, softened by soil
+
+
+def test_proportional_damping_gives_exact_complex_modes(model):
+    alpha, beta = 0.05, 0.002
+    prop = StructuralModel(M=model.M, R=alpha * model.M + beta * model.K, K=model.K, B=model.B)
+    modal = modal_analysis(prop)
+    assert modal.nonproportionality < 1e-10
+    expected = alpha / (2 * modal.omegas) + beta * modal.omegas / 2
+    np.testing.assert_allclose(modal.damping_ratios, expected, rtol=1e-10)
+    np.testing.assert_allclose(modal.complex.damping_ratios, expected, rtol=1e-8)
+    np.testing.assert_allclose(modal.complex.frequencies_hz, modal.frequencies_hz, rtol=1e-8)
+    for n in range(6):
+        real = modal.shapes[:, n] / modal.shapes[np.argmax(np.abs(modal.shapes[:, n])), n]
+        np.testing.assert_allclose(modal.complex.shapes[:, n], real, atol=1e-7)
+
+
+def test_complex_modes_are_eigenvalues_of_the_state_matrix(model, modal):
+    a, _ = model.state_space()
+    for lam in modal.complex.eigenvalues:
+        smallest = np.min(np.linalg.svd(a - lam * np.eye(12), compute_uv=False))
+        assert smallest < 1e-8 * np.abs(a).max()
+    # The paper's diagonal approximation is close for the lightly damped fundamental.
+    assert modal.complex.frequencies_hz[0] == pytest.approx(modal.frequencies_hz[0], rel=1e-3)
+    assert modal.complex.damping_ratios[0] == pytest.approx(modal.damping_ratios[0], rel=1e-2)
