@@ -25,7 +25,9 @@ output out) and :func:`simulate` (whole records, diagonalised and filtered with
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -41,6 +43,16 @@ OUTPUT_NAMES = (tuple(DOF_NAMES) + tuple("d" + n for n in DOF_NAMES)
                 + tuple("dd" + n for n in DOF_NAMES))
 
 _CONDITION_LIMIT = 1e8  # above this the modal (diagonal) block route is not trusted
+_CHUNK = 8192  # samples per block-integration chunk: keeps the work arrays in cache
+
+
+class ModalForm(NamedTuple):
+    """Eigen-decomposition of the discrete update used by the block integrator."""
+
+    eigenvalues: NDArray[np.complex128]  # (r,) one per conjugate pair or real mode
+    projector: NDArray[np.complex128]    # (r, 12) rows of V^-1: eta = P xi
+    in_gain: NDArray[np.complex128]      # (r, 6) P b_d
+    out_gain: NDArray[np.complex128]     # (18, r) c_d V, doubled for pairs
 
 
 @dataclass(frozen=True)
@@ -68,6 +80,24 @@ class Discretisation:
     b_d: NDArray[np.float64]
     c_d: NDArray[np.float64]
     d_d: NDArray[np.float64]
+
+    @functools.cached_property
+    def modal_form(self) -> "ModalForm | None":
+        """
+        Diagonal form of the shifted-state update (None if not safely diagonalisable).
+
+        Only one member of each complex-conjugate eigenvalue pair is kept; its output
+        gain is doubled, since the pair contributes twice the real part of one member.
+        """
+        lam, vec = np.linalg.eig(self.a_d)
+        if np.linalg.cond(vec) > _CONDITION_LIMIT:
+            return None
+        keep = np.nonzero(lam.imag >= 0)[0]
+        weight = np.where(lam[keep].imag > 0, 2.0, 1.0)
+        projector = np.linalg.inv(vec)[keep]
+        return ModalForm(eigenvalues=lam[keep], projector=projector,
+                         in_gain=projector @ self.b_d,
+                         out_gain=(self.c_d @ vec[:, keep]) * weight[None, :])
 
     def shifted_state(self, x: NDArray[np.float64], u: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
@@ -192,18 +222,29 @@ def simulate(disc: Discretisation, u: ArrayLike, x0: ArrayLike | None = None
     if len(u) == 0:
         return np.zeros((0, 18))
     xi0 = disc.shifted_state(x0, u[0])
-    lam, vec = np.linalg.eig(disc.a_d)
-    if np.linalg.cond(vec) > _CONDITION_LIMIT:
+    modes = disc.modal_form
+    if modes is None:
         xi = _recursion_loop(disc, u, xi0)
-    else:
-        forcing = np.linalg.solve(vec, disc.b_d.astype(complex)) @ u.T  # (12, N)
-        eta0 = np.linalg.solve(vec, xi0.astype(complex))
-        eta = np.empty((12, len(u)), dtype=complex)
-        for j in range(12):
-            eta[j], _ = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam[j]], forcing[j],
-                                             zi=[eta0[j]])
-        xi = np.real(vec @ eta).T
-    return xi @ disc.c_d.T + u @ disc.d_d.T
+        return xi @ disc.c_d.T + u @ disc.d_d.T
+    # Modal coordinates eta_j[k+1] = lam_j eta_j[k] + (P_j b_d) u_k: one IIR filter each,
+    # run over cache-sized chunks with the filter state carried across.
+    gain = np.vstack([modes.out_gain.real.T, -modes.out_gain.imag.T, disc.d_d.T])
+    r = len(modes.eigenvalues)
+    state = (modes.projector @ xi0)[:, None]
+    out = np.empty((len(u), 18))
+    stacked = np.empty((_CHUNK, 2 * r + 6))
+    for start in range(0, len(u), _CHUNK):
+        uc = u[start:start + _CHUNK]
+        n = len(uc)
+        forcing = modes.in_gain @ uc.T
+        for j, lam in enumerate(modes.eigenvalues):
+            eta, state[j] = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], forcing[j],
+                                                 zi=state[j])
+            stacked[:n, j] = eta.real
+            stacked[:n, r + j] = eta.imag
+        stacked[:n, 2 * r:] = uc
+        np.matmul(stacked[:n], gain, out=out[start:start + n])
+    return out
 
 
 def _recursion_loop(disc: Discretisation, u: NDArray[np.float64], xi0: NDArray[np.float64]

@@ -21,7 +21,7 @@ def smooth_input(t, rng):
 
 def test_stepper_and_block_agree(model, rng):
     disc = discretise(model, 0.005)
-    u = smooth_input(np.arange(2000) * 0.005, rng)
+    u = smooth_input(np.arange(20000) * 0.005, rng)  # longer than one block chunk
     x0 = rng.normal(size=12) * 1e-3
     block = simulate(disc, u, x0)
     stepper = Stepper(disc, x0)

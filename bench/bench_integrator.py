@@ -1,0 +1,143 @@
+"""
+Benchmark the integrators (run by hand; not part of the test suite).
+
+Times the block integrator and the streaming stepper on a 1-hour record at 200 Hz of
+the reference building under random wind force and moment, and - when openseespy is
+installed (``pip install '.[bench]'``; it needs Debian's libblas3 and liblapack3) -
+OpenSeesPy's transient analysis (Newmark average acceleration, linear algorithm) of
+the same 6-DOF system built from rigid links and zero-length springs/dashpots, in the
+same run.  Prints steps per second, the ratio and the largest difference between the
+two responses.
+
+    python bench/bench_integrator.py [--duration 3600] [--rate 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import tempfile
+import time
+
+import numpy as np
+
+from building_vibration.config import load_config
+from building_vibration.integrate import Stepper, discretise, simulate
+from building_vibration.parameters import resolve
+from building_vibration.structure import assemble
+
+
+def random_wind(n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
+    """Band-limited random W [N] and M_W [N m]: white noise smoothed over 0.5 s."""
+    kernel = np.hanning(max(int(0.5 / dt), 3))
+    kernel /= kernel.sum()
+    u = np.zeros((n, 6))
+    u[:, 4] = 5e6 * np.convolve(rng.normal(size=n), kernel, mode="same") * 10
+    u[:, 5] = 2e8 * np.convolve(rng.normal(size=n), kernel, mode="same") * 10
+    return u
+
+
+def opensees_response(p, u: np.ndarray, dt: float) -> tuple[np.ndarray, float]:
+    """Response [q] of the same model by OpenSeesPy, and the analysis wall time [s]."""
+    import openseespy.opensees as ops
+
+    ops.wipe()
+    ops.model("basic", "-ndm", 2, "-ndf", 3)
+    # OpenSees x = our y (horizontal), OpenSees y = our z (up); its rotation theta is
+    # counter-clockwise, ours phi tilts the top towards +y: phi = -theta.
+    ops.node(1, 0.0, 0.0)                   # ground
+    ops.node(2, 0.0, 0.0)                   # s1
+    ops.node(3, 0.0, p.c / 2)               # s2
+    ops.node(4, -p.b / 2, 0.0)              # E (on body 1)
+    ops.node(5, p.b / 2, 0.0)               # F
+    ops.node(6, -p.b / 2, 0.0)              # C (on body 2, c/2 below s2)
+    ops.node(7, p.b / 2, 0.0)               # D
+    ops.fix(1, 1, 1, 1)
+    ops.mass(2, p.m1, p.m1, p.J1)
+    ops.mass(3, p.m2, p.m2, p.J2)
+    for master, slave in ((2, 4), (2, 5), (3, 6), (3, 7)):
+        ops.rigidLink("beam", master, slave)
+    ops.uniaxialMaterial("Elastic", 1, p.k_EH, p.r_EH)
+    ops.uniaxialMaterial("Elastic", 2, p.k_EV, p.r_EV)
+    ops.uniaxialMaterial("Elastic", 3, p.k_EK, p.r_EK)
+    ops.uniaxialMaterial("Elastic", 4, p.k_H, p.r_H)
+    ops.uniaxialMaterial("Elastic", 5, p.k_V, p.r_V)
+    ops.element("zeroLength", 1, 1, 2, "-mat", 1, 2, 3, "-dir", 1, 2, 3)
+    ops.element("zeroLength", 2, 4, 6, "-mat", 4, 5, "-dir", 1, 2)
+    ops.element("zeroLength", 3, 5, 7, "-mat", 4, 5, "-dir", 1, 2)
+    ops.timeSeries("Path", 1, "-dt", dt, "-values", *u[:, 4].tolist())
+    ops.timeSeries("Path", 2, "-dt", dt, "-values", *(-u[:, 5]).tolist())
+    ops.pattern("Plain", 1, 1)
+    ops.load(3, 1.0, 0.0, 0.0)
+    ops.pattern("Plain", 2, 2)
+    ops.load(3, 0.0, 0.0, 1.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "disp.out")
+        ops.recorder("Node", "-file", out, "-node", 2, 3, "-dof", 1, 2, 3, "disp")
+        ops.constraints("Transformation")
+        ops.numberer("Plain")
+        ops.system("BandGeneral")
+        ops.test("NormDispIncr", 1e-12, 10)
+        ops.algorithm("Linear")
+        ops.integrator("Newmark", 0.5, 0.25)
+        ops.analysis("Transient")
+        start = time.perf_counter()
+        status = ops.analyze(len(u) - 1, dt)
+        elapsed = time.perf_counter() - start
+        ops.wipe()
+        if status != 0:
+            raise RuntimeError(f"OpenSees analysis failed with status {status}")
+        rec = np.loadtxt(out)
+    # columns: node 2 (x, y, theta), node 3 (x, y, theta) -> z1, y1, phi1, z2, y2, phi2
+    q = np.column_stack([rec[:, 1], rec[:, 0], -rec[:, 2], rec[:, 4], rec[:, 3], -rec[:, 5]])
+    return np.vstack([np.zeros(6), q])[: len(u)], elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=3600.0, help="record length [s]")
+    parser.add_argument("--rate", type=float, default=200.0, help="sample rate [Hz]")
+    parser.add_argument("--stepper-steps", type=int, default=200_000,
+                        help="steps timed for the streaming stepper")
+    args = parser.parse_args()
+    dt = 1.0 / args.rate
+    n = int(round(args.duration * args.rate))
+    p = resolve(load_config())
+    model = assemble(p)
+    disc = discretise(model, dt)
+    u = random_wind(n, dt, np.random.default_rng(1))
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, numpy {np.__version__}")
+    print(f"record: {args.duration:g} s at {args.rate:g} Hz = {n} steps")
+
+    start = time.perf_counter()
+    ours = simulate(disc, u)
+    block = time.perf_counter() - start
+    print(f"block integrator:     {n / block:14,.0f} steps/s ({block:.2f} s)")
+
+    stepper = Stepper(disc)
+    m = min(args.stepper_steps, n)
+    start = time.perf_counter()
+    for k in range(m):
+        stepper.step(u[k])
+    per_step = (time.perf_counter() - start) / m
+    print(f"streaming stepper:    {1 / per_step:14,.0f} steps/s ({per_step * 1e6:.2f} us/step)")
+
+    try:
+        import openseespy.opensees  # noqa: F401
+    except (ImportError, RuntimeError) as exc:
+        print(f"OpenSeesPy not available ({exc}); install '.[bench]' to compare")
+        return
+    q_ops, elapsed = opensees_response(p, u, dt)
+    print(f"OpenSeesPy transient: {n / elapsed:14,.0f} steps/s ({elapsed:.2f} s)")
+    print(f"block / OpenSeesPy steps per second: {elapsed / block:.1f}x")
+    diff = np.abs(ours[:, :6] - q_ops)
+    scale = np.abs(ours[:, :6]).max(axis=0)
+    for name, d, s in zip(("z1", "y1", "phi1", "z2", "y2", "phi2"), diff.max(axis=0), scale):
+        print(f"  max |ours - OpenSees| {name:>5}: {d:.3e} (peak response {s:.3e}, "
+              f"{d / s:.2e} relative)")
+
+
+if __name__ == "__main__":
+    main()
