@@ -21,7 +21,7 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
-    install_requires=["numpy>=1.24", "scipy>=1.10", "mcap>=1.1", "PyYAML>=6"],
+    install_requires=["numpy>=1.25", "scipy>=1.10", "mcap>=1.1", "PyYAML>=6"],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels, for machines without a ROS install.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],

@@ -15,12 +15,16 @@ from typing import Sequence
 
 import numpy as np
 
+from building_vibration.accelerogram import RecordFormatError
 from building_vibration.config import ConfigError, load_config
+from building_vibration.excitation import Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
-from building_vibration.records import RecordError, read_input_csv, write_csv
-from building_vibration.structure import DOF_NAMES, DOF_UNITS, assemble
+from building_vibration.records import INPUT_COLUMNS, RecordError, read_input_csv, write_csv
+from building_vibration.spectra import (frequency_grid, frf, frf_modal, mean_square,
+                                        response_psd)
+from building_vibration.structure import DOF_NAMES, DOF_UNITS, INPUT_NAMES, assemble
 
 __all__ = ["main", "build_parser"]
 
@@ -69,11 +73,44 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input", required=True, metavar="IN.csv", help="input record")
     sim.add_argument("--output", required=True, metavar="OUT.csv", help="response file "
                      "to write")
+    exc = sub.add_parser("excite", help="generate an excitation record (CSV for simulate)",
+                         description="Generate the stochastic wind force/moment and ground "
+                         "motion of the configuration (excitation.wind / excitation.earthquake,"
+                         " also --set) and write t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
+                         "N m), the columns simulate --input reads.")
+    _add_config_options(exc)
+    exc.add_argument("--duration", type=float, required=True, metavar="S",
+                     help="record length [s]")
+    exc.add_argument("--rate", type=float, metavar="HZ",
+                     help="sample rate [Hz] (default: excitation.rate of the config)")
+    exc.add_argument("--seed", type=int, default=0, metavar="N",
+                     help="seed of the random generator (same seed, same record)")
+    exc.add_argument("--output", required=True, metavar="EXC.csv", help="file to write")
+
+    spec = sub.add_parser("spectra", help="exact input and response PSDs and RMS",
+                          description="One-sided PSDs per Hz of the six inputs (and the "
+                          "W-M_W co-spectrum) and of the responses z1..phi2, exact (coupled "
+                          "FRF) and by the paper's modal-decoupled approximation, plus the "
+                          "RMS of each response (SI). Stationary parts only: an envelope is "
+                          "ignored, a recorded motion contributes nothing.")
+    _add_config_options(spec)
+    spec.add_argument("--output", metavar="SPECTRA.csv", help="CSV file to write "
+                      "(frequency_hz, G_<input>..., C_W_Mw, exact_<dof>..., modal_<dof>...)")
+    spec.add_argument("--json", action="store_true", help="print one JSON object")
+    spec.add_argument("--f-max", type=float, default=None, metavar="HZ",
+                      help="highest frequency [Hz] (default: min(rate/2, 50))")
     return parser
 
 
+def _load(args: argparse.Namespace):
+    """Configuration, physical parameters and excitation scenario of the arguments."""
+    config = load_config(args.config, args.overrides)
+    params = resolve(config)
+    return config, params, build_scenario(config, params)
+
+
 def _model_report(args: argparse.Namespace) -> dict:
-    params = resolve(load_config(args.config, args.overrides))
+    _, params, scenario = _load(args)
     model = assemble(params)
     modal = modal_analysis(model)
     return {
@@ -91,6 +128,7 @@ def _model_report(args: argparse.Namespace) -> dict:
             "damping_ratios": modal.complex.damping_ratios.tolist(),
         },
         "parameters": params.as_dict(),
+        "excitation": scenario.as_dict(),
     }
 
 
@@ -129,7 +167,64 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     write_csv(args.output, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
 
 
-COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate}
+def _cmd_excite(args: argparse.Namespace) -> None:
+    _, _, scenario = _load(args)
+    rate = scenario.rate if args.rate is None else args.rate
+    if not (np.isfinite(rate) and rate > 0):
+        raise CliError(f"--rate {rate}: must be a positive number of Hz")
+    if not (np.isfinite(args.duration) and args.duration > 0):
+        raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
+    n = int(round(args.duration * rate)) + 1
+    u = Excitation(scenario, np.random.default_rng(args.seed), rate=rate).next_block(n)
+    write_csv(args.output, INPUT_COLUMNS, np.column_stack([np.arange(n) / rate, u]))
+
+
+def _spectra_report(args: argparse.Namespace) -> dict:
+    _, params, scenario = _load(args)
+    model = assemble(params)
+    modal = modal_analysis(model)
+    f_max = min(scenario.rate / 2, 50.0) if args.f_max is None else args.f_max
+    if not (np.isfinite(f_max) and f_max > 0):
+        raise CliError(f"--f-max {f_max}: must be a positive number of Hz")
+    f = frequency_grid(modal, f_max=f_max)
+    g_uu = input_spectra(scenario, f)
+    exact = np.einsum("kii->ki", response_psd(frf(model, f), g_uu)).real
+    approx = np.einsum("kii->ki", response_psd(frf_modal(model, modal, f), g_uu)).real
+    inputs = {name: g_uu[:, i, i].real.tolist() for i, name in enumerate(INPUT_NAMES)}
+    inputs["W_Mw"] = g_uu[:, 4, 5].real.tolist()
+    return {
+        "frequency_hz": f.tolist(),
+        "inputs": inputs,
+        "responses_exact": {d: exact[:, i].tolist() for i, d in enumerate(DOF_NAMES)},
+        "responses_modal": {d: approx[:, i].tolist() for i, d in enumerate(DOF_NAMES)},
+        "rms_exact": dict(zip(DOF_NAMES, np.sqrt(mean_square(f, exact)).tolist())),
+        "rms_modal": dict(zip(DOF_NAMES, np.sqrt(mean_square(f, approx)).tolist())),
+    }
+
+
+def _cmd_spectra(args: argparse.Namespace) -> None:
+    report = _spectra_report(args)
+    if args.output:
+        columns = (["frequency_hz"] + [f"G_{n}" for n in INPUT_NAMES] + ["C_W_Mw"]
+                   + [f"exact_{d}" for d in DOF_NAMES] + [f"modal_{d}" for d in DOF_NAMES])
+        data = np.column_stack(
+            [report["frequency_hz"]] + [report["inputs"][n] for n in INPUT_NAMES]
+            + [report["inputs"]["W_Mw"]]
+            + [report["responses_exact"][d] for d in DOF_NAMES]
+            + [report["responses_modal"][d] for d in DOF_NAMES])
+        write_csv(args.output, columns, data)
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print("RMS response (SI)     exact          modal-decoupled")
+        for d, unit in zip(DOF_NAMES, DOF_UNITS):
+            print(f"  {d:<5} [{unit:>3}]  {report['rms_exact'][d]:14.6e} "
+                  f"{report['rms_modal'][d]:14.6e}")
+
+
+COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
+            "spectra": _cmd_spectra}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -145,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         COMMANDS[args.command](args)
-    except (ConfigError, RecordError, CliError) as exc:
+    except (ConfigError, RecordError, RecordFormatError, CliError) as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

@@ -21,6 +21,9 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
+from building_vibration.ground import ENVELOPES, SOIL_PRESETS
+from building_vibration.ground import MODELS as GROUND_MODELS
+from building_vibration.wind import SPECTRA as WIND_SPECTRA
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
@@ -61,6 +64,14 @@ def _any(x: float) -> str | None:
     return None
 
 
+def _at_least_two(x: float) -> str | None:
+    return None if x >= 2 else "must be >= 2"
+
+
+def _text(x: object) -> str | None:
+    return None if isinstance(x, str) and x.strip() else "must be a non-empty text"
+
+
 @dataclass(frozen=True)
 class Field:
     """
@@ -96,9 +107,11 @@ class Field:
             return "one of " + ", ".join(self.choices)
         if self.dimension == "boolean":
             return "true or false"
+        if self.dimension == "text":
+            return "a text (file path)"
         probe = {_positive: "> 0", _nonnegative: ">= 0", _poisson: "in [0, 0.5)",
                  _damping_ratio: "in [0, 1)", _above_one: "> 1", _fraction: "in (0, 1]",
-                 _any: "any finite number"}.get(self.check, "see the documentation")
+                 _any: "any finite number", _at_least_two: ">= 2"}.get(self.check, "see the documentation")
         unit = si_unit(self.dimension) if self.dimension in UNITS else ""
         return f"{probe}{' ' + unit if unit else ''}"
 
@@ -112,7 +125,13 @@ def _choice(description: str, choices: Iterable[str], default: str) -> Field:
                  default=default)
 
 
+def _flag(description: str, default: bool) -> Field:
+    return Field("boolean", description, required=False, default=default)
+
+
 SOIL_MODELS = ("richart_circular", "direct")
+GROUND_SOILS = tuple(SOIL_PRESETS)
+COMPONENTS = ("horizontal", "vertical")
 CONNECTION_MODELS = ("sway_target", "direct")
 
 #: Every section and key a configuration may hold.
@@ -168,6 +187,79 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "r_H": _optional("damping", "horizontal connection dashpot per point "
                          "(model: direct)", _nonnegative),
     },
+    "excitation": {
+        "wind": _flag("stream the turbulent wind force W and moment M_W", True),
+        "earthquake": _flag("stream the earthquake ground motion Uz, Uy", False),
+        "rate": _optional("frequency", "sample rate of the excitation stream", default=200.0),
+    },
+    "wind": {
+        "mean_speed": _optional("velocity", "mean wind speed U(H) at the top, H = c",
+                                default=30.0),
+        "alpha": _optional("dimensionless", "power-law profile exponent (0.16 open "
+                           "country, 0.28 suburbs, 0.40 city centre)", _positive, 0.16),
+        "spectrum": _choice("turbulence spectrum: davenport (height-independent, paper "
+                            "assumption 12) or kaimal", WIND_SPECTRA, "davenport"),
+        "surface_drag": _optional("dimensionless", "Davenport surface drag coefficient "
+                                  "kappa (0.005 open country, 0.015-0.02 suburbs)",
+                                  _positive, 0.005),
+        "roughness_length": _optional("length", "terrain roughness length z0 (Kaimal "
+                                      "friction velocity)", default=0.05),
+        "coherence_decay": _optional("dimensionless", "Davenport coherence decay C_z",
+                                     _positive, 10.0),
+        "heights": Field("integer", "number N of heights (strips) of the wind field",
+                         _at_least_two, required=False, default=20),
+        "air_density": _optional("density", "air density rho", default=1.25),
+        "pressure_coefficient": _optional("dimensionless", "average load factor C_p of "
+                                          "the building (paper assumption 11)",
+                                          _positive, 1.3),
+        "include_mean": _flag("add the static mean wind load to W and M_W", False),
+        "include_quadratic": _flag("add the quadratic turbulence term C_p rho/2 U'^2",
+                                   False),
+        "spectrum_kernel_duration": _optional("time", "length of the turbulence-spectrum "
+                                              "FIR kernels", default=600.0),
+        "coherence_kernel_duration": _optional("time", "length of the coherence FIR "
+                                               "kernels", default=120.0),
+    },
+    "ground_motion": {
+        "model": _choice("ground-motion spectrum: clough_penzien or kanai_tajimi "
+                         "(with a far high-pass so displacement stays finite)",
+                         GROUND_MODELS, "clough_penzien"),
+        "soil": _choice("filter preset: firm (15 rad/s, 0.6), medium (10, 0.4) or soft "
+                        "(5, 0.2)", GROUND_SOILS, "medium"),
+        "omega_g": _optional("angular_frequency", "ground filter frequency (overrides "
+                             "the preset)"),
+        "zeta_g": _optional("dimensionless", "ground filter damping (overrides the "
+                            "preset)", _damping_ratio),
+        "omega_f": _optional("angular_frequency", "Clough-Penzien high-pass frequency "
+                             "(overrides the preset)"),
+        "zeta_f": _optional("dimensionless", "Clough-Penzien high-pass damping "
+                            "(overrides the preset)", _damping_ratio),
+        "pga": _optional("acceleration", "target peak horizontal ground acceleration "
+                         "= peak_factor x RMS of the stationary acceleration",
+                         default=1.0),
+        "s0": _optional("psd_acceleration", "two-sided white-noise intensity S0 of the "
+                        "horizontal motion (instead of pga)"),
+        "peak_factor": _optional("dimensionless", "peak / RMS ratio used with pga",
+                                 _positive, 3.0),
+        "vertical_ratio": _optional("dimensionless", "vertical / horizontal amplitude "
+                                    "ratio", _nonnegative, 2.0 / 3.0),
+        "envelope": _choice("modulating function: stationary, jennings_housner_tsai or "
+                            "saragoni_hart", ENVELOPES, "stationary"),
+        "start": _optional("time", "onset of the shaking", _nonnegative, 0.0),
+        "rise": _optional("time", "Jennings-Housner-Tsai rise time t1", default=2.0),
+        "plateau_end": _optional("time", "Jennings-Housner-Tsai end of strong motion t2",
+                                 default=12.0),
+        "decay": _optional("frequency", "Jennings-Housner-Tsai decay rate c [1/s]",
+                           default=0.3),
+        "sh_b": _optional("dimensionless", "Saragoni-Hart exponent b", _positive, 2.0),
+        "sh_c": _optional("frequency", "Saragoni-Hart decay rate c [1/s]", default=0.25),
+        "record": Field("text", "recorded accelerogram (.AT2 in g, or .csv of time [s], "
+                        "acceleration [m/s^2]) used instead of the stochastic model",
+                        _text, required=False),
+        "record_component": _choice("direction the record drives", COMPONENTS,
+                                    "horizontal"),
+        "record_scale": _optional("dimensionless", "factor on the record", _positive, 1.0),
+    },
 }
 
 def _validate_value(section: str, key: str, field: Field, value: Any) -> Any:
@@ -179,6 +271,11 @@ def _validate_value(section: str, key: str, field: Field, value: Any) -> Any:
     if field.dimension == "boolean":
         if not isinstance(value, bool):
             raise ConfigError(f"{where} = {value!r}: must be true or false")
+        return value
+    if field.dimension == "text":
+        problem = field.check(value)
+        if problem:
+            raise ConfigError(f"{where} = {value!r}: {problem}")
         return value
     if field.dimension == "integer":
         if isinstance(value, bool) or not isinstance(value, int):

@@ -1,0 +1,227 @@
+"""
+Recorded ground motions: PEER NGA ``.AT2`` files and two-column CSV records.
+
+A record is resampled to the simulation rate by linear interpolation (the same
+first-order hold the integrator assumes), integrated to velocity and displacement with
+the trapezoidal rule, and baseline-corrected by removing a linear acceleration
+baseline c0 + c1 t chosen so that the final velocity and the final displacement are
+both exactly zero (to rounding): the corrected displacement cannot drift, and
+U, U', U'' stay exact integrals of one another.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.integrate
+from numpy.typing import NDArray
+
+from building_vibration.units import STANDARD_GRAVITY
+
+__all__ = ["RecordFormatError", "Accelerogram", "read_at2", "read_csv_record", "read_record",
+           "integrate_record", "RecordedMotion"]
+
+
+class RecordFormatError(ValueError):
+    """A record file that cannot be read; the message names the line."""
+
+
+@dataclass(frozen=True)
+class Accelerogram:
+    """
+    A uniformly sampled acceleration record.
+
+    Attributes
+    ----------
+    dt : float
+        Sample interval [s].
+    acceleration : (n,) ndarray
+        Ground acceleration [m/s^2].
+    source : str
+        Where it came from (file name).
+    """
+
+    dt: float
+    acceleration: NDArray[np.float64]
+    source: str = ""
+
+
+_NPTS = re.compile(r"NPTS\s*=\s*(\d+)", re.IGNORECASE)
+_DT = re.compile(r"DT\s*=\s*([0-9.eE+-]+)", re.IGNORECASE)
+
+
+def read_at2(path: str | os.PathLike) -> Accelerogram:
+    """
+    Read a PEER NGA ``.AT2`` file: 4 header lines, NPTS and DT on the 4th, then g values.
+
+    The 4th line may read ``NPTS=  5000, DT=   .0100 SEC`` or ``5000  0.0100``.
+
+    Raises
+    ------
+    RecordFormatError
+        For a missing or malformed header, a non-numeric value, a non-finite value or a
+        number of values different from NPTS (the message gives the line).
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError as exc:
+        raise RecordFormatError(f"cannot read {path}: {exc.strerror}") from None
+    if len(lines) < 4:
+        raise RecordFormatError(f"{path}: an AT2 file has 4 header lines, found {len(lines)}")
+    head = lines[3]
+    m_n, m_dt = _NPTS.search(head), _DT.search(head)
+    try:
+        if m_n and m_dt:
+            npts, dt = int(m_n.group(1)), float(m_dt.group(1))
+        else:
+            fields = head.replace(",", " ").split()
+            npts, dt = int(fields[0]), float(fields[1])
+    except (ValueError, IndexError):
+        raise RecordFormatError(f"{path}:4: expected 'NPTS= <n>, DT= <s>' on the 4th line, "
+                                f"got {head.strip()!r}") from None
+    if npts < 2 or not (math.isfinite(dt) and dt > 0):
+        raise RecordFormatError(f"{path}:4: NPTS must be >= 2 and DT > 0 s, got "
+                                f"NPTS={npts}, DT={dt}")
+    values: list[float] = []
+    for number, line in enumerate(lines[4:], start=5):
+        for cell in line.replace(",", " ").split():
+            try:
+                v = float(cell)
+            except ValueError:
+                raise RecordFormatError(f"{path}:{number}: {cell!r} is not a number") from None
+            if not math.isfinite(v):
+                raise RecordFormatError(f"{path}:{number}: value {cell} is not finite")
+            values.append(v)
+    if len(values) != npts:
+        raise RecordFormatError(f"{path}: header says NPTS={npts} but {len(values)} values "
+                                f"follow")
+    return Accelerogram(dt, np.asarray(values) * STANDARD_GRAVITY, str(path))
+
+
+def read_csv_record(path: str | os.PathLike) -> Accelerogram:
+    """
+    Read a two-column CSV record: time [s], acceleration [m/s^2]; an optional header.
+
+    Raises
+    ------
+    RecordFormatError
+        For a line without two numbers, a non-finite value, or a time that does not
+        increase uniformly.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RecordFormatError(f"cannot read {path}: {exc.strerror}") from None
+    t, a = [], []
+    for number, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or not "".join(row).strip():
+            continue
+        if len(row) != 2:
+            raise RecordFormatError(f"{path}:{number}: expected 2 columns (time [s], "
+                                    f"acceleration [m/s^2]), found {len(row)}")
+        try:
+            tv, av = float(row[0]), float(row[1])
+        except ValueError:
+            if number == 1 and not t:
+                continue  # a header line
+            raise RecordFormatError(f"{path}:{number}: {','.join(row)!r} is not two "
+                                    f"numbers") from None
+        if not (math.isfinite(tv) and math.isfinite(av)):
+            raise RecordFormatError(f"{path}:{number}: values must be finite")
+        if t and tv <= t[-1]:
+            raise RecordFormatError(f"{path}:{number}: time {tv:g} s does not increase")
+        t.append(tv)
+        a.append(av)
+    if len(t) < 2:
+        raise RecordFormatError(f"{path}: needs at least 2 samples, found {len(t)}")
+    steps = np.diff(t)
+    dt = float(steps[0])
+    bad = np.nonzero(np.abs(steps - dt) > 1e-6 * dt)[0]
+    if bad.size:
+        raise RecordFormatError(f"{path}: time step {steps[bad[0]]:.9g} s at sample "
+                                f"{bad[0] + 2} differs from {dt:.9g} s; must be uniform")
+    return Accelerogram(dt, np.asarray(a), str(path))
+
+
+def read_record(path: str | os.PathLike) -> Accelerogram:
+    """Read an ``.AT2`` or ``.csv`` record, chosen by the file extension."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".at2":
+        return read_at2(path)
+    if suffix == ".csv":
+        return read_csv_record(path)
+    raise RecordFormatError(f"{path}: unknown record format {suffix!r} (allowed: .AT2, .csv)")
+
+
+def integrate_record(record: Accelerogram, rate: float) -> NDArray[np.float64]:
+    """
+    Resample and integrate a record to baseline-corrected [U, U', U''].
+
+    Parameters
+    ----------
+    record : Accelerogram
+    rate : float
+        Output sample rate [Hz].
+
+    Returns
+    -------
+    (m, 3) ndarray
+        Displacement [m], velocity [m/s], acceleration [m/s^2] at t = k / rate, covering
+        the record; final velocity and displacement are zero.
+    """
+    duration = record.dt * (len(record.acceleration) - 1)
+    t = np.arange(int(math.floor(duration * rate + 1e-9)) + 1) / rate
+    a = np.interp(t, np.arange(len(record.acceleration)) * record.dt, record.acceleration)
+
+    def integrate(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        v = scipy.integrate.cumulative_trapezoid(x, t, initial=0.0)
+        return v, scipy.integrate.cumulative_trapezoid(v, t, initial=0.0)
+
+    v, d = integrate(a)
+    # Baseline c0 + c1 t with zero final velocity and displacement after removal.
+    v0, d0 = integrate(np.ones_like(t))
+    v1, d1 = integrate(t)
+    c0, c1 = np.linalg.solve([[v0[-1], v1[-1]], [d0[-1], d1[-1]]], [v[-1], d[-1]])
+    return np.column_stack([d - c0 * d0 - c1 * d1, v - c0 * v0 - c1 * v1, a - c0 - c1 * t])
+
+
+class RecordedMotion:
+    """
+    Stream of a recorded motion [U, U', U''] at a fixed rate, zero after the record ends.
+
+    Parameters
+    ----------
+    record : Accelerogram
+    rate : float
+        Sample rate [Hz].
+    start : float
+        Time of the record's first sample in the stream [s].
+    scale : float
+        Factor on the record [-].
+    """
+
+    def __init__(self, record: Accelerogram, rate: float, start: float = 0.0,
+                 scale: float = 1.0) -> None:
+        motion = scale * integrate_record(record, rate)
+        lead = int(round(start * rate))
+        self._samples = np.vstack([np.zeros((lead, 3)), motion])
+        self._k = 0
+
+    def next_block(self, n: int) -> NDArray[np.float64]:
+        """Return the next n samples of [U, U', U''], shape (n, 3)."""
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"block size must be >= 0, got {n}")
+        out = np.zeros((n, 3))
+        chunk = self._samples[self._k:self._k + n]
+        out[:len(chunk)] = chunk
+        self._k += n
+        return out

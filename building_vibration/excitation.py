@@ -1,0 +1,240 @@
+"""
+The excitation of the model: wind and ground motion as one stream of input vectors.
+
+:func:`build_scenario` turns the validated ``excitation``, ``wind`` and
+``ground_motion`` sections (and the tower's geometry) into an :class:`Scenario`;
+:class:`Excitation` streams ``u = [Uz, Uz', Uy, Uy', W, M_W]`` (MODEL.md) block by
+block, and :func:`input_spectra` gives the exact one-sided cross-spectral matrix of u
+that the response spectra need.  Ground components and the wind are independent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from building_vibration.accelerogram import RecordedMotion, read_record
+from building_vibration.config import Config, ConfigError
+from building_vibration.ground import (SOIL_PRESETS, Envelope, FilterParameters,
+                                       GroundMotionFilter, KT_HIGHPASS_DAMPING,
+                                       KT_HIGHPASS_RATIO, output_psd,
+                                       unit_acceleration_variance)
+from building_vibration.parameters import PhysicalParameters
+from building_vibration.wind import WindLoad, WindParameters, force_spectra
+
+__all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """
+    Everything that defines the excitation.
+
+    Attributes
+    ----------
+    rate : float
+        Sample rate [Hz].
+    wind : WindParameters or None
+        None when the wind is off.
+    horizontal, vertical : FilterParameters or None
+        Stochastic ground-motion filters (None when the earthquake is off or a record
+        is used).
+    envelope : Envelope
+    record : str or None
+        Path of a recorded accelerogram used instead of the stochastic model.
+    record_component : str
+    record_scale : float
+    model : str
+        Ground-motion model name.
+    """
+
+    rate: float
+    wind: WindParameters | None
+    horizontal: FilterParameters | None
+    vertical: FilterParameters | None
+    envelope: Envelope
+    record: str | None = None
+    record_component: str = "horizontal"
+    record_scale: float = 1.0
+    model: str = "clough_penzien"
+
+    def as_dict(self) -> dict:
+        """Every resolved value (SI) for reports such as ``model --json``."""
+        out: dict = {"rate_hz": self.rate, "ground_motion_model": self.model,
+                     "envelope": dataclasses.asdict(self.envelope), "record": self.record,
+                     "record_component": self.record_component,
+                     "record_scale": self.record_scale}
+        out["wind"] = None if self.wind is None else {
+            **dataclasses.asdict(self.wind), "coherence": "davenport_exponential",
+            "z_m": self.wind.z.tolist(),
+            "mean_speed_at_z_m_per_s": self.wind.mean_profile(self.wind.z).tolist()}
+        for name in ("horizontal", "vertical"):
+            f = getattr(self, name)
+            out[f"ground_{name}"] = None if f is None else dataclasses.asdict(f)
+        return out
+
+
+def _filters(gm: dict) -> tuple[FilterParameters, FilterParameters]:
+    wg, zg, wf, zf = SOIL_PRESETS[gm["soil"]]
+    wg = gm["omega_g"] if gm["omega_g"] is not None else wg
+    zg = gm["zeta_g"] if gm["zeta_g"] is not None else zg
+    if gm["model"] == "kanai_tajimi":
+        for key in ("omega_f", "zeta_f"):
+            if gm[key] is not None:
+                raise ConfigError(f"ground_motion.{key} is given but ground_motion.model = "
+                                  f"'kanai_tajimi' fixes its high-pass at {KT_HIGHPASS_RATIO}"
+                                  f" omega_g; use model: clough_penzien to set it")
+        wf, zf = KT_HIGHPASS_RATIO * wg, KT_HIGHPASS_DAMPING
+    else:
+        wf = gm["omega_f"] if gm["omega_f"] is not None else wf
+        zf = gm["zeta_f"] if gm["zeta_f"] is not None else zf
+    if wf >= wg:
+        raise ConfigError(f"ground_motion.omega_f = {wf} rad/s must be below omega_g = {wg} "
+                          f"rad/s (the high-pass removes the lowest frequencies)")
+    shape = FilterParameters(wg, zg, wf, zf, 1.0)
+    if gm["s0"] is not None:
+        s0 = gm["s0"]
+    else:
+        sigma = gm["pga"] / gm["peak_factor"]
+        s0 = sigma ** 2 / unit_acceleration_variance(shape)
+    horizontal = dataclasses.replace(shape, s0=s0)
+    vertical = dataclasses.replace(shape, s0=s0 * gm["vertical_ratio"] ** 2)
+    return horizontal, vertical
+
+
+def _envelope(gm: dict) -> Envelope:
+    env = Envelope(kind=gm["envelope"], start=gm["start"], rise=gm["rise"],
+                   plateau_end=gm["plateau_end"], decay=gm["decay"], sh_b=gm["sh_b"],
+                   sh_c=gm["sh_c"])
+    if env.kind == "jennings_housner_tsai" and not env.rise < env.plateau_end:
+        raise ConfigError(f"ground_motion envelope times out of order: rise = {env.rise} s "
+                          f"must be before plateau_end = {env.plateau_end} s")
+    return env
+
+
+def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
+    """
+    Resolve the excitation sections of a validated configuration.
+
+    Raises
+    ------
+    ConfigError
+        For inconsistent choices (envelope times out of order, a high-pass above the
+        ground frequency, a record file that cannot be read).
+    """
+    exc, w, gm = config["excitation"], config["wind"], config["ground_motion"]
+    wind = None
+    if exc["wind"]:
+        wind = WindParameters(
+            mean_speed=w["mean_speed"], alpha=w["alpha"], spectrum=w["spectrum"],
+            surface_drag=w["surface_drag"], roughness_length=w["roughness_length"],
+            coherence_decay=w["coherence_decay"], heights=w["heights"],
+            air_density=w["air_density"], pressure_coefficient=w["pressure_coefficient"],
+            width=params.a, height=params.c, include_mean=w["include_mean"],
+            include_quadratic=w["include_quadratic"],
+            spectrum_kernel_duration=w["spectrum_kernel_duration"],
+            coherence_kernel_duration=w["coherence_kernel_duration"])
+        if wind.roughness_length >= wind.height:
+            raise ConfigError(f"wind.roughness_length = {wind.roughness_length} m must be "
+                              f"below the tower height {wind.height} m")
+    horizontal = vertical = None
+    envelope = _envelope(gm)
+    record = None
+    if exc["earthquake"]:
+        if gm["record"] is not None:
+            record = str(Path(gm["record"]).expanduser())
+            read_record(record)  # refuse a bad file now, not mid-stream
+        else:
+            horizontal, vertical = _filters(gm)
+    return Scenario(rate=exc["rate"], wind=wind, horizontal=horizontal, vertical=vertical,
+                    envelope=envelope, record=record, record_component=gm["record_component"],
+                    record_scale=gm["record_scale"], model=gm["model"])
+
+
+class Excitation:
+    """
+    Stream of input vectors u = [Uz, Uz', Uy, Uy', W, M_W] [m, m/s, m, m/s, N, N m].
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rng : numpy.random.Generator
+        The only source of randomness.  Each component draws from its own child
+        generator (spawned in a fixed order), so the output does not depend on the
+        block sizes requested.
+    rate : float, optional
+        Overrides the scenario's sample rate [Hz].
+    """
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator,
+                 rate: float | None = None) -> None:
+        self.scenario = scenario
+        self.rate = float(scenario.rate if rate is None else rate)
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise ValueError(f"sample rate must be a positive number of Hz, got {self.rate}")
+        wind_rng, h_rng, v_rng = rng.spawn(3)
+        self._wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
+                                                                 wind_rng)
+        self._ground: dict[str, object] = {}
+        if scenario.record is not None:
+            motion = RecordedMotion(read_record(scenario.record), self.rate,
+                                    start=scenario.envelope.start, scale=scenario.record_scale)
+            self._ground[scenario.record_component] = motion
+        else:
+            for name, f, r in (("horizontal", scenario.horizontal, h_rng),
+                               ("vertical", scenario.vertical, v_rng)):
+                if f is not None:
+                    self._ground[name] = GroundMotionFilter(f, scenario.envelope, self.rate, r)
+        self.last_ground_acceleration = np.zeros((0, 2))
+
+    def next_block(self, n: int) -> NDArray[np.float64]:
+        """
+        Return the next n input vectors, shape (n, 6).
+
+        The ground accelerations [Uz'', Uy''] of the same samples are kept in
+        :attr:`last_ground_acceleration` (n, 2) for virtual sensors and checks.
+        """
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"block size must be >= 0, got {n}")
+        u = np.zeros((n, 6))
+        acc = np.zeros((n, 2))
+        for name, col in (("vertical", 0), ("horizontal", 2)):
+            source = self._ground.get(name)
+            if source is not None:
+                motion = source.next_block(n)
+                u[:, col:col + 2] = motion[:, :2]
+                acc[:, col // 2] = motion[:, 2]
+        if self._wind is not None:
+            u[:, 4:] = self._wind.next_block(n)
+        self.last_ground_acceleration = acc
+        return u
+
+
+def input_spectra(scenario: Scenario, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
+    """
+    Exact one-sided cross-spectral matrix of u per Hz, shape (nf, 6, 6).
+
+    The stationary spectra: an envelope is ignored (the filter's stationary spectrum is
+    used) and a recorded motion, which has none, contributes zero.  With S_xy = E[X Y*] and U' = i Omega U:
+    G_{U U'} = -i Omega G_UU, G_{U' U} = i Omega G_UU, G_{U' U'} = Omega^2 G_UU.
+    """
+    n = np.asarray(frequency_hz, float)
+    omega = 2 * np.pi * n
+    g = np.zeros((len(n), 6, 6), dtype=complex)
+    for f, col in ((scenario.vertical, 0), (scenario.horizontal, 2)):
+        if f is None:
+            continue
+        gu = output_psd(f, n, 0)
+        g[:, col, col] = gu
+        g[:, col, col + 1] = -1j * omega * gu
+        g[:, col + 1, col] = 1j * omega * gu
+        g[:, col + 1, col + 1] = omega ** 2 * gu
+    if scenario.wind is not None:
+        g[:, 4:, 4:] = force_spectra(scenario.wind, n)
+    return g
