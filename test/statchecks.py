@@ -1,0 +1,56 @@
+"""
+Statistical checks for stochastic output (PHYSICS.md, "Validating stochastic output").
+
+Welch estimates with a Hann window and 50 % overlap over K segments have
+nu = 36 K^2 / (19 K - 1) equivalent degrees of freedom (Percival & Walden 1993), and
+nu G_hat / G ~ chi^2_nu per bin.  A check passes when the number of tested bins outside
+the (1 - alpha) band is within the binomial count expected at false-alarm probability
+``p_fail``, and every tested bin lies inside a far wider band (alpha_hard).
+"""
+
+import numpy as np
+import scipy.signal
+import scipy.stats
+
+
+def welch(x, fs, nperseg):
+    """Welch PSD (Hann, 50 % overlap) and its equivalent degrees of freedom."""
+    f, g = scipy.signal.welch(x, fs=fs, nperseg=nperseg, axis=0)
+    k = (len(x) - nperseg) // (nperseg // 2) + 1
+    return f, g, 36.0 * k ** 2 / (19.0 * k - 1.0)
+
+
+def bins_in_band(f, f_lo, f_hi, spacing=2):
+    """Indices of bins in [f_lo, f_hi], skipping DC and Nyquist, ``spacing`` apart."""
+    idx = np.nonzero((f >= f_lo) & (f <= f_hi))[0]
+    idx = idx[(idx > 0) & (idx < len(f) - 1)]
+    return idx[::spacing]
+
+
+def assert_psd_matches(f, estimate, target, nu, bins, *, alpha=0.01, alpha_hard=1e-7,
+                       p_fail=1e-4, label=""):
+    """Chi-square band per bin plus a binomial check of the fraction outside."""
+    assert len(bins) >= 20, f"{label}: too few bins tested ({len(bins)})"
+    ratio = estimate[bins] / target[bins]
+    lo, hi = scipy.stats.chi2.ppf([alpha / 2, 1 - alpha / 2], nu) / nu
+    outside = int(np.count_nonzero((ratio < lo) | (ratio > hi)))
+    allowed = int(scipy.stats.binom.ppf(1 - p_fail, len(bins), alpha))
+    assert outside <= allowed, (f"{label}: {outside} of {len(bins)} bins outside the "
+                                f"{100 * (1 - alpha):g} % band [{lo:.3f}, {hi:.3f}] "
+                                f"(allowed {allowed})")
+    hard_lo, hard_hi = scipy.stats.chi2.ppf([alpha_hard / 2, 1 - alpha_hard / 2], nu) / nu
+    for k, r in zip(bins, ratio):
+        assert hard_lo <= r <= hard_hi, (f"{label}: bin {f[k]:.4g} Hz ratio {r:.3f} outside "
+                                         f"[{hard_lo:.3f}, {hard_hi:.3f}]")
+    # The mean of ln(G_hat / G) is psi(nu/2) - ln(nu/2), its variance psi'(nu/2) / n.
+    from scipy.special import polygamma, psi
+    logs = np.log(ratio)
+    mean, sd = psi(nu / 2) - np.log(nu / 2), np.sqrt(polygamma(1, nu / 2) / len(bins))
+    # Bins two apart still overlap slightly with a Hann window: allow 5 sd.
+    assert abs(logs.mean() - mean) < 5 * sd, (f"{label}: mean log ratio {logs.mean():.4f}, "
+                                              f"expected {mean:.4f} +/- {5 * sd:.4f}")
+
+
+def mean_square_sd(frequency_hz, psd, duration):
+    """Standard deviation of a mean-square estimate over ``duration`` s: sqrt(int G^2 / T)."""
+    return np.sqrt(np.trapezoid(np.asarray(psd) ** 2, frequency_hz, axis=0) / duration)

@@ -1,0 +1,51 @@
+"""
+Analytic response (spectra) against the time domain (excite -> simulate).
+
+The tolerance on a mean square estimated from a Gaussian record of length T is
+sd = sqrt(int G^2 dn / T) (PHYSICS.md); the test allows 4.5 sd (a false-failure
+probability below 1e-5 per DOF) plus a stated allowance for discretisation: the
+first-order hold of the sampled inputs and the FIR truncation of the wind field.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from building_vibration.cli import main
+from statchecks import mean_square_sd
+
+CASES = {
+    # name: (overrides, rate [Hz], duration [s], discretisation allowance [relative])
+    "wind": ([], 20.0, 4 * 3600.0, 0.01),
+    "earthquake": (["excitation.wind=false", "excitation.earthquake=true"], 50.0, 3600.0,
+                   0.01),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_rms_from_spectra_matches_simulation(tmp_path, capsys, case):
+    overrides, rate, duration, allowance = CASES[case]
+    sets = [a for o in overrides for a in ("--set", o)]
+    assert main(["spectra", "--json", "--f-max", str(rate / 2), *sets]) == 0
+    report = json.loads(capsys.readouterr().out)
+    exc, out = tmp_path / "exc.csv", tmp_path / "out.csv"
+    assert main(["excite", "--duration", str(duration), "--rate", str(rate), "--seed", "12",
+                 "--output", str(exc), *sets]) == 0
+    assert main(["simulate", "--input", str(exc), "--output", str(out), *sets]) == 0
+    sim = np.loadtxt(out, delimiter=",", skiprows=1)
+    f = np.array(report["frequency_hz"])
+    checked = 0
+    for i, dof in enumerate(("z1", "y1", "phi1", "z2", "y2", "phi2"), start=1):
+        expected = report["rms_exact"][dof] ** 2
+        if expected == 0.0:
+            # e.g. wind does not move z: only rounding of the modal block integrator
+            assert np.abs(sim[:, i]).max() < 1e-12 * np.abs(sim[:, 1:7]).max(), dof
+            continue
+        sd = mean_square_sd(f, report["responses_exact"][dof], duration)
+        got = np.mean(sim[:, i] ** 2)
+        bound = 4.5 * sd + allowance * expected
+        assert abs(got - expected) < bound, (f"{case} {dof}: mean square {got:.4e}, analytic "
+                                             f"{expected:.4e} +/- {bound:.2e}")
+        checked += 1
+    assert checked == (4 if case == "wind" else 6)

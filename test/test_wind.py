@@ -1,0 +1,200 @@
+"""Wind field and wind load: spectra, coherence, streaming, and bad input."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.signal
+import scipy.stats
+
+from building_vibration.config import ConfigError, load_config
+from building_vibration.excitation import build_scenario
+from building_vibration.parameters import resolve
+from building_vibration.wind import (WindField, WindLoad, WindParameters, admittances,
+                                     coherence, cross_spectral_matrix, force_spectra,
+                                     turbulence_psd)
+from statchecks import assert_psd_matches, bins_in_band, welch
+
+FS = 10.0  # Hz: the turbulence and the loads are tested at a low rate to keep runs short
+
+
+@pytest.fixture(scope="module")
+def wind():
+    return WindParameters(mean_speed=30.0, alpha=0.16, spectrum="davenport",
+                          surface_drag=0.005, roughness_length=0.05, coherence_decay=10.0,
+                          heights=20, air_density=1.25, pressure_coefficient=1.3,
+                          width=40.0, height=150.0)
+
+
+@pytest.fixture(scope="module")
+def wind_record(wind):
+    """7.3 h of field and loads at 10 Hz."""
+    load = WindLoad(wind, FS, np.random.default_rng(7))
+    field = load.field.next_block(2 ** 18)
+    return field, load.loads(field)
+
+
+def test_davenport_variance_is_six_kappa_u10_squared(wind):
+    n = np.concatenate([[0.0], np.logspace(-6, 4, 200001)])
+    g = turbulence_psd(wind, [10.0], n)[:, 0]
+    u10 = float(wind.mean_profile(10.0))
+    assert scipy.integrate.trapezoid(g, n) == pytest.approx(6 * 0.005 * u10 ** 2, rel=2e-3)
+
+
+def test_kaimal_variance_is_4_77_ustar_squared(wind):
+    kaimal = dataclasses.replace(wind, spectrum="kaimal")
+    n = np.concatenate([[0.0], np.logspace(-7, 5, 400001)])
+    g = turbulence_psd(kaimal, [20.0, 150.0], n)
+    ustar = 0.4 * 30.0 / np.log(150.0 / 0.05)
+    np.testing.assert_allclose(scipy.integrate.trapezoid(g, n, axis=0),
+                               105 / 22 * ustar ** 2, rtol=5e-3)
+    assert g[1, 1] > g[1, 0]  # height-dependent: the top has the longer time scale z / U
+
+
+def test_coherence_and_force_spectra_by_admittance(wind):
+    n = np.array([0.0, 0.05, 0.3, 1.0])
+    coh = coherence(wind, wind.z, n)
+    np.testing.assert_allclose(coh[0], 1.0)
+    np.testing.assert_allclose(np.einsum("kii->ki", coh), 1.0)
+    u = wind.mean_profile(wind.z)
+    expected = np.exp(-10 * 0.3 * 7.5 / ((u[0] + u[1]) / 2))
+    assert coh[2, 0, 1] == pytest.approx(expected)
+    # Height-independent spectrum: G_WW = (C_p rho a U(H) c)^2 G_U X11 (paper eq. 53-55).
+    scale = (1.3 * 1.25 * 40.0 * 30.0 * 150.0) ** 2 * turbulence_psd(wind, [150.0], n)[:, 0]
+    x = admittances(wind, n)
+    g = force_spectra(wind, n)
+    np.testing.assert_allclose(g[:, 0, 0], scale * x[:, 0, 0], rtol=1e-12)
+    np.testing.assert_allclose(g[:, 0, 1], scale * 150.0 * x[:, 0, 1], rtol=1e-12)
+    np.testing.assert_allclose(g[:, 1, 1], scale * 150.0 ** 2 * x[:, 1, 1], rtol=1e-12)
+    assert np.all(np.diff(x[:, 0, 0]) < 0)  # the admittance falls with frequency
+
+
+def test_field_psd_matches_target_at_two_heights(wind, wind_record):
+    field, _ = wind_record
+    f, g, nu = welch(field[:, [0, 19]], FS, 2048)
+    target = turbulence_psd(wind, wind.z[[0, 19]], f)
+    bins = bins_in_band(f, 0.05, 4.5)
+    for j, name in enumerate(("z = 3.75 m", "z = 146.25 m")):
+        assert_psd_matches(f, g[:, j], target[:, j], nu, bins, label=f"U' at {name}")
+
+
+def test_loads_psd_matches_exact_targets(wind, wind_record):
+    _, loads = wind_record
+    f, g, nu = welch(loads, FS, 2048)
+    target = force_spectra(wind, f)
+    bins = bins_in_band(f, 0.05, 4.5)
+    assert_psd_matches(f, g[:, 0], target[:, 0, 0], nu, bins, label="G_WW")
+    assert_psd_matches(f, g[:, 1], target[:, 1, 1], nu, bins, label="G_MM")
+
+
+@pytest.mark.parametrize("pair", [(0, 1), (3, 9), (10, 19)], ids=str)
+def test_cross_spectra_match_target(wind, wind_record, pair):
+    """Re of the Welch cross-spectrum: z = (C_hat - C) / sqrt((G_ii G_jj + C^2) / nu)."""
+    field, loads = wind_record
+    i, j = pair
+    f, c = scipy.signal.csd(field[:, i], field[:, j], fs=FS, nperseg=2048)
+    _, _, nu = welch(field[:, :1], FS, 2048)
+    target = cross_spectral_matrix(wind, f)
+    bins = bins_in_band(f, 0.05, 4.5)
+    sd = np.sqrt((target[bins, i, i] * target[bins, j, j] + target[bins, i, j] ** 2) / nu)
+    z = (c.real[bins] - target[bins, i, j]) / sd
+    outside = np.count_nonzero(np.abs(z) > 2.576)
+    assert outside <= scipy.stats.binom.ppf(1 - 1e-4, len(bins), 0.01)
+    assert np.all(np.abs(z) < 5.3), f"worst bin z = {np.abs(z).max():.2f}"
+    assert abs(z.mean()) < 5 / np.sqrt(len(bins) / 2)  # no bias (bins partly correlated)
+
+
+def test_w_m_cross_spectrum_matches(wind, wind_record):
+    _, loads = wind_record
+    f, c = scipy.signal.csd(loads[:, 0], loads[:, 1], fs=FS, nperseg=2048)
+    _, _, nu = welch(loads[:, :1], FS, 2048)
+    t = force_spectra(wind, f)
+    bins = bins_in_band(f, 0.05, 4.5)
+    sd = np.sqrt((t[bins, 0, 0] * t[bins, 1, 1] + t[bins, 0, 1] ** 2) / nu)
+    z = (c.real[bins] - t[bins, 0, 1]) / sd
+    assert np.count_nonzero(np.abs(z) > 2.576) <= scipy.stats.binom.ppf(1 - 1e-4, len(bins),
+                                                                          0.01)
+    assert np.all(np.abs(z) < 5.3)
+
+
+def test_same_seed_same_samples_whatever_the_block_sizes(wind):
+    one = WindField(wind, FS, np.random.default_rng(3)).next_block(10000)
+    field = WindField(wind, FS, np.random.default_rng(3))
+    many = np.concatenate([field.next_block(100) for _ in range(100)])
+    np.testing.assert_array_equal(one, many)
+    mixed = WindField(wind, FS, np.random.default_rng(3))
+    sizes = [1, 7, 4095, 0, 3, 5894]
+    np.testing.assert_array_equal(one, np.concatenate([mixed.next_block(s) for s in sizes]))
+    other = WindField(wind, FS, np.random.default_rng(4)).next_block(10000)
+    assert np.abs(other - one).max() > 0.1
+
+
+def test_no_seam_at_block_joins(wind):
+    """Increments across internal block joins have the statistics of all increments."""
+    short = dataclasses.replace(wind, spectrum_kernel_duration=50.0,
+                                coherence_kernel_duration=20.0)
+    field = WindField(short, FS, np.random.default_rng(11))
+    k1, k2 = field.kernel_lengths
+    x = field.next_block(400 * k2)[:, 10]
+    inc = np.diff(x)
+    for k in (k1, k2):
+        joins = np.arange(k, len(x) - 1, k) - 1  # increment from sample k-1 to k
+        ratio = np.var(inc[joins]) / np.var(inc)
+        dof = len(joins)
+        lo, hi = scipy.stats.chi2.ppf([5e-5, 1 - 5e-5], dof) / dof
+        assert lo < ratio < hi, f"block {k}: increment variance ratio {ratio:.3f}"
+        level = np.var(x[joins + 1]) / np.var(x)
+        assert 0.7 < level < 1.4  # no variance dip at the joins
+
+
+def test_no_repetition_within_an_hour(config, params):
+    scenario = build_scenario(config, params)
+    field = WindField(scenario.wind, 20.0, np.random.default_rng(5))
+    x = field.next_block(20 * 3600)[:, -1]
+    x = (x - x.mean()) / x.std()
+    n = len(x)
+    spec = np.fft.rfft(x, 2 * n)
+    acf = np.fft.irfft(spec * np.conj(spec))[:n] / (n - np.arange(n))
+    lags = np.arange(n) / 20.0
+    far = (lags > 900.0) & (lags < 2700.0)  # beyond every kernel; a period would show here
+    # Under no repetition the sample ACF at long lags has sd ~ sqrt(sum rho^2 / n_eff).
+    assert np.abs(acf[far]).max() < 0.5
+    assert np.abs(acf[far]).mean() < 0.15
+
+
+@pytest.mark.parametrize("override, message", [
+    ("wind.mean_speed=-5", "wind.mean_speed = -5: must be > 0 m/s"),
+    ("wind.coherence_decay=0", "wind.coherence_decay = 0: must be > 0"),
+    ("wind.coherence_decay=-3", "wind.coherence_decay = -3: must be > 0"),
+    ("wind.heights=1", "wind.heights = 1: must be >= 2"),
+    ("wind.heights=2.5", "wind.heights = 2.5: must be an integer"),
+    ("wind.spectrum=von_karman", "wind.spectrum = 'von_karman': one of davenport, kaimal"),
+    ("wind.include_mean=yes please", "wind.include_mean = 'yes please': must be true or false"),
+])
+def test_bad_wind_input_is_refused(override, message):
+    with pytest.raises(ConfigError) as info:
+        resolve_and_build([override, "excitation.wind=true"])
+    assert message in str(info.value)
+
+
+def resolve_and_build(overrides):
+    cfg = load_config(overrides=overrides)
+    return build_scenario(cfg, resolve(cfg))
+
+
+def test_mean_and_quadratic_terms(wind):
+    base = WindLoad(wind, FS, np.random.default_rng(1))
+    full = WindLoad(dataclasses.replace(wind, include_mean=True, include_quadratic=True),
+                    FS, np.random.default_rng(1))
+    field = base.field.next_block(1000)
+    lin = base.loads(field)
+    both = full.loads(field)
+    z, dz, u = wind.z, wind.strip, wind.mean_profile(wind.z)
+    q = 1.3 * 1.25 / 2 * 40.0 * dz
+    mean_w = np.sum(q * u ** 2)
+    quad_w = (field ** 2) @ (q * np.ones_like(z))
+    np.testing.assert_allclose(both[:, 0], lin[:, 0] + mean_w + quad_w, rtol=1e-12)
+    quad_m = (field ** 2) @ (q * (z - 75.0))
+    np.testing.assert_allclose(both[:, 1], lin[:, 1] + np.sum(q * u ** 2 * (z - 75.0)) + quad_m,
+                               rtol=1e-9, atol=1e-6 * np.abs(both[:, 1]).max())
