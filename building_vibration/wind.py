@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
@@ -212,7 +213,7 @@ def _causal_kernel(response: NDArray[np.float64], length: int) -> NDArray[np.flo
     ``response`` holds the response on the rfft grid of ``length`` points along axis 0.
     The zero-phase kernel is centred (a delay of length/2 samples) and tapered.
     """
-    h = np.fft.irfft(response, n=length, axis=0)
+    h = scipy.fft.irfft(response, n=length, axis=0, workers=-1)
     h = np.roll(h, length // 2, axis=0)
     return h * _taper(length).reshape((-1,) + (1,) * (h.ndim - 1))
 
@@ -221,19 +222,32 @@ class _OverlapSave:
     """
     Stream y = h * x for a causal kernel of at most ``block`` + 1 taps.
 
-    ``apply`` multiplies the rfft (size 2 * block) of the input by the kernel's rfft.
+    ``apply(X, columns)`` multiplies the rfft (size 2 * block) of the input columns by
+    the kernel's rfft.  With ``per_column`` the columns are transformed one at a time,
+    which bounds the temporaries of a long diagonal kernel to one column.
     """
 
-    def __init__(self, block: int, apply, history: NDArray[np.float64]) -> None:
+    def __init__(self, block: int, apply, history: NDArray[np.float64],
+                 per_column: bool = False) -> None:
         self.block = block
         self._apply = apply
         self._history = history
+        self._per_column = per_column
 
     def process(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         seg = np.concatenate([self._history, x], axis=0)
-        y = np.fft.irfft(self._apply(np.fft.rfft(seg, axis=0)), n=2 * self.block, axis=0)
         self._history = x
-        return y[self.block:]
+        n = 2 * self.block
+        if not self._per_column:
+            spec = scipy.fft.rfft(seg, axis=0, workers=-1)
+            return scipy.fft.irfft(self._apply(spec, slice(None)), n=n, axis=0,
+                                   workers=-1)[self.block:]
+        out = np.empty_like(x)
+        for j in range(seg.shape[1]):
+            spec = scipy.fft.rfft(seg[:, j], workers=-1)
+            out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
+                                        n=n, workers=-1)[self.block:]
+        return out
 
 
 class WindField:
@@ -278,18 +292,19 @@ class WindField:
         coh = coherence(p, p.z, f[:n_low])
         lam, vec = np.linalg.eigh(coh)
         # Coh is positive semi-definite; rounding can leave eigenvalues of -1e-16.
-        root = np.einsum("kij,kj,klj->kil", vec, np.sqrt(np.clip(lam, 0.0, None)), vec)
-        delta = np.zeros((len(f), n_h, n_h))
-        delta[:n_low] = root - np.eye(n_h)
-        kernel = _causal_kernel(delta, k1)  # (k1, N, N)
-        spec = np.fft.rfft(kernel, n=2 * k1, axis=0)
+        delta = np.einsum("kij,kj,klj->kil", vec, np.sqrt(np.clip(lam, 0.0, None)), vec)
+        delta -= np.eye(n_h)
         # Keep the bins where L - I is not negligible (a margin beyond f_cut for taper
-        # leakage); above them the stage is a pure delay.
-        keep = int(min(2 * n_low + 64, spec.shape[0]))
-        low = spec[:keep]
+        # leakage); above them the stage is a pure delay.  Built one row at a time so
+        # that only (bins kept x N x N) is ever held.
+        keep = int(min(2 * n_low + 64, k1 + 1))
+        low = np.empty((keep, n_h, n_h), dtype=complex)
+        for i in range(n_h):
+            kernel = _causal_kernel(delta[:, i, :], k1)  # zero-padded above n_low
+            low[:, i, :] = scipy.fft.rfft(kernel, n=2 * k1, axis=0, workers=-1)[:keep]
         delay = np.exp(-2j * np.pi * np.arange(k1 + 1) * (k1 // 2) / (2 * k1))[:, None]
 
-        def apply(x: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
             y = x * delay
             y[:keep] += np.einsum("kij,kj->ki", low, x[:keep])
             return y
@@ -302,9 +317,13 @@ class WindField:
         z = p.z[:1] if p.spectrum == "davenport" else p.z  # Davenport: one shared kernel
         # Unit-variance white noise at rate fs has one-sided PSD 2 / fs.
         amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
-        spec = np.fft.rfft(_causal_kernel(amplitude, k2), n=2 * k2, axis=0)
-        history = self._coherence_block(k2)
-        return _OverlapSave(k2, lambda x: x * spec, history)
+        spec = scipy.fft.rfft(_causal_kernel(amplitude, k2), n=2 * k2, axis=0, workers=-1)
+        shared = spec.shape[1] == 1
+
+        def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
+            return x * (spec if shared else spec[:, columns])
+
+        return _OverlapSave(k2, apply, self._coherence_block(k2), per_column=True)
 
     # -- streaming --------------------------------------------------------------------
     def _coherence_block(self, n: int) -> NDArray[np.float64]:
