@@ -33,6 +33,9 @@ setup(
     entry_points={
         "console_scripts": [
             "building-vibration = building_vibration.cli:main",
+            "excitation = building_vibration.nodes.excitation_node:main",
+            "simulator = building_vibration.nodes.simulator_node:main",
+            "monitor = building_vibration.nodes.monitor_node:main",
         ],
     },
 )

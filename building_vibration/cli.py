@@ -99,6 +99,29 @@ def build_parser() -> argparse.ArgumentParser:
     spec.add_argument("--json", action="store_true", help="print one JSON object")
     spec.add_argument("--f-max", type=float, default=None, metavar="HZ",
                       help="highest frequency [Hz] (default: min(rate/2, 50))")
+    run = sub.add_parser("run", help="run the three ROS 2 nodes and summarise (the demo)",
+                         description="Start the excitation, simulator and monitor node "
+                         "executables as separate processes (DDS on loopback unless "
+                         "ROS_AUTOMATIC_DISCOVERY_RANGE is set; the environment's "
+                         "ROS_DOMAIN_ID), stream for --duration simulated seconds, stop "
+                         "them with SIGINT and print samples streamed and simulated, dropped "
+                         "samples, the RMS of each DOF against its analytic value and the "
+                         "identified frequencies against the eigenfrequencies.")
+    run.add_argument("--config", metavar="FILE", help="building YAML (default: the "
+                     "reference building)")
+    run.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
+                     dest="overrides", help="override a building YAML value; repeatable")
+    run.add_argument("--duration", type=float, default=60.0, metavar="S",
+                     help="simulated seconds to stream (default 60)")
+    run.add_argument("--real-time-factor", type=float, default=1.0, metavar="X",
+                     help="simulated seconds per wall second (default 1; e.g. 10 runs "
+                     "faster than real time with /clock and use_sim_time)")
+    run.add_argument("--rate", type=float, metavar="HZ", help="sample rate [Hz] (default "
+                     "200)")
+    run.add_argument("--seed", type=int, default=0, help="random seed")
+    run.add_argument("--earthquake", action="store_true", help="add the stationary "
+                     "earthquake ground motion to the wind")
+    run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
     return parser
 
 
@@ -223,8 +246,32 @@ def _cmd_spectra(args: argparse.Namespace) -> None:
                   f"{report['rms_modal'][d]:14.6e}")
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from building_vibration.runner import RunOptions, format_summary, run_pipeline
+    if not (np.isfinite(args.duration) and args.duration > 0):
+        raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
+    if not (np.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
+        raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
+    if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
+        raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
+    _load(args)  # refuse a bad configuration before starting any process
+    opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
+                      rate=args.rate, seed=args.seed, config=args.config,
+                      overrides=args.overrides, earthquake=True if args.earthquake else None,
+                      log_dir=args.log_dir)
+    codes, summaries = run_pipeline(opts)
+    print(format_summary(summaries))
+    failed = {n: c for n, c in codes.items() if c != 0}
+    if failed or any(s is None for s in summaries.values()):
+        print(f"building-vibration: error: node exit statuses {codes}; see the logs"
+              + (f" in {args.log_dir}" if args.log_dir else " (use --log-dir to keep them)"),
+              file=sys.stderr)
+        return 1
+    return 0
+
+
 COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
-            "spectra": _cmd_spectra}
+            "spectra": _cmd_spectra, "run": _cmd_run}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -239,14 +286,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
     except (ConfigError, RecordError, RecordFormatError, CliError) as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    return 0
+    return code or 0
 
 
 if __name__ == "__main__":  # pragma: no cover

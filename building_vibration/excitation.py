@@ -169,28 +169,105 @@ class Excitation:
         block sizes requested.
     rate : float, optional
         Overrides the scenario's sample rate [Hz].
+    earthquake_active : bool
+        Whether the ground motion starts active (see :meth:`set_earthquake`).
     """
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator,
-                 rate: float | None = None) -> None:
+                 rate: float | None = None, earthquake_active: bool = True) -> None:
         self.scenario = scenario
         self.rate = float(scenario.rate if rate is None else rate)
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise ValueError(f"sample rate must be a positive number of Hz, got {self.rate}")
-        wind_rng, h_rng, v_rng = rng.spawn(3)
-        self._wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
-                                                                 wind_rng)
+        wind_rng, h_rng, v_rng, self._spare_rng = rng.spawn(4)
+        self.wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
+                                                                wind_rng)
         self._ground: dict[str, object] = {}
+        self._record = None
         if scenario.record is not None:
-            motion = RecordedMotion(read_record(scenario.record), self.rate,
-                                    start=scenario.envelope.start, scale=scenario.record_scale)
-            self._ground[scenario.record_component] = motion
+            self._record = read_record(scenario.record)
+            self._ground[scenario.record_component] = self._recorded()
         else:
             for name, f, r in (("horizontal", scenario.horizontal, h_rng),
                                ("vertical", scenario.vertical, v_rng)):
                 if f is not None:
                     self._ground[name] = GroundMotionFilter(f, scenario.envelope, self.rate, r)
+        self._fade: tuple[WindLoad, int, int] | None = None  # (new load, done, total)
+        if not earthquake_active:
+            self.set_earthquake(False)
+            for source in self._ground.values():
+                if isinstance(source, GroundMotionFilter):
+                    source.silence(at_rest=True)
         self.last_ground_acceleration = np.zeros((0, 2))
+
+    def _recorded(self) -> RecordedMotion:
+        return RecordedMotion(self._record, self.rate, start=self.scenario.envelope.start,
+                              scale=self.scenario.record_scale)
+
+    @property
+    def has_ground_motion(self) -> bool:
+        """Whether the scenario defines a ground motion (stochastic or recorded)."""
+        return bool(self._ground)
+
+    def set_earthquake(self, active: bool) -> None:
+        """
+        Switch the ground motion on or off from the next sample.
+
+        On: a stochastic motion's envelope starts now (a stationary one builds up from
+        the current state); a record starts again from its beginning (after its
+        configured start delay).  Off: a stochastic motion stops being fed and decays
+        to rest by itself; a record stops at once.
+        """
+        for name, source in list(self._ground.items()):
+            if isinstance(source, GroundMotionFilter):
+                source.trigger() if active else source.silence()
+            else:
+                self._ground[name] = self._recorded() if active else None
+
+    def ground_block(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """
+        The next n ground samples: ([Uz, Uz', Uy, Uy'] (n, 4), [Uz'', Uy''] (n, 2)).
+        """
+        u = np.zeros((n, 4))
+        acc = np.zeros((n, 2))
+        for name, col in (("vertical", 0), ("horizontal", 2)):
+            source = self._ground.get(name)
+            if source is not None:
+                motion = source.next_block(n)
+                u[:, col:col + 2] = motion[:, :2]
+                acc[:, col // 2] = motion[:, 2]
+        return u, acc
+
+    def wind_block(self, n: int) -> NDArray[np.float64]:
+        """The next n samples of [W, M_W] (n, 2); zeros when the wind is off."""
+        if self.wind is None:
+            return np.zeros((n, 2))
+        out = self.wind.next_block(n)
+        if self._fade is not None:
+            new, done, total = self._fade
+            # Power-preserving cross-fade of two independent fields: cos^2 + sin^2 = 1.
+            theta = 0.5 * np.pi * np.clip((done + np.arange(n) + 1) / total, 0.0, 1.0)
+            out = np.cos(theta)[:, None] * out + np.sin(theta)[:, None] * new.next_block(n)
+            done += n
+            if done >= total:
+                self.wind, self._fade = new, None
+            else:
+                self._fade = (new, done, total)
+        return out
+
+    def change_wind(self, params: WindParameters, fade_duration: float = 10.0) -> None:
+        """
+        Change the wind parameters live (e.g. the mean speed).
+
+        A new field with the new parameters is built and cross-faded in over
+        ``fade_duration`` seconds with weights cos and sin, which keeps the variance
+        of two independent fields (no dip).  Building it takes as long as a wind set-up.
+        """
+        new = WindLoad(params, self.rate, self._spare_rng.spawn(1)[0])
+        if self.wind is None:
+            self.wind = new
+            return
+        self._fade = (new, 0, max(1, int(round(fade_duration * self.rate))))
 
     def next_block(self, n: int) -> NDArray[np.float64]:
         """
@@ -203,18 +280,9 @@ class Excitation:
         if n < 0:
             raise ValueError(f"block size must be >= 0, got {n}")
         u = np.zeros((n, 6))
-        acc = np.zeros((n, 2))
-        for name, col in (("vertical", 0), ("horizontal", 2)):
-            source = self._ground.get(name)
-            if source is not None:
-                motion = source.next_block(n)
-                u[:, col:col + 2] = motion[:, :2]
-                acc[:, col // 2] = motion[:, 2]
-        if self._wind is not None:
-            u[:, 4:] = self._wind.next_block(n)
-        self.last_ground_acceleration = acc
+        u[:, :4], self.last_ground_acceleration = self.ground_block(n)
+        u[:, 4:] = self.wind_block(n)
         return u
-
 
 def input_spectra(scenario: Scenario, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
     """

@@ -221,7 +221,36 @@ class GroundMotionFilter:
         else:
             self._x = np.zeros(4)
         self._k = 0
+        self._origin = 0  # sample at which the envelope's time starts
+        self._gain = 1.0
         self.discrete_noise_covariance = qd
+
+    def trigger(self) -> None:
+        """
+        Start the shaking now: the envelope's time origin moves to the next sample.
+
+        The state is not reset, so the motion builds up from wherever it is (from rest
+        after :meth:`silence` and the decay); a stationary envelope simply switches the
+        noise on.
+        """
+        self._origin = self._k
+        self._gain = 1.0
+
+    def silence(self, *, at_rest: bool = False) -> None:
+        """
+        Stop feeding noise from the next sample; the motion decays to rest by itself.
+
+        With ``at_rest`` the state is also set to rest (for a motion that has not
+        started yet).
+        """
+        self._gain = 0.0
+        if at_rest:
+            self._x = np.zeros(4)
+
+    @property
+    def active(self) -> bool:
+        """Whether noise is being fed in."""
+        return self._gain > 0
 
     @property
     def transition(self) -> NDArray[np.float64]:
@@ -234,8 +263,8 @@ class GroundMotionFilter:
         if n < 0:
             raise ValueError(f"block size must be >= 0, got {n}")
         noise = self._rng.standard_normal((n, 4)) @ self._chol.T
-        t_mid = (self._k + np.arange(n) + 0.5) / self.rate
-        noise *= self.envelope(t_mid)[:, None]
+        t_mid = (self._k - self._origin + np.arange(n) + 0.5) / self.rate
+        noise *= self._gain * self.envelope(t_mid)[:, None]
         states = np.empty((n, 4))
         x = self._x
         phi = self._phi

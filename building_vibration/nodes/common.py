@@ -1,0 +1,197 @@
+"""
+What the three nodes share: environment defaults, parameters, QoS, diagnostics, main.
+
+QoS (documented in the README's topic table):
+
+- streams (excitation, state, IMUs, monitor outputs): RELIABLE, VOLATILE, KEEP_LAST
+  with a deep queue.  The simulator must integrate every excitation sample, so the
+  link is reliable; a reliable publisher also serves sensor-data (best-effort)
+  subscribers such as plotting tools.
+- static information (modal): RELIABLE, TRANSIENT_LOCAL, depth 1, for late joiners.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy loads
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
+                                ParameterDescriptor, SetParametersResult)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
+                       ReliabilityPolicy)
+
+from building_vibration.config import ConfigError, load_config  # noqa: E402
+from building_vibration.excitation import build_scenario  # noqa: E402
+from building_vibration.parameters import resolve  # noqa: E402
+
+__all__ = ["TolerantExecutor", "STREAM_QOS", "STATIC_QOS", "NodeStartError", "declare", "load_model_config",
+           "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
+           "ERROR", "SetParametersResult"]
+
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+class NodeStartError(Exception):
+    """A node cannot start; the message is logged as one line and the node exits 2."""
+
+
+def declare(node: Node, name: str, default, description: str, *, read_only: bool = False,
+            low: float | None = None, high: float | None = None):
+    """
+    Declare a parameter with a descriptor (description with units, range, read_only).
+
+    Returns the parameter's value.  Raises :class:`NodeStartError` for a value of the
+    wrong type or out of range, naming the parameter and what is allowed.
+    """
+    if node.has_parameter(name):  # declared already (e.g. a second configuration load)
+        return node.get_parameter(name).value
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if low is not None and isinstance(default, float):
+        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    elif low is not None and isinstance(default, int) and not isinstance(default, bool):
+        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                 step=1)]
+    allowed = (f" (allowed: {low} to {high})" if low is not None else "")
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except rclpy.exceptions.InvalidParameterTypeException as exc:
+        raise NodeStartError(f"parameter {name}: wrong type ({exc}); expected "
+                             f"{type(default).__name__}{allowed}") from None
+    except rclpy.exceptions.InvalidParameterValueException:
+        given = getattr(node, "_parameter_overrides", {}).get(name)
+        shown = "?" if given is None else given.value
+        raise NodeStartError(f"parameter {name} = {shown}: out of range{allowed}") from None
+
+
+def load_model_config(node: Node, extra_overrides: Sequence[str] = ()):
+    """
+    Declare ``building_config`` and ``overrides`` and load the building YAML.
+
+    Returns (config, physical parameters, scenario).  Raises :class:`NodeStartError`
+    with the configuration's own message for bad values.
+    """
+    path = declare(node, "building_config", "", "building YAML file (the same file as the "
+                   "CLI's --config); empty: the reference building shipped with the package",
+                   read_only=True)
+    overrides = declare(node, "overrides", [""], "section.key=value overrides of the building "
+                        "YAML, as the CLI's --set (e.g. ['building.c=200'])", read_only=True)
+    overrides = [o for o in overrides if o]
+    try:
+        config = load_config(path or None, [*overrides, *extra_overrides])
+        params = resolve(config)
+        return config, params, build_scenario(config, params)
+    except (ConfigError, ValueError) as exc:
+        raise NodeStartError(str(exc)) from None
+
+
+def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:
+    """One DiagnosticStatus named after the node, with its key-value pairs."""
+    status = DiagnosticStatus(level=level, name=f"building_vibration/{node.get_name()}",
+                              message=message, hardware_id="building_vibration")
+    values = {**values, "take_failures": TolerantExecutor.take_failures}
+    status.values = [KeyValue(key=k, value=(f"{v:.6g}" if isinstance(v, float) else str(v)))
+                     for k, v in values.items()]
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = node.get_clock().now().to_msg()
+    return array
+
+
+def write_summary(path: str, summary: dict) -> None:
+    """Write a node's end-of-run summary as JSON (for the runner); '' writes nothing."""
+    if path:
+        summary = {**summary, "take_failures": TolerantExecutor.take_failures}
+        tmp = Path(path + ".tmp")
+        tmp.write_text(json.dumps(summary, indent=1))
+        tmp.replace(path)
+
+
+class RateMeter:
+    """Counts events and measures the achieved rate over a sliding window of wall time."""
+
+    def __init__(self, window: float = 2.0) -> None:
+        self.window = window
+        self.count = 0
+        self._times: list[float] = []
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        self.count += 1
+        self._times.append(now)
+        cut = now - self.window
+        if self._times[0] < cut:
+            i = 0
+            while i < len(self._times) and self._times[i] < cut:
+                i += 1
+            del self._times[:i]
+
+    @property
+    def rate(self) -> float:
+        """Events per second over the window [Hz]."""
+        if len(self._times) < 2:
+            return 0.0
+        return (len(self._times) - 1) / (self._times[-1] - self._times[0])
+
+
+class TolerantExecutor(SingleThreadedExecutor):
+    """
+    A single-threaded executor that survives a failed message conversion.
+
+    rclpy 7.1.6 from the PyPI wheels was seen (here, at about 10^4 messages/s) to fail
+    now and then converting a received message to Python ("RuntimeError: Unable to
+    convert call argument '0' to Python object" from take_message), which ends spin()
+    and the node.  This executor drops that one message instead and counts it in
+    :attr:`take_failures` (reported on /diagnostics); the stream's own gap detection
+    then sees the missing sample.
+    """
+
+    take_failures = 0
+
+    def _take_subscription(self, sub):
+        try:
+            return super()._take_subscription(sub)
+        except RuntimeError:
+            TolerantExecutor.take_failures += 1
+            return None
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """
+    Initialise rclpy, build the node, spin until SIGINT, shut down cleanly.
+
+    Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        executor = TolerantExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except NodeStartError as exc:
+        rclpy.logging.get_logger("building_vibration").error(str(exc))
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            closer = getattr(node, "close", None)
+            if closer is not None:
+                closer()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

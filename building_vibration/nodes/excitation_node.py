@@ -1,0 +1,300 @@
+"""
+Excitation node: streams the wind and ground-motion input vector at a fixed rate.
+
+It is the pacer of the pipeline.  Every sample k is one ``excitation`` message stamped
+t_0 + k dt.  With ``real_time_factor`` 1 the stamps are wall-clock ROS time; with any
+other factor the node publishes rosgraph_msgs/Clock on /clock (sim time starting at 0)
+and the other nodes run with use_sim_time, as under Gazebo.
+
+The wind, the expensive part, is generated ahead by a producer thread (``prefetch``
+seconds); the ground motion is generated as it is streamed, so switching the
+earthquake on or off acts on the next sample, while a change of the mean wind speed
+is cross-faded in after the prefetch horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import queue
+import sys
+import threading
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from building_vibration.excitation import Excitation
+from building_vibration.nodes.common import (OK, STREAM_QOS, WARN, NodeStartError,
+                                             RateMeter, SetParametersResult, declare,
+                                             diagnostic_array, load_model_config, run_node,
+                                             write_summary)
+from building_vibration.records import RecordError, read_input_csv
+from building_vibration.structure import INPUT_NAMES
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+CHANNELS = list(INPUT_NAMES) + ["ddUz", "ddUy"]  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
+WIND_CHUNK = 0.5  # s of wind generated per producer step
+
+
+def to_time(ns: int) -> Time:
+    """builtin_interfaces/Time of an integer number of nanoseconds."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+class ExcitationNode(Node):
+    """Publishes ``excitation`` (sensor_msgs/JointState), /clock and /diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__("excitation")
+        # Hand the interpreter lock to the pacing thread promptly while the wind
+        # producer computes (the default switch interval is 5 ms, longer than a period).
+        sys.setswitchinterval(2e-4)
+        config, _, _ = load_model_config(self)
+        exc_cfg = config["excitation"]
+        self.rate = declare(self, "rate", float(exc_cfg["rate"]), "sample rate of the stream "
+                            "[Hz]", read_only=True, low=1.0, high=5000.0)
+        self.rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall-clock "
+                           "second; not 1: publish /clock, run the others with use_sim_time",
+                           read_only=True, low=0.01, high=1000.0)
+        seed = declare(self, "seed", 0, "seed of the random generator [-]", read_only=True,
+                       low=0, high=2 ** 62)
+        self.duration = declare(self, "duration", 0.0, "simulated time to stream [s]; 0: "
+                                "until stopped", read_only=True, low=0.0, high=1e9)
+        csv_path = declare(self, "input_csv", "", "replay this input CSV (columns "
+                           "t,Uz,dUz,Uy,dUy,W,Mw, SI) instead of the stochastic model",
+                           read_only=True)
+        wind_on = declare(self, "wind", bool(exc_cfg["wind"]), "stream the wind force and "
+                          "moment", read_only=True)
+        quake_on = declare(self, "earthquake", bool(exc_cfg["earthquake"]), "earthquake "
+                           "ground motion on (live: true starts the shaking now)")
+        self.wait_count = declare(self, "wait_for_subscribers", 1, "wait until this many "
+                                  "subscribers of excitation are matched before streaming",
+                                  read_only=True, low=0, high=100)
+        self.wait_timeout = declare(self, "wait_timeout", 30.0, "longest wait for "
+                                    "subscribers [s]", read_only=True, low=0.0, high=3600.0)
+        self.prefetch = declare(self, "prefetch", 10.0, "wind generated ahead [s] (must "
+                                "cover the wind field's block bursts)", read_only=True,
+                                low=1.0, high=600.0)
+        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
+                                    "the end (used by the runner)", read_only=True)
+        period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics [s]",
+                         read_only=True, low=0.05, high=60.0)
+
+        # The ground filters are always built, so the earthquake can be switched on live.
+        extra = [f"excitation.rate={self.rate}", f"excitation.wind={str(wind_on).lower()}",
+                 "excitation.earthquake=true"]
+        _, _, scenario = load_model_config(self, extra)
+        self.replay = None
+        if csv_path:
+            try:
+                t, u = read_input_csv(csv_path)
+            except RecordError as exc:
+                raise NodeStartError(f"parameter input_csv: {exc}") from None
+            dt = (t[-1] - t[0]) / (len(t) - 1)
+            if abs(dt * self.rate - 1.0) > 1e-6:
+                raise NodeStartError(f"parameter input_csv: time step {dt:.9g} s does not "
+                                     f"match rate = {self.rate} Hz (step {1 / self.rate:.9g} s)")
+            self.replay = u
+            self.channels = list(INPUT_NAMES)
+        else:
+            self.channels = CHANNELS
+            self.excitation = Excitation(scenario, np.random.default_rng(seed), rate=self.rate,
+                                         earthquake_active=quake_on)
+            if quake_on and not self.excitation.has_ground_motion:
+                raise NodeStartError("earthquake = true but the configuration has no ground "
+                                     "motion")
+        mean_speed = scenario.wind.mean_speed if scenario.wind is not None else 30.0
+        declare(self, "mean_wind_speed", float(mean_speed), "mean wind speed U(H) at the top "
+                "[m/s] (live: cross-faded in after the prefetch horizon)", low=0.1, high=100.0)
+        self.scenario = scenario
+        self._pending_quake: bool | None = None
+        self._pending_wind: float | None = None
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+        self.pub = self.create_publisher(JointState, "excitation", STREAM_QOS)
+        self.clock_pub = (self.create_publisher(Clock, "/clock", STREAM_QOS)
+                          if self.rtf != 1.0 else None)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_service(SetBool, "~/set_earthquake", self._on_set_earthquake)
+        self.create_timer(period, self._publish_diagnostics)
+
+        self.dt_ns = round(1e9 / self.rate)
+        self.published = 0
+        self.overruns = 0
+        self.max_lateness = 0.0
+        self.meter = RateMeter()
+        self.finished = False
+        self._stop = threading.Event()
+        self._wind_queue: queue.Queue = queue.Queue(
+            maxsize=max(2, int(math.ceil(self.prefetch / WIND_CHUNK))))
+        self._threads = [threading.Thread(target=self._stream, daemon=True)]
+        if self.replay is None:
+            self._threads.append(threading.Thread(target=self._produce_wind, daemon=True))
+        for th in self._threads:
+            th.start()
+        self.get_logger().info(f"streaming {', '.join(self.channels)} at {self.rate:g} Hz, "
+                               f"real-time factor {self.rtf:g}")
+
+    # -- live changes ---------------------------------------------------------------------
+    def _on_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "earthquake":
+                if p.value and self.replay is None and not self.excitation.has_ground_motion:
+                    return SetParametersResult(successful=False, reason="no ground motion "
+                                               "is configured")
+                if self.replay is not None:
+                    return SetParametersResult(successful=False, reason="replaying "
+                                               "input_csv: the excitation is fixed")
+                self._pending_quake = bool(p.value)
+            elif p.name == "mean_wind_speed":
+                if self.replay is not None or self.scenario.wind is None:
+                    return SetParametersResult(successful=False, reason="the wind is off or "
+                                               "an input_csv is replayed")
+                self._pending_wind = float(p.value)
+        return SetParametersResult(successful=True)
+
+    def _on_set_earthquake(self, request, response):
+        from rclpy.parameter import Parameter
+        result = self.set_parameters([Parameter("earthquake", value=bool(request.data))])[0]
+        response.success = result.successful
+        response.message = ("earthquake " + ("on" if request.data else "off")
+                            if result.successful else result.reason)
+        return response
+
+    # -- threads --------------------------------------------------------------------------
+    def _produce_wind(self) -> None:
+        n = max(1, int(round(WIND_CHUNK * self.rate)))
+        while not self._stop.is_set():
+            if self._pending_wind is not None and self.scenario.wind is not None:
+                speed, self._pending_wind = self._pending_wind, None
+                self.excitation.change_wind(dataclasses.replace(self.scenario.wind,
+                                                                mean_speed=speed))
+                self.get_logger().info(f"mean wind speed -> {speed:g} m/s (cross-fading)")
+            block = self.excitation.wind_block(n)
+            while not self._stop.is_set():
+                try:
+                    self._wind_queue.put(block, timeout=0.2)
+                    break
+                except queue.Full:
+                    continue
+
+    def _wait_for_subscribers(self) -> None:
+        deadline = time.monotonic() + self.wait_timeout
+        while (self.pub.get_subscription_count() < self.wait_count
+               and time.monotonic() < deadline and not self._stop.is_set()):
+            time.sleep(0.05)
+        if self.pub.get_subscription_count() < self.wait_count:
+            self.get_logger().warn(f"only {self.pub.get_subscription_count()} of "
+                                   f"{self.wait_count} subscribers after {self.wait_timeout} "
+                                   f"s; streaming anyway")
+        time.sleep(0.2)  # let the matched subscriptions settle
+
+    def _wait_for_prefetch(self) -> None:
+        """Start streaming only once the wind is generated ahead (no burst at the start)."""
+        if self.replay is not None or self.scenario.wind is None:
+            return
+        while not self._wind_queue.full() and not self._stop.is_set():
+            time.sleep(0.05)
+
+    def _stream(self) -> None:
+        self._wait_for_prefetch()
+        self._wait_for_subscribers()
+        total = (len(self.replay) if self.replay is not None else
+                 (int(round(self.duration * self.rate)) if self.duration > 0 else None))
+        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
+        period = 1.0 / (self.rate * self.rtf)  # wall seconds per sample
+        msg = JointState(name=self.channels)
+        clock = Clock()
+        chunk = max(1, int(round(0.01 * self.rate)))
+        # /clock at most every millisecond of wall time: enough for timers, less load.
+        clock_every = max(1, int(round(self.rate * self.rtf / 1000.0)))
+        try:
+            self._stream_loop(total, t0_ns, period, msg, clock, chunk, clock_every)
+        except Exception as exc:  # the context goes away under us at shutdown
+            if not self._stop.is_set() and self.context.ok():
+                raise
+            self.get_logger().debug(f"stream stopped at shutdown: {exc}")
+            return
+        self.finished = True
+        self.get_logger().info(f"stream finished after {self.published} samples")
+        write_summary(self.summary_file, self.summary())
+
+    def _stream_loop(self, total, t0_ns, period, msg, clock, chunk, clock_every) -> None:
+        wind = np.zeros((0, 2))
+        start = time.monotonic()
+        k = 0
+        while not self._stop.is_set() and (total is None or k < total):
+            n = chunk if total is None else min(chunk, total - k)
+            if self.replay is not None:
+                values = self.replay[k:k + n]
+            else:
+                if self._pending_quake is not None:
+                    self.excitation.set_earthquake(self._pending_quake)
+                    self._pending_quake = None
+                ground, acc = self.excitation.ground_block(n)
+                while len(wind) < n:
+                    if self.scenario.wind is None:
+                        wind = np.zeros((n, 2))
+                        break
+                    wind = np.concatenate([wind, self._wind_queue.get()])
+                values = np.column_stack([ground, wind[:n], acc])
+                wind = wind[n:]
+            for row in values:
+                deadline = start + k * period
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    late = -delay
+                    self.max_lateness = max(self.max_lateness, late)
+                    if late > period:
+                        self.overruns += 1
+                stamp = to_time(t0_ns + k * self.dt_ns)
+                if self.clock_pub is not None and k % clock_every == 0:
+                    clock.clock = stamp
+                    self.clock_pub.publish(clock)
+                msg.header.stamp = stamp
+                msg.position = row.tolist()
+                self.pub.publish(msg)
+                self.published += 1
+                self.meter.tick()
+                k += 1
+
+    # -- reporting ------------------------------------------------------------------------
+    def summary(self) -> dict:
+        return {"node": "excitation", "samples_published": self.published,
+                "simulated_s": self.published / self.rate, "rate_hz": self.rate,
+                "real_time_factor": self.rtf, "overruns": self.overruns,
+                "max_lateness_ms": 1e3 * self.max_lateness, "finished": self.finished}
+
+    def _publish_diagnostics(self) -> None:
+        level = OK if self.overruns == 0 else WARN
+        values = {"rate_achieved_hz": self.meter.rate / self.rtf,
+                  "messages_per_s": self.meter.rate, "samples_published": self.published,
+                  "overruns": self.overruns, "max_lateness_ms": 1e3 * self.max_lateness,
+                  "prefetched_s": self._wind_queue.qsize() * WIND_CHUNK,
+                  "finished": self.finished}
+        self.diag_pub.publish(diagnostic_array(self, level, "streaming" if not self.finished
+                                               else "finished", values))
+
+    def close(self) -> None:
+        """Stop the threads (called before the node is destroyed)."""
+        self._stop.set()
+        for th in self._threads:
+            th.join(timeout=2.0)
+        if not self.finished:
+            write_summary(self.summary_file, self.summary())
+
+
+def main(args=None) -> None:
+    """Entry point of ``ros2 run building_vibration excitation``."""
+    raise SystemExit(run_node(ExcitationNode, args))
+
+
+if __name__ == "__main__":
+    main()

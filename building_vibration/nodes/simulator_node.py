@@ -1,0 +1,210 @@
+"""
+Simulator node: integrates the 6-DOF model, one exact step per excitation sample.
+
+Samples are synchronised by stamp (:mod:`building_vibration.synchronise`): each is
+integrated once; a gap is counted and filled by linear interpolation; a sample with
+NaN/inf, a wrong length or a stamp that does not advance is rejected and counted.
+Per step it publishes the generalised state and two virtual IMUs, stamped with the
+sample's time.  With ``free_vibration`` it integrates free vibration from
+``initial_state`` at ``rate`` without any excitation.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from building_vibration.integrate import Stepper, discretise
+from building_vibration.modal import modal_analysis
+from building_vibration.nodes.common import (ERROR, OK, STATIC_QOS, STREAM_QOS, WARN,
+                                             NodeStartError, RateMeter, declare,
+                                             diagnostic_array, load_model_config, run_node,
+                                             write_summary)
+from building_vibration.nodes.excitation_node import to_time
+from building_vibration.sensors import sensor_readings
+from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble
+from building_vibration.synchronise import Rejected, Synchroniser
+
+#: frame ids of the virtual IMUs: axes x across the wind, y along it, z up at rest
+FRAMES = {"roof": "building_roof", "foundation": "building_foundation"}
+
+
+class SimulatorNode(Node):
+    """Publishes ``state``, ``roof/imu``, ``foundation/imu``, ``modal``, /diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        config, params, _ = load_model_config(self)
+        self.rate = declare(self, "rate", float(config["excitation"]["rate"]), "sample rate "
+                            "of the excitation stream [Hz]", read_only=True, low=1.0,
+                            high=5000.0)
+        self.free = declare(self, "free_vibration", False, "integrate free vibration from "
+                            "initial_state at rate, without excitation", read_only=True)
+        x0 = declare(self, "initial_state", [0.0] * 12, "initial [z1, y1, phi1, z2, y2, "
+                     "phi2, and their velocities] [m, rad, m/s, rad/s]", read_only=True)
+        self.duration = declare(self, "duration", 0.0, "free vibration length [s]; 0: until "
+                                "stopped", read_only=True, low=0.0, high=1e9)
+        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
+                                    "the end (used by the runner)", read_only=True)
+        period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics [s]",
+                         read_only=True, low=0.05, high=60.0)
+        if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
+            raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
+                                 f"{list(x0)}")
+        self.x0 = np.array(x0, dtype=float)
+        self.c = params.c
+        model = assemble(params)
+        self.stepper = Stepper(discretise(model, 1.0 / self.rate), self.x0)
+        self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=6)
+
+        self.state_pub = self.create_publisher(JointState, "state", STREAM_QOS)
+        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", STREAM_QOS)
+                        for name in FRAMES}
+        modal_pub = self.create_publisher(String, "modal", STATIC_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(period, self._publish_diagnostics)
+        modal = modal_analysis(model)
+        modal_pub.publish(String(data=json.dumps({
+            "dof": list(DOF_NAMES), "frequencies_hz": modal.frequencies_hz.tolist(),
+            "damping_ratios": modal.damping_ratios.tolist(),
+            "mode_shapes": modal.shapes.tolist(),
+            "complex_frequencies_hz": modal.complex.frequencies_hz.tolist(),
+            "complex_damping_ratios": modal.complex.damping_ratios.tolist(),
+            "damping_nonproportionality": modal.nonproportionality})))
+
+        self.steps = 0
+        self.meter = RateMeter()
+        self.latency = []  # wall seconds from message receipt to the last publish
+        self.max_latency = 0.0
+        self._lock = threading.Lock()
+        self._state = JointState(name=list(DOF_NAMES))
+        self._imu = {name: Imu() for name in FRAMES}
+        for name, msg in self._imu.items():
+            msg.header.frame_id = FRAMES[name]
+        self._stop = threading.Event()
+        self._thread = None
+        if self.free:
+            self._thread = threading.Thread(target=self._free_vibration, daemon=True)
+            self._thread.start()
+        else:
+            self.create_subscription(JointState, "excitation", self._on_excitation, STREAM_QOS)
+        self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
+                               f"{modal.frequencies_hz[0]:.4f} Hz")
+
+    # -- stepping -------------------------------------------------------------------------
+    def _on_excitation(self, msg: JointState) -> None:
+        received = time.perf_counter()
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self._lock:
+            try:
+                if list(msg.name[:6]) != list(INPUT_NAMES) or len(msg.position) != len(msg.name):
+                    self.sync.refuse(f"layout: {len(msg.name)} names {list(msg.name)[:6]}... "
+                                     f"with {len(msg.position)} values; expected names "
+                                     f"starting {list(INPUT_NAMES)}, one value each")
+                todo = self.sync.accept(stamp, msg.position[:6])
+            except Rejected as exc:
+                self.get_logger().warn(f"excitation sample rejected: {exc}",
+                                       throttle_duration_sec=1.0)
+                return
+            for k_stamp, u in todo:
+                self._step(k_stamp, u)
+        elapsed = time.perf_counter() - received
+        self.latency.append(elapsed)
+        self.max_latency = max(self.max_latency, elapsed)
+        if len(self.latency) > 100000:
+            del self.latency[:50000]
+
+    def _step(self, stamp_ns: int, u) -> None:
+        y = self.stepper.step(u)
+        header_stamp = to_time(stamp_ns)
+        state = self._state
+        state.header.stamp = header_stamp
+        state.position = y[:6].tolist()
+        state.velocity = y[6:12].tolist()
+        state.effort = y[12:18].tolist()  # generalised accelerations [m/s^2, rad/s^2]
+        self.state_pub.publish(state)
+        for name, msg in self._imu.items():
+            accel, gyro, angle = sensor_readings(y, self.c, name)
+            msg.header.stamp = header_stamp
+            msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (
+                float(a) for a in accel)
+            msg.angular_velocity.x = float(gyro[0])
+            msg.orientation.x, msg.orientation.w = math.sin(angle / 2), math.cos(angle / 2)
+            self.imu_pub[name].publish(msg)
+        self.steps += 1
+        self.meter.tick()
+
+    def _free_vibration(self) -> None:
+        total = int(round(self.duration * self.rate)) if self.duration > 0 else None
+        dt_ns = round(1e9 / self.rate)
+        t0 = self.get_clock().now().nanoseconds
+        start = time.monotonic()
+        zero = np.zeros(6)
+        k = 0
+        while not self._stop.is_set() and (total is None or k < total):
+            delay = start + k / self.rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            with self._lock:
+                self._step(t0 + k * dt_ns, zero)
+            k += 1
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self.stepper.reset(self.x0)
+            self.sync.reset()
+        response.success = True
+        response.message = "state reset to initial_state"
+        return response
+
+    # -- reporting ------------------------------------------------------------------------
+    def summary(self) -> dict:
+        lat = np.array(self.latency) if self.latency else np.zeros(1)
+        return {"node": "simulator", "steps": self.steps, "accepted": self.sync.accepted,
+                "gap_samples_filled": self.sync.filled, "gaps": self.sync.gaps,
+                "rejected": self.sync.rejected, "rejected_by_reason": self.sync.reasons,
+                "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
+                "step_latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
+                "final_state": self.stepper.state.tolist()}
+
+    def _publish_diagnostics(self) -> None:
+        lat = np.array(self.latency[-1000:]) if self.latency else np.zeros(1)
+        level = OK
+        if self.sync.filled or self.sync.rejected:
+            level = WARN
+        if not np.all(np.isfinite(self.stepper.state)):
+            level = ERROR
+        values = {"rate_achieved_hz": self.meter.rate, "steps": self.steps,
+                  "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
+                  "step_latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
+                  "step_latency_max_ms": 1e3 * self.max_latency,
+                  "samples_missing": self.sync.filled, "gaps": self.sync.gaps,
+                  "messages_rejected": self.sync.rejected,
+                  "overruns": int(np.count_nonzero(lat > 1.0 / self.rate))}
+        self.diag_pub.publish(diagnostic_array(self, level, "simulating", values))
+
+    def close(self) -> None:
+        """Stop the free-vibration thread and write the summary."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        write_summary(self.summary_file, self.summary())
+
+
+def main(args=None) -> None:
+    """Entry point of ``ros2 run building_vibration simulator``."""
+    raise SystemExit(run_node(SimulatorNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,184 @@
+"""
+Running power spectral density estimation (Welch) and what is read off it.
+
+:class:`RunningWelch` accepts samples in blocks of any size and keeps a Welch average
+of the one-sided PSD per Hz of several channels: a window (Hann by default), a segment
+length and an overlap; cumulative averaging (all segments weighted equally) or
+exponential forgetting (each new segment weighted ``1 - forgetting``).  It also gives
+the estimate's equivalent degrees of freedom, used by :func:`fidelity` to count the
+bins inside the chi-square band around an exact PSD (PHYSICS.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.signal
+import scipy.stats
+from numpy.typing import NDArray
+
+__all__ = ["RunningWelch", "identify_peaks", "fidelity", "AVERAGING"]
+
+AVERAGING = ("cumulative", "exponential")
+
+
+class RunningWelch:
+    """
+    Welch PSD of several channels, updated as samples arrive.
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate [Hz].
+    channels : int
+        Number of channels.
+    segment_length : int
+        Samples per segment (>= 8).
+    overlap : float
+        Fraction of a segment shared with the next, in [0, 1).
+    window : str
+        A ``scipy.signal.get_window`` name ("hann", "hamming", "boxcar", ...).
+    averaging : str
+        "cumulative" or "exponential".
+    forgetting : float
+        Weight kept by the old average at each new segment (exponential), in (0, 1).
+
+    Raises
+    ------
+    ValueError
+        For a parameter outside its range, with its name and the allowed values.
+    """
+
+    def __init__(self, rate: float, channels: int, *, segment_length: int = 1024,
+                 overlap: float = 0.5, window: str = "hann", averaging: str = "cumulative",
+                 forgetting: float = 0.98) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
+        if int(segment_length) != segment_length or segment_length < 8:
+            raise ValueError(f"segment_length must be an integer >= 8, got {segment_length}")
+        if not 0 <= overlap < 1:
+            raise ValueError(f"overlap must be in [0, 1), got {overlap}")
+        if averaging not in AVERAGING:
+            raise ValueError(f"averaging must be one of {', '.join(AVERAGING)}, got "
+                             f"{averaging!r}")
+        if not 0 < forgetting < 1:
+            raise ValueError(f"forgetting must be in (0, 1), got {forgetting}")
+        try:
+            self._window = scipy.signal.get_window(window, int(segment_length))
+        except ValueError:
+            raise ValueError(f"window {window!r} is not a scipy.signal window name "
+                             f"(e.g. hann, hamming, boxcar)") from None
+        self.rate, self.channels = float(rate), int(channels)
+        self.segment_length = int(segment_length)
+        self.step = max(1, int(round(self.segment_length * (1 - overlap))))
+        self.averaging, self.forgetting = averaging, float(forgetting)
+        self._scale = 2.0 / (self.rate * np.sum(self._window ** 2))
+        self._pending = np.zeros((0, self.channels))
+        self._sum = np.zeros((self.segment_length // 2 + 1, self.channels))
+        self._segments = 0
+        self._weight = 0.0  # sum of segment weights (exponential) or count (cumulative)
+        self._weight_sq = 0.0
+
+    @property
+    def frequency_hz(self) -> NDArray[np.float64]:
+        """Frequency axis of the estimate [Hz]."""
+        return np.fft.rfftfreq(self.segment_length, 1.0 / self.rate)
+
+    @property
+    def segments(self) -> int:
+        """Number of segments averaged so far."""
+        return self._segments
+
+    def add(self, samples: NDArray[np.float64]) -> int:
+        """
+        Add samples (n, channels); returns the number of segments completed.
+        """
+        samples = np.asarray(samples, float).reshape(-1, self.channels)
+        data = np.concatenate([self._pending, samples])
+        done = 0
+        start = 0
+        while start + self.segment_length <= len(data):
+            seg = data[start:start + self.segment_length]
+            seg = seg - seg.mean(axis=0)
+            spec = np.abs(np.fft.rfft(seg * self._window[:, None], axis=0)) ** 2 * self._scale
+            spec[0] /= 2.0
+            if self.segment_length % 2 == 0:
+                spec[-1] /= 2.0
+            if self.averaging == "cumulative":
+                self._sum += spec
+                self._weight += 1.0
+                self._weight_sq += 1.0
+            else:
+                lam = self.forgetting
+                self._sum = lam * self._sum + (1 - lam) * spec
+                self._weight = lam * self._weight + (1 - lam)
+                self._weight_sq = lam ** 2 * self._weight_sq + (1 - lam) ** 2
+            self._segments += 1
+            done += 1
+            start += self.step
+        self._pending = data[start:]
+        return done
+
+    def estimate(self) -> NDArray[np.float64]:
+        """Current PSD estimate, shape (bins, channels) [unit^2/Hz] (zeros before any)."""
+        if self._weight == 0:
+            return np.zeros_like(self._sum)
+        return self._sum / self._weight
+
+    @property
+    def degrees_of_freedom(self) -> float:
+        """
+        Equivalent chi-square degrees of freedom of each bin of the estimate.
+
+        Cumulative Hann, 50 % overlap: 36 K^2 / (19 K - 1) (Percival & Walden 1993);
+        other cases: 2 K_eff, with K_eff = (sum w)^2 / sum w^2 the effective number of
+        segments (exponential forgetting), reduced by the overlap correlation factor
+        of the Hann case when the overlap is 50 %.
+        """
+        if self._segments == 0:
+            return 0.0
+        k_eff = self._weight ** 2 / self._weight_sq
+        half = abs(self.step - self.segment_length / 2) < 1
+        if half and self.averaging == "cumulative":
+            return 36.0 * k_eff ** 2 / (19.0 * k_eff - 1.0) if k_eff > 1 else 2.0
+        return 2.0 * k_eff * (36.0 / 38.0 if half else 1.0)
+
+
+def identify_peaks(frequency_hz: NDArray[np.float64], psd: NDArray[np.float64], *,
+                   count: int = 3, f_min: float = 0.0) -> NDArray[np.float64]:
+    """
+    Frequencies of the ``count`` most prominent local maxima of a PSD [Hz].
+
+    Prominence is measured on the log PSD, so a weak peak on a steep background still
+    counts.  Fewer are returned when fewer peaks exist above ``f_min``.
+    """
+    f = np.asarray(frequency_hz, float)
+    g = np.asarray(psd, float)
+    sel = f >= f_min
+    if np.count_nonzero(g[sel] > 0) < 3:
+        return np.zeros(0)
+    logg = np.log(np.maximum(g, np.max(g) * 1e-300 + 1e-300))
+    idx, props = scipy.signal.find_peaks(logg[sel], prominence=0.0)
+    if idx.size == 0:
+        return np.zeros(0)
+    order = np.argsort(props["prominences"])[::-1][:count]
+    return np.sort(f[sel][idx[order]])
+
+
+def fidelity(estimate: NDArray[np.float64], exact: NDArray[np.float64], dof: float, *,
+             alpha: float = 0.01) -> float:
+    """
+    Fraction of bins where the estimate lies in the (1 - alpha) chi-square band.
+
+    Bins where the exact PSD is zero (DC of a drift-free process, say) are skipped;
+    NaN when there is nothing to compare.
+    """
+    exact = np.asarray(exact, float)
+    estimate = np.asarray(estimate, float)
+    ok = exact > 0
+    if dof <= 0 or not ok.any():
+        return math.nan
+    lo, hi = scipy.stats.chi2.ppf([alpha / 2, 1 - alpha / 2], dof) / dof
+    ratio = estimate[ok] / exact[ok]
+    return float(np.mean((ratio >= lo) & (ratio <= hi)))

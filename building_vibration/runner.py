@@ -1,0 +1,182 @@
+"""
+Bring-up without ``ros2 launch``: start the three node executables as processes.
+
+The same bring-up as ``launch/bringup.launch.py``: each node with its config file
+(config/<node>.yaml) and the building YAML, DDS kept on loopback
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set), the environment's ROS_DOMAIN_ID.
+The runner waits for the stream to finish, stops every node with SIGINT, reports each
+exit status and prints a summary of what the nodes wrote.  It never imports rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from building_vibration.config import default_config_path
+
+__all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary"]
+
+NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
+PACKAGE = "building_vibration"
+
+
+def node_command(name: str) -> list[str]:
+    """
+    The command that starts a node executable.
+
+    Looked up as ``ros2 run`` would find it (<prefix>/lib/building_vibration/<name>,
+    colcon layout), then beside the Python interpreter (pip layout), then as a module.
+    """
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for prefix in [*prefixes, sys.prefix]:
+        exe = Path(prefix) / "lib" / PACKAGE / name
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return [str(exe)]
+    beside = Path(sys.executable).parent / name
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return [str(beside)]
+    return [sys.executable, "-m", f"{PACKAGE}.nodes.{name}_node"]
+
+
+def config_file(name: str) -> Path:
+    """config/<name>.yaml of the package (installed share directory or source tree)."""
+    return default_config_path().parent / f"{name}.yaml"
+
+
+@dataclass
+class RunOptions:
+    """What the demo runs: durations [s], rate [Hz], the building YAML and overrides."""
+
+    duration: float = 60.0
+    real_time_factor: float = 1.0
+    rate: float | None = None
+    seed: int = 0
+    config: str | None = None
+    overrides: Sequence[str] = ()
+    wind: bool | None = None
+    earthquake: bool | None = None
+    log_dir: str | None = None
+    grace: float = 30.0  # s beyond the expected wall time before giving up
+
+
+def _ros_list(values: Sequence[str]) -> str:
+    return "[" + ",".join(json.dumps(v) for v in values) + "]" if values else "['']"
+
+
+def _arguments(name: str, opts: RunOptions, summary: Path) -> list[str]:
+    args = ["--ros-args", "--params-file", str(config_file(name)),
+            "-p", f"summary_file:={summary}",
+            "-p", f"overrides:={_ros_list(list(opts.overrides))}"]
+    if opts.config:
+        args += ["-p", f"building_config:={Path(opts.config).resolve()}"]
+    if opts.rate is not None:
+        args += ["-p", f"rate:={float(opts.rate)}"]
+    for key in ("wind", "earthquake"):
+        value = getattr(opts, key)
+        if value is not None and name in ("excitation", "monitor"):
+            args += ["-p", f"{key}:={str(value).lower()}"]
+    if name == "excitation":
+        args += ["-p", f"duration:={float(opts.duration)}",
+                 "-p", f"real_time_factor:={float(opts.real_time_factor)}",
+                 "-p", f"seed:={int(opts.seed)}",
+                 "-p", "wait_for_subscribers:=2"]
+    elif opts.real_time_factor != 1.0:
+        args += ["-p", "use_sim_time:=true"]
+    return args
+
+
+def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict, dict]:
+    """
+    Run the three nodes until the stream ends; return (exit codes, summaries).
+    """
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    workdir = Path(tempfile.mkdtemp(prefix="building_vibration_run_"))
+    logs = Path(opts.log_dir) if opts.log_dir else workdir
+    logs.mkdir(parents=True, exist_ok=True)
+    procs: dict[str, subprocess.Popen] = {}
+    summaries = {name: workdir / f"{name}.json" for name in NODES}
+    try:
+        for name in NODES:
+            cmd = node_command(name) + _arguments(name, opts, summaries[name])
+            log = open(logs / f"{name}.log", "w")
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+            print(f"started {name} (pid {procs[name].pid})", file=out)
+        expected = opts.duration / opts.real_time_factor
+        deadline = time.monotonic() + expected + opts.grace
+        while time.monotonic() < deadline:
+            if summaries["excitation"].exists():
+                break
+            if any(p.poll() is not None for p in procs.values()):
+                break
+            time.sleep(0.2)
+        time.sleep(0.5)  # let the last samples reach the simulator and the monitor
+    finally:
+        codes = _stop(procs, out)
+    result = {}
+    for name, path in summaries.items():
+        try:
+            result[name] = json.loads(path.read_text())
+        except (OSError, ValueError):
+            result[name] = None
+    if not opts.log_dir:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return codes, result
+
+
+def _stop(procs: dict[str, subprocess.Popen], out) -> dict[str, int | None]:
+    """SIGINT every node we started (by pid), wait, and report the exit statuses."""
+    for proc in procs.values():
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    codes: dict[str, int | None] = {}
+    for name, proc in procs.items():
+        try:
+            codes[name] = proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            codes[name] = proc.wait()
+        print(f"{name} exited with status {codes[name]}", file=out)
+    return codes
+
+
+def format_summary(summaries: dict) -> str:
+    """The demo's closing report."""
+    lines = []
+    exc, sim, mon = (summaries.get(n) for n in ("excitation", "simulator", "monitor"))
+    if exc:
+        lines.append(f"samples streamed: {exc['samples_published']} ({exc['simulated_s']:g} s "
+                     f"at {exc['rate_hz']:g} Hz, real-time factor {exc['real_time_factor']:g}"
+                     f", {exc['overruns']} overruns)")
+    if sim:
+        lines.append(f"samples simulated: {sim['steps']} (missing filled: "
+                     f"{sim['gap_samples_filled']}, rejected: {sim['rejected']}; step "
+                     f"latency p50 {sim['step_latency_p50_ms']:.3f} ms, p99 "
+                     f"{sim['step_latency_p99_ms']:.3f} ms)")
+    if mon:
+        lines.append(f"samples monitored: {mon['samples_received']} (dropped: "
+                     f"{mon['samples_missing']}), {mon['segments']} Welch segments, bin "
+                     f"{mon['bin_hz']:.4g} Hz")
+        lines.append("RMS of each DOF, simulated vs analytic (SI):")
+        for dof, value in mon["rms"].items():
+            exact = mon["rms_exact"][dof]
+            ratio = f"{value / exact:6.3f}" if exact > 0 else "   -  "
+            lines.append(f"  {dof:<5} {value:12.4e}  {exact:12.4e}  ratio {ratio}")
+        lines.append("eigenfrequencies vs nearest identified PSD peak:")
+        for k, mode in enumerate(mon["modes"], 1):
+            lines.append(f"  mode {k}: {mode['eigenfrequency_hz']:7.4f} Hz (damping "
+                         f"{mode['damping_ratio']:.3f})  identified "
+                         f"{mode['nearest_identified_hz']:7.4f} Hz"
+                         f"{'  within one bin' if mode['within_one_bin'] else ''}")
+    return "\n".join(lines)

@@ -1,0 +1,104 @@
+"""
+Sample-exact synchronisation of an excitation stream (used by the simulator node).
+
+Samples arrive stamped with their time t_k = t_0 + k dt (integer nanoseconds).  Each
+accepted sample is integrated exactly once.  Rules:
+
+- a stamp more than dt/2 ahead of the expected one is a **gap**: the missing samples
+  are counted and filled by linear interpolation between the last accepted sample and
+  the new one (the integrator's first-order hold, stretched over the gap), so the
+  state stays on the sample grid and the stream continues;
+- a stamp not after the last accepted one (repeated or going backwards) is
+  **rejected**, as is a sample with NaN/inf or of the wrong length; rejected samples are
+  counted and change nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Synchroniser", "Rejected"]
+
+
+class Rejected(ValueError):
+    """A sample that was not integrated; the message says why."""
+
+
+@dataclass
+class Synchroniser:
+    """
+    Turn stamped samples into the exact sequence of samples to integrate.
+
+    Parameters
+    ----------
+    dt_ns : int
+        Sample interval [ns].
+    width : int
+        Number of values per sample.
+    """
+
+    dt_ns: int
+    width: int
+    last_stamp: int | None = None
+    last_values: NDArray[np.float64] | None = None
+    accepted: int = 0
+    filled: int = 0
+    rejected: int = 0
+    gaps: int = 0
+    reasons: dict = field(default_factory=dict)
+
+    def reset(self) -> None:
+        """Forget the last sample (after a simulator reset); counters are kept."""
+        self.last_stamp = None
+        self.last_values = None
+
+    def _count(self, reason: str) -> None:
+        self.rejected += 1
+        key = reason.split(":")[0].split(" ")[0]
+        self.reasons[key] = self.reasons.get(key, 0) + 1
+
+    def refuse(self, reason: str) -> None:
+        """Count a sample rejected by its sender's message layout, and raise."""
+        self._count(reason)
+        raise Rejected(reason)
+
+    def accept(self, stamp_ns: int, values) -> list[tuple[int, NDArray[np.float64]]]:
+        """
+        Check one stamped sample and return the samples to integrate, in order.
+
+        Raises
+        ------
+        Rejected
+            For a wrong length, a non-finite value or a stamp that does not advance.
+        """
+        try:
+            v = np.asarray(values, dtype=float)
+            if v.shape != (self.width,):
+                raise Rejected(f"expected {self.width} values, got {v.size}")
+            if not np.all(np.isfinite(v)):
+                raise Rejected("a value is NaN or infinite")
+            if self.last_stamp is not None and stamp_ns <= self.last_stamp:
+                raise Rejected(f"stamp {stamp_ns} ns does not advance past "
+                               f"{self.last_stamp} ns")
+        except Rejected as exc:
+            self._count(str(exc))
+            raise
+        out: list[tuple[int, NDArray[np.float64]]] = []
+        if self.last_stamp is not None:
+            steps = (stamp_ns - self.last_stamp) / self.dt_ns
+            missing = int(math.floor(steps + 0.5)) - 1
+            if missing > 0:
+                self.gaps += 1
+                self.filled += missing
+                for j in range(1, missing + 1):
+                    w = j / (missing + 1)
+                    out.append((self.last_stamp + j * self.dt_ns,
+                                (1 - w) * self.last_values + w * v))
+        out.append((stamp_ns, v))
+        self.last_stamp, self.last_values = stamp_ns, v
+        self.accepted += 1
+        return out
