@@ -12,6 +12,7 @@ bins inside the chi-square band around an exact PSD (PHYSICS.md).
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 import scipy.signal
@@ -125,6 +126,40 @@ class RunningWelch:
         if self._weight == 0:
             return np.zeros_like(self._sum)
         return self._sum / self._weight
+
+    def expected(self, exact: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                 oversampling: int = 32) -> NDArray[np.float64]:
+        """
+        What this estimator returns on average for a process of known PSD.
+
+        The Welch estimate is the true PSD smoothed by the window's spectral kernel
+        K(f) = |sum_n w_n exp(-2 pi i f n / fs)|^2 / (fs sum w^2) (integral 1 over a
+        period), leakage included:
+        E[G_hat(f)] = 2 int S(nu) K(f - nu) d nu with S the two-sided PSD, here as a
+        circular convolution on a grid ``oversampling`` times finer than the bins.
+        A steep spectrum (a displacement response) is leakage-dominated at high
+        frequency, so this, not the raw PSD, is what estimates should be compared with.
+
+        Parameters
+        ----------
+        exact : callable
+            exact(f) -> (len(f), channels) one-sided PSD per Hz on [0, fs/2].
+        oversampling : int
+            Fine-grid points per bin.
+
+        Returns
+        -------
+        (bins, channels) ndarray
+        """
+        m = self.segment_length * oversampling
+        fine = np.fft.rfftfreq(m, 1.0 / self.rate)
+        one_sided = np.asarray(exact(fine), float).reshape(len(fine), -1)
+        two_sided = np.concatenate([one_sided, one_sided[1:m - len(fine) + 1][::-1]]) / 2.0
+        kernel = np.abs(np.fft.fft(self._window, m)) ** 2 / (self.rate * np.sum(self._window ** 2))
+        d_nu = self.rate / m
+        conv = np.fft.ifft(np.fft.fft(two_sided, axis=0)
+                           * np.fft.fft(kernel)[:, None], axis=0).real * d_nu
+        return 2.0 * conv[: m // 2 + 1: oversampling][: self.segment_length // 2 + 1]
 
     @property
     def degrees_of_freedom(self) -> float:

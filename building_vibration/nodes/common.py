@@ -3,11 +3,14 @@ What the three nodes share: environment defaults, parameters, QoS, diagnostics, 
 
 QoS (documented in the README's topic table):
 
-- streams (excitation, state, IMUs, monitor outputs): RELIABLE, VOLATILE, KEEP_LAST
-  with a deep queue.  The simulator must integrate every excitation sample, so the
-  link is reliable; a reliable publisher also serves sensor-data (best-effort)
-  subscribers such as plotting tools.
-- static information (modal): RELIABLE, TRANSIENT_LOCAL, depth 1, for late joiners.
+- ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM_QOS`).  The
+  simulator must integrate every sample, so it subscribes reliably; other readers (the
+  monitor, plotting tools) may subscribe best-effort.
+- output streams (``state``, IMUs) and the clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200
+  (:data:`SENSOR_QOS`, sensor-data style with a deeper queue): a slow reader loses
+  samples (the monitor counts them) but can never hold up the simulator.  Seen here: a
+  reliable state publisher stalled the simulator when a reader fell behind.
+- static information (``modal``): RELIABLE, TRANSIENT_LOCAL, depth 1, for late joiners.
 """
 
 from __future__ import annotations
@@ -33,12 +36,15 @@ from building_vibration.config import ConfigError, load_config  # noqa: E402
 from building_vibration.excitation import build_scenario  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 
-__all__ = ["TolerantExecutor", "STREAM_QOS", "STATIC_QOS", "NodeStartError", "declare", "load_model_config",
+__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError", "declare", "load_model_config",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                         reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
 STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,

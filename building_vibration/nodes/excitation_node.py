@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from building_vibration.excitation import Excitation
-from building_vibration.nodes.common import (OK, STREAM_QOS, WARN, NodeStartError,
+from building_vibration.nodes.common import (OK, SENSOR_QOS, STREAM_QOS, WARN, NodeStartError,
                                              RateMeter, SetParametersResult, declare,
                                              diagnostic_array, load_model_config, run_node,
                                              write_summary)
@@ -117,7 +117,7 @@ class ExcitationNode(Node):
         self.add_on_set_parameters_callback(self._on_parameters)
 
         self.pub = self.create_publisher(JointState, "excitation", STREAM_QOS)
-        self.clock_pub = (self.create_publisher(Clock, "/clock", STREAM_QOS)
+        self.clock_pub = (self.create_publisher(Clock, "/clock", SENSOR_QOS)
                           if self.rtf != 1.0 else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(SetBool, "~/set_earthquake", self._on_set_earthquake)

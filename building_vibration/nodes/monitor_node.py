@@ -11,7 +11,8 @@ period, as std_msgs/Float64MultiArray with a self-describing layout:
   excitation (:mod:`building_vibration.spectra`);
 - ``statistics``: dim[0].label = "rms|rms_exact|peak|fidelity|peak_frequency_1_hz|..."
   (rows), dim[1].label = "z1|y1|phi1|z2|y2|phi2" (columns); fidelity is the fraction of
-  bins inside the 99 % chi-square band around the exact PSD.
+  bins inside the 99 % chi-square band around the exact PSD as the Welch estimator sees
+  it (smoothed by the window's spectral kernel, :meth:`RunningWelch.expected`).
 
 Every received message also goes to the callables in :attr:`MonitorNode.sinks`
 (topic, message, receive time [ns]), the seam for recording.
@@ -29,7 +30,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from building_vibration.modal import modal_analysis
-from building_vibration.nodes.common import (OK, STREAM_QOS, WARN, NodeStartError, declare,
+from building_vibration.nodes.common import (OK, SENSOR_QOS, WARN, NodeStartError, declare,
                                              diagnostic_array, load_model_config, run_node,
                                              write_summary)
 from building_vibration.excitation import input_spectra
@@ -96,13 +97,17 @@ class MonitorNode(Node):
             f"excitation.rate={self.rate}"])
         model = assemble(params)
         self.modal = modal_analysis(model)
+        def exact(f):
+            return np.einsum("kii->ki", response_psd(frf(model, f),
+                                                     input_spectra(scenario, f))).real
+
         f = self.welch.frequency_hz
-        self.exact = np.einsum("kii->ki", response_psd(frf(model, f),
-                                                       input_spectra(scenario, f))).real
+        self.exact = exact(f)
+        # Fidelity compares against what the estimator returns on average (window
+        # leakage included), not the raw PSD: a displacement PSD is steep.
+        self.expected = self.welch.expected(exact)
         fine = np.linspace(0.0, self.rate / 2, 20001)
-        fine_psd = np.einsum("kii->ki", response_psd(frf(model, fine),
-                                                     input_spectra(scenario, fine))).real
-        self.rms_exact = np.sqrt(np.trapezoid(fine_psd, fine, axis=0))
+        self.rms_exact = np.sqrt(np.trapezoid(exact(fine), fine, axis=0))
 
         self.sinks: list[Sink] = []
         self._pending: list[list[float]] = []
@@ -114,13 +119,13 @@ class MonitorNode(Node):
         self._sum_sq = np.zeros(6)
         self._peak = np.zeros(6)
         self._imu_peak = {"roof": 0.0, "foundation": 0.0}
-        self.create_subscription(JointState, "state", self._on_state, STREAM_QOS)
-        self.create_subscription(JointState, "excitation", self._on_excitation, STREAM_QOS)
+        self.create_subscription(JointState, "state", self._on_state, SENSOR_QOS)
+        self.create_subscription(JointState, "excitation", self._on_excitation, SENSOR_QOS)
         self.excitation_received = 0
         self._input_sum_sq: np.ndarray | None = None
         for name in self._imu_peak:
             self.create_subscription(Imu, f"{name}/imu",
-                                     lambda m, n=name: self._on_imu(n, m), STREAM_QOS)
+                                     lambda m, n=name: self._on_imu(n, m), SENSOR_QOS)
         self.psd_pub = self.create_publisher(Float64MultiArray, "psd", 10)
         self.exact_pub = self.create_publisher(Float64MultiArray, "psd_exact", 10)
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
@@ -173,7 +178,9 @@ class MonitorNode(Node):
         g = self.welch.estimate()
         dof = self.welch.degrees_of_freedom
         rms = np.sqrt(self._sum_sq / max(self.received, 1))
-        fid = [fidelity(g[1:-1, i], self.exact[1:-1, i], dof) for i in range(6)]
+        # Skip DC, the two bins next to it (biased by each segment's mean removal) and
+        # Nyquist.
+        fid = [fidelity(g[3:-1, i], self.expected[3:-1, i], dof) for i in range(6)]
         peaks = [identify_peaks(f, g[:, i], count=self.peak_count, f_min=f[1])
                  if self.welch.segments else np.zeros(0) for i in range(6)]
         return {"frequency_hz": f, "psd": g, "rms": rms, "peak": self._peak.copy(),

@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 
 from building_vibration.integrate import Stepper, discretise
 from building_vibration.modal import modal_analysis
-from building_vibration.nodes.common import (ERROR, OK, STATIC_QOS, STREAM_QOS, WARN,
+from building_vibration.nodes.common import (ERROR, OK, SENSOR_QOS, STATIC_QOS, STREAM_QOS, WARN,
                                              NodeStartError, RateMeter, declare,
                                              diagnostic_array, load_model_config, run_node,
                                              write_summary)
@@ -66,8 +66,8 @@ class SimulatorNode(Node):
         self.stepper = Stepper(discretise(model, 1.0 / self.rate), self.x0)
         self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=6)
 
-        self.state_pub = self.create_publisher(JointState, "state", STREAM_QOS)
-        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", STREAM_QOS)
+        self.state_pub = self.create_publisher(JointState, "state", SENSOR_QOS)
+        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", SENSOR_QOS)
                         for name in FRAMES}
         modal_pub = self.create_publisher(String, "modal", STATIC_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)

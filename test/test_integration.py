@@ -1,0 +1,264 @@
+"""
+Topic-level integration tests: the real node executables as processes, real DDS on
+loopback, a private ROS_DOMAIN_ID, a test node subscribing.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from rostools import NodeProcess, Probe, stamp_ns, wait_for  # sets the domain first
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+
+from building_vibration.config import load_config  # noqa: E402
+from building_vibration.integrate import discretise, simulate  # noqa: E402
+from building_vibration.nodes.common import STATIC_QOS  # noqa: E402
+from building_vibration.parameters import resolve  # noqa: E402
+from building_vibration.structure import INPUT_NAMES, assemble  # noqa: E402
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+def stop_all(*nodes):
+    codes = {n.name: n.stop() for n in nodes}
+    for n in nodes:
+        assert codes[n.name] == 0, f"{n.name} exited with {codes[n.name]}:\n{n.log()[-3000:]}"
+    return codes
+
+
+def check_stream(box, rate, count, rtf):
+    """Every sample once, in order, on the grid; the rate within 2 %."""
+    stamps = np.array([stamp_ns(m) for _, m in box])
+    arrivals = np.array([t for t, _ in box])
+    assert len(stamps) == count, f"received {len(stamps)} of {count}"
+    assert np.all(np.diff(stamps) == round(1e9 / rate)), "a sample was lost or repeated"
+    achieved = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+    assert achieved == pytest.approx(rate * rtf, rel=0.02), f"message rate {achieved:.1f} /s"
+
+
+@pytest.mark.parametrize("rtf, duration", [(1.0, 6.0), (10.0, 40.0)], ids=["real-time",
+                                                                          "rtf10"])
+def test_rates_no_loss_and_finite_states(probe, tmp_path, rtf, duration):
+    rate = 200.0
+    exc_box = probe.collect(JointState, "excitation")
+    state_box = probe.collect(JointState, "state")
+    # The probe is one Python process: at 10x it follows two streams and the clock.
+    roof_box = probe.collect(Imu, "roof/imu") if rtf == 1 else None
+    clock_box = probe.collect(Clock, "/clock")
+    sim_params = [("rate", rate)] + ([("use_sim_time", "true")] if rtf != 1 else [])
+    sim = NodeProcess("simulator", sim_params, tmp_path)
+    assert probe.wait_for_publisher("state"), sim.log()
+    exc = NodeProcess("excitation", [("rate", rate), ("duration", duration),
+                                     ("real_time_factor", rtf), ("wait_for_subscribers", 2),
+                                     ("summary_file", tmp_path / "exc.json")], tmp_path)
+    n = int(duration * rate)
+    assert wait_for(lambda: len(state_box) >= n, timeout=duration / rtf + 60), exc.log()
+    wait_for(lambda: (tmp_path / "exc.json").exists(), 5)
+    stop_all(exc, sim)
+    check_stream(exc_box, rate, n, rtf)
+    check_stream(state_box, rate, n, rtf)
+    if roof_box is not None:
+        check_stream(roof_box, rate, n, rtf)
+        assert roof_box[0][1].header.frame_id == "building_roof"
+    states = np.array([list(m.position) + list(m.velocity) + list(m.effort)
+                       for _, m in state_box])
+    assert np.all(np.isfinite(states)) and np.abs(states[:, 4]).max() > 0
+    assert [m.name for _, m in state_box[:1]] == [["z1", "y1", "phi1", "z2", "y2", "phi2"]]
+    if rtf != 1:
+        assert len(clock_box) > 0 and stamp_ns(exc_box[0][1]) == 0
+    else:
+        assert not clock_box
+
+
+def test_zero_excitation_keeps_the_state_exactly_at_rest(probe, tmp_path):
+    state_box = probe.collect(JointState, "state")
+    sim = NodeProcess("simulator", [], tmp_path)
+    assert probe.wait_for_publisher("state"), sim.log()
+    exc = NodeProcess("excitation", [("wind", "false"), ("earthquake", "false"),
+                                     ("duration", 3.0)], tmp_path)
+    assert wait_for(lambda: len(state_box) >= 600, timeout=60), exc.log()
+    stop_all(exc, sim)
+    for _, m in state_box:
+        assert list(m.position) == [0.0] * 6 and list(m.velocity) == [0.0] * 6
+        assert list(m.effort) == [0.0] * 6
+
+
+def test_streamed_states_equal_offline_simulation(probe, tmp_path, rng):
+    rate, n = 200.0, 1000
+    t = np.arange(n) / rate
+    u = np.zeros((n, 6))
+    u[:, 2] = 0.01 * np.sin(2 * np.pi * 0.7 * t) * np.sin(np.pi * t / t[-1]) ** 2
+    u[:, 3] = np.gradient(u[:, 2], 1 / rate)
+    u[:, 4] = 1e7 * np.convolve(rng.normal(size=n), np.ones(20) / 20, mode="same")
+    u[:, 5] = 1e8 * np.sin(2 * np.pi * 1.3 * t)
+    path = tmp_path / "in.csv"
+    np.savetxt(path, np.column_stack([t, u]), delimiter=",", comments="",
+               header="t," + ",".join(INPUT_NAMES), fmt="%.17g")
+    state_box = probe.collect(JointState, "state")
+    sim = NodeProcess("simulator", [("rate", rate)], tmp_path)
+    assert probe.wait_for_publisher("state"), sim.log()
+    exc = NodeProcess("excitation", [("rate", rate), ("input_csv", path)], tmp_path)
+    assert wait_for(lambda: len(state_box) >= n, timeout=60), exc.log()
+    stop_all(exc, sim)
+    streamed = np.array([list(m.position) + list(m.velocity) + list(m.effort)
+                         for _, m in state_box])
+    offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate), u)
+    # 1e-9 of each channel's peak; channels the input does not drive (z1, z2: only
+    # rounding, ~1e-19) are compared against 1e-9 of their group's peak instead.
+    scale = np.abs(offline).max(axis=0)
+    for group in (slice(0, 6), slice(6, 12), slice(12, 18)):
+        scale[group] = np.maximum(scale[group], 1e-6 * scale[group].max())
+    np.testing.assert_allclose(streamed / scale, offline / scale, rtol=0, atol=1e-9)
+
+
+def test_monitor_identifies_the_eigenfrequencies(probe, tmp_path):
+    rate, duration, rtf = 50.0, 1200.0, 20.0
+    modal_box = probe.collect(String, "modal", STATIC_QOS)
+    stats_box = probe.collect(Float64MultiArray, "statistics")
+    common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
+    sim = NodeProcess("simulator", common + [("use_sim_time", "true")], tmp_path)
+    mon = NodeProcess("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
+                                           ("publish_period", 20.0),
+                                           ("summary_file", tmp_path / "mon.json")], tmp_path)
+    assert probe.wait_for_publisher("statistics"), mon.log()
+    exc = NodeProcess("excitation", common + [("duration", duration), ("seed", 3),
+                                              ("real_time_factor", rtf),
+                                              ("wait_for_subscribers", 2),
+                                              ("summary_file", tmp_path / "exc.json")],
+                      tmp_path)
+    assert wait_for(lambda: (tmp_path / "exc.json").exists(), duration / rtf + 90), exc.log()
+    wait_for(lambda: len(stats_box) > 0, 30)
+    stop_all(exc, sim, mon)
+    summary = json.loads((tmp_path / "mon.json").read_text())
+    assert summary["samples_received"] == int(duration * rate)
+    assert summary["samples_missing"] == 0
+    modal = json.loads(modal_box[0][1].data)
+    bin_hz = summary["bin_hz"]
+    assert bin_hz == pytest.approx(rate / 512)
+    # The modes whose peak the exact PSD shows (a local maximum within one bin) must be
+    # identified within one bin; that includes the lightly damped fundamental.
+    checked = [m for m in summary["modes"] if m["damping_ratio"] < 0.2]
+    assert checked and checked[0]["eigenfrequency_hz"] == pytest.approx(
+        modal["frequencies_hz"][0])
+    for mode in checked:
+        assert abs(mode["nearest_identified_hz"] - mode["eigenfrequency_hz"]) <= bin_hz, mode
+    # The monitor's statistics message describes itself.
+    msg = stats_box[-1][1]
+    rows = msg.layout.dim[0].label.split("|")
+    cols = msg.layout.dim[1].label.split("|")
+    table = np.array(msg.data).reshape(len(rows), len(cols))
+    assert rows[:4] == ["rms", "rms_exact", "peak", "fidelity"]
+    y2 = cols.index("y2")
+    assert table[rows.index("fidelity"), y2] > 0.8
+    assert table[0, y2] == pytest.approx(table[1, y2], rel=0.35)
+
+
+def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, tmp_path, rng):
+    rate = 200.0
+    dt_ns = round(1e9 / rate)
+    state_box = probe.collect(JointState, "state")
+    diag_box = probe.collect(DiagnosticArray, "/diagnostics", 10)
+    pub = probe.node.create_publisher(JointState, "excitation",
+                                      __import__("building_vibration.nodes.common",
+                                                 fromlist=["STREAM_QOS"]).STREAM_QOS)
+    sim = NodeProcess("simulator", [("rate", rate), ("diagnostics_period", 0.2),
+                                    ("summary_file", tmp_path / "sim.json")], tmp_path)
+    assert wait_for(lambda: pub.get_subscription_count() >= 1, 30), sim.log()
+    import time
+    time.sleep(0.5)
+    good = rng.normal(size=(200, 6)) * [1e-3, 1e-3, 1e-3, 1e-3, 1e6, 1e7]
+
+    def send(k, values, names=INPUT_NAMES):
+        m = JointState(name=list(names), position=[float(v) for v in values])
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(10 ** 9 + k * dt_ns, 10 ** 9)
+        pub.publish(m)
+        time.sleep(0.002)
+
+    for k in range(100):
+        send(k, good[k])
+    send(100, [np.nan, 0, 0, 0, 0, 0])             # NaN
+    send(100, good[100][:5], INPUT_NAMES[:5])       # wrong length
+    send(50, good[50])                              # stamp going backwards
+    send(100, [0, 0, 0, 0, np.inf, 0])              # inf
+    for k in range(100, 200):
+        send(k, good[k])
+    assert wait_for(lambda: len(state_box) >= 200, 30)
+    wait_for(lambda: any(kv.key == "messages_rejected" and kv.value == "4"
+                         for _, d in diag_box for s in d.status for kv in s.values), 10)
+    stop_all(sim)
+    summary = json.loads((tmp_path / "sim.json").read_text())
+    assert summary["rejected"] == 4 and summary["gap_samples_filled"] == 0
+    assert summary["steps"] == 200
+    values = {kv.key: kv.value for _, d in diag_box for s in d.status for kv in s.values}
+    assert values["messages_rejected"] == "4"
+    streamed = np.array([list(m.position) for _, m in state_box])
+    offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate), good)
+    np.testing.assert_allclose(streamed, offline[:, :6], rtol=1e-9,
+                               atol=1e-12 * np.abs(offline[:, :6]).max())
+
+
+def test_live_parameters_and_earthquake_trigger(probe, tmp_path):
+    exc_box = probe.collect(JointState, "excitation")
+    sim = NodeProcess("simulator", [], tmp_path)
+    exc = NodeProcess("excitation", [("earthquake", "false")], tmp_path)
+    assert wait_for(lambda: len(exc_box) > 200, 60), exc.log()
+    client = probe.node.create_client(SetParameters, "/excitation/set_parameters")
+    assert client.wait_for_service(timeout_sec=10)
+
+    def set_param(name, kind, **value):
+        req = SetParameters.Request(parameters=[ParameterMsg(
+            name=name, value=ParameterValue(type=kind, **value))])
+        fut = client.call_async(req)
+        assert wait_for(fut.done, 10)
+        return fut.result().results[0]
+
+    too_fast = set_param("mean_wind_speed", ParameterType.PARAMETER_DOUBLE, double_value=500.0)
+    assert not too_fast.successful and too_fast.reason
+    read_only = set_param("rate", ParameterType.PARAMETER_DOUBLE, double_value=100.0)
+    assert not read_only.successful
+    wrong_type = set_param("earthquake", ParameterType.PARAMETER_STRING, string_value="yes")
+    assert not wrong_type.successful
+    assert all(m.position[0] == 0.0 and m.position[2] == 0.0 for _, m in exc_box)
+    trigger = probe.node.create_client(SetBool, "/excitation/set_earthquake")
+    assert trigger.wait_for_service(timeout_sec=10)
+    fut = trigger.call_async(SetBool.Request(data=True))
+    assert wait_for(fut.done, 10) and fut.result().success
+    before = len(exc_box)
+    assert wait_for(lambda: len(exc_box) > before + 400, 30)
+    assert np.abs([m.position[2] for _, m in exc_box[before:]]).max() > 0  # Uy moves
+    assert exc.proc.poll() is None  # still running after the refused sets
+    stop_all(exc, sim)
+
+
+@pytest.mark.parametrize("name, params, message", [
+    ("simulator", [("rate", -5.0)], "parameter rate = -5.0: out of range (allowed: 1.0 to "
+     "5000.0)"),
+    ("simulator", [("rate", "fast")], "parameter rate: wrong type"),
+    ("monitor", [("averaging", "median")], "parameter averaging = 'median': allowed "
+     "cumulative, exponential"),
+    ("excitation", [("overrides", "['building.c=-1']")], "building.c = -1: must be > 0 m"),
+    ("simulator", [("initial_state", "[1.0, 2.0]")], "parameter initial_state: expected 12 "
+     "finite numbers"),
+])
+def test_bad_parameters_at_start_exit_2_with_one_line(tmp_path, name, params, message):
+    node = NodeProcess(name, params, tmp_path)
+    code = node.proc.wait(timeout=60)
+    log = node.log()
+    node.stop()
+    assert code == 2, log
+    assert message in log
+    assert "Traceback" not in log
