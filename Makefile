@@ -8,10 +8,12 @@ STAMP := $(VENV)/.installed-stamp
 
 # Keep DDS on loopback unless the user chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+DURATION ?= 60
+RUN_ARGS ?=
 
-.PHONY: install run test bench clean
+.PHONY: install run test bench bench-latency clean
 
-$(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py) $(wildcard config/*.yaml)
+$(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py building_vibration/*/*.py config/*.yaml config/records/* launch/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet '.[ros,test]'
 	touch $@
@@ -19,7 +21,7 @@ $(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py) $(w
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/building-vibration model
+	$(BIN)/building-vibration run --duration $(DURATION) $(RUN_ARGS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
@@ -30,3 +32,6 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info
+
+bench-latency: $(STAMP)
+	$(BIN)/python bench/bench_latency.py

@@ -111,7 +111,8 @@ class Field:
             return "a text (file path)"
         probe = {_positive: "> 0", _nonnegative: ">= 0", _poisson: "in [0, 0.5)",
                  _damping_ratio: "in [0, 1)", _above_one: "> 1", _fraction: "in (0, 1]",
-                 _any: "any finite number", _at_least_two: ">= 2"}.get(self.check, "see the documentation")
+                 _any: "any finite number", _at_least_two: ">= 2"}.get(
+                     self.check, "see the documentation")
         unit = si_unit(self.dimension) if self.dimension in UNITS else ""
         return f"{probe}{' ' + unit if unit else ''}"
 

@@ -289,7 +289,8 @@ def input_spectra(scenario: Scenario, frequency_hz: ArrayLike) -> NDArray[np.com
     Exact one-sided cross-spectral matrix of u per Hz, shape (nf, 6, 6).
 
     The stationary spectra: an envelope is ignored (the filter's stationary spectrum is
-    used) and a recorded motion, which has none, contributes zero.  With S_xy = E[X Y*] and U' = i Omega U:
+    used) and a recorded motion, which has none, contributes zero.  With S_xy = E[X Y*]
+    and U' = i Omega U:
     G_{U U'} = -i Omega G_UU, G_{U' U} = i Omega G_UU, G_{U' U'} = Omega^2 G_UU.
     """
     n = np.asarray(frequency_hz, float)

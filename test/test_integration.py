@@ -4,6 +4,7 @@ loopback, a private ROS_DOMAIN_ID, a test node subscribing.
 """
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from building_vibration.config import load_config  # noqa: E402
 from building_vibration.integrate import discretise, simulate  # noqa: E402
-from building_vibration.nodes.common import STATIC_QOS  # noqa: E402
+from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 from building_vibration.structure import INPUT_NAMES, assemble  # noqa: E402
 
@@ -31,6 +32,22 @@ def probe():
     p = Probe()
     yield p
     p.close()
+
+
+@pytest.fixture
+def start(tmp_path):
+    """Start a node process; every process still running at teardown is stopped."""
+    started = []
+
+    def _start(name, params=()):
+        node = NodeProcess(name, params, tmp_path)
+        started.append(node)
+        return node
+
+    yield _start
+    for node in started:
+        if node.proc.poll() is None:
+            node.stop()
 
 
 def stop_all(*nodes):
@@ -52,7 +69,7 @@ def check_stream(box, rate, count, rtf):
 
 @pytest.mark.parametrize("rtf, duration", [(1.0, 6.0), (10.0, 40.0)], ids=["real-time",
                                                                           "rtf10"])
-def test_rates_no_loss_and_finite_states(probe, tmp_path, rtf, duration):
+def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     rate = 200.0
     exc_box = probe.collect(JointState, "excitation")
     state_box = probe.collect(JointState, "state")
@@ -60,11 +77,11 @@ def test_rates_no_loss_and_finite_states(probe, tmp_path, rtf, duration):
     roof_box = probe.collect(Imu, "roof/imu") if rtf == 1 else None
     clock_box = probe.collect(Clock, "/clock")
     sim_params = [("rate", rate)] + ([("use_sim_time", "true")] if rtf != 1 else [])
-    sim = NodeProcess("simulator", sim_params, tmp_path)
+    sim = start("simulator", sim_params)
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = NodeProcess("excitation", [("rate", rate), ("duration", duration),
+    exc = start("excitation", [("rate", rate), ("duration", duration),
                                      ("real_time_factor", rtf), ("wait_for_subscribers", 2),
-                                     ("summary_file", tmp_path / "exc.json")], tmp_path)
+                                     ("summary_file", tmp_path / "exc.json")])
     n = int(duration * rate)
     assert wait_for(lambda: len(state_box) >= n, timeout=duration / rtf + 60), exc.log()
     wait_for(lambda: (tmp_path / "exc.json").exists(), 5)
@@ -84,12 +101,12 @@ def test_rates_no_loss_and_finite_states(probe, tmp_path, rtf, duration):
         assert not clock_box
 
 
-def test_zero_excitation_keeps_the_state_exactly_at_rest(probe, tmp_path):
+def test_zero_excitation_keeps_the_state_exactly_at_rest(probe, start):
     state_box = probe.collect(JointState, "state")
-    sim = NodeProcess("simulator", [], tmp_path)
+    sim = start("simulator", [])
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = NodeProcess("excitation", [("wind", "false"), ("earthquake", "false"),
-                                     ("duration", 3.0)], tmp_path)
+    exc = start("excitation", [("wind", "false"), ("earthquake", "false"),
+                                     ("duration", 3.0)])
     assert wait_for(lambda: len(state_box) >= 600, timeout=60), exc.log()
     stop_all(exc, sim)
     for _, m in state_box:
@@ -97,7 +114,7 @@ def test_zero_excitation_keeps_the_state_exactly_at_rest(probe, tmp_path):
         assert list(m.effort) == [0.0] * 6
 
 
-def test_streamed_states_equal_offline_simulation(probe, tmp_path, rng):
+def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng):
     rate, n = 200.0, 1000
     t = np.arange(n) / rate
     u = np.zeros((n, 6))
@@ -109,9 +126,9 @@ def test_streamed_states_equal_offline_simulation(probe, tmp_path, rng):
     np.savetxt(path, np.column_stack([t, u]), delimiter=",", comments="",
                header="t," + ",".join(INPUT_NAMES), fmt="%.17g")
     state_box = probe.collect(JointState, "state")
-    sim = NodeProcess("simulator", [("rate", rate)], tmp_path)
+    sim = start("simulator", [("rate", rate)])
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = NodeProcess("excitation", [("rate", rate), ("input_csv", path)], tmp_path)
+    exc = start("excitation", [("rate", rate), ("input_csv", path)])
     assert wait_for(lambda: len(state_box) >= n, timeout=60), exc.log()
     stop_all(exc, sim)
     streamed = np.array([list(m.position) + list(m.velocity) + list(m.effort)
@@ -125,21 +142,19 @@ def test_streamed_states_equal_offline_simulation(probe, tmp_path, rng):
     np.testing.assert_allclose(streamed / scale, offline / scale, rtol=0, atol=1e-9)
 
 
-def test_monitor_identifies_the_eigenfrequencies(probe, tmp_path):
+def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     rate, duration, rtf = 50.0, 1200.0, 20.0
     modal_box = probe.collect(String, "modal", STATIC_QOS)
     stats_box = probe.collect(Float64MultiArray, "statistics")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
-    sim = NodeProcess("simulator", common + [("use_sim_time", "true")], tmp_path)
-    mon = NodeProcess("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
-                                           ("publish_period", 20.0),
-                                           ("summary_file", tmp_path / "mon.json")], tmp_path)
+    sim = start("simulator", common + [("use_sim_time", "true")])
+    mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
+                                     ("publish_period", 20.0),
+                                     ("summary_file", tmp_path / "mon.json")])
     assert probe.wait_for_publisher("statistics"), mon.log()
-    exc = NodeProcess("excitation", common + [("duration", duration), ("seed", 3),
-                                              ("real_time_factor", rtf),
-                                              ("wait_for_subscribers", 2),
-                                              ("summary_file", tmp_path / "exc.json")],
-                      tmp_path)
+    exc = start("excitation", common + [("duration", duration), ("seed", 3),
+                                        ("real_time_factor", rtf), ("wait_for_subscribers", 2),
+                                        ("summary_file", tmp_path / "exc.json")])
     assert wait_for(lambda: (tmp_path / "exc.json").exists(), duration / rtf + 90), exc.log()
     wait_for(lambda: len(stats_box) > 0, 30)
     stop_all(exc, sim, mon)
@@ -167,18 +182,15 @@ def test_monitor_identifies_the_eigenfrequencies(probe, tmp_path):
     assert table[0, y2] == pytest.approx(table[1, y2], rel=0.35)
 
 
-def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, tmp_path, rng):
+def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, start, tmp_path, rng):
     rate = 200.0
     dt_ns = round(1e9 / rate)
     state_box = probe.collect(JointState, "state")
     diag_box = probe.collect(DiagnosticArray, "/diagnostics", 10)
-    pub = probe.node.create_publisher(JointState, "excitation",
-                                      __import__("building_vibration.nodes.common",
-                                                 fromlist=["STREAM_QOS"]).STREAM_QOS)
+    pub = probe.node.create_publisher(JointState, "excitation", STREAM_QOS)
     sim = NodeProcess("simulator", [("rate", rate), ("diagnostics_period", 0.2),
-                                    ("summary_file", tmp_path / "sim.json")], tmp_path)
+                                    ("summary_file", tmp_path / "sim.json")])
     assert wait_for(lambda: pub.get_subscription_count() >= 1, 30), sim.log()
-    import time
     time.sleep(0.5)
     good = rng.normal(size=(200, 6)) * [1e-3, 1e-3, 1e-3, 1e-3, 1e6, 1e7]
 
@@ -211,10 +223,10 @@ def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, tmp_path, rng)
                                atol=1e-12 * np.abs(offline[:, :6]).max())
 
 
-def test_live_parameters_and_earthquake_trigger(probe, tmp_path):
+def test_live_parameters_and_earthquake_trigger(probe, start):
     exc_box = probe.collect(JointState, "excitation")
-    sim = NodeProcess("simulator", [], tmp_path)
-    exc = NodeProcess("excitation", [("earthquake", "false")], tmp_path)
+    sim = start("simulator", [])
+    exc = start("excitation", [("earthquake", "false")])
     assert wait_for(lambda: len(exc_box) > 200, 60), exc.log()
     client = probe.node.create_client(SetParameters, "/excitation/set_parameters")
     assert client.wait_for_service(timeout_sec=10)
@@ -254,8 +266,8 @@ def test_live_parameters_and_earthquake_trigger(probe, tmp_path):
     ("simulator", [("initial_state", "[1.0, 2.0]")], "parameter initial_state: expected 12 "
      "finite numbers"),
 ])
-def test_bad_parameters_at_start_exit_2_with_one_line(tmp_path, name, params, message):
-    node = NodeProcess(name, params, tmp_path)
+def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
+    node = start(name, params)
     code = node.proc.wait(timeout=60)
     log = node.log()
     node.stop()

@@ -41,7 +41,8 @@ def test_richart_impedances(params):
     assert params.k_EK == pytest.approx(8 * g * r_phi ** 3 / (3 * 0.65))
     assert params.r_EV == pytest.approx(3.4 * r ** 2 * math.sqrt(1200 * g) / 0.65)
     b_phi = 3 * 0.65 * params.J1 / (8 * 1200 * r_phi ** 5)
-    assert params.r_EK == pytest.approx(0.8 * r_phi ** 4 * math.sqrt(1200 * g) / (0.65 * (1 + b_phi)))
+    assert params.r_EK == pytest.approx(0.8 * r_phi ** 4 * math.sqrt(1200 * g)
+                                        / (0.65 * (1 + b_phi)))
 
 
 @pytest.mark.parametrize("f_s, zeta", [(0.3, 0.02), (0.5, 0.05), (0.15, 0.01)])

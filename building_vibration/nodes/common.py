@@ -36,7 +36,8 @@ from building_vibration.config import ConfigError, load_config  # noqa: E402
 from building_vibration.excitation import build_scenario  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 
-__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError", "declare", "load_model_config",
+__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError",
+           "declare", "load_model_config",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 

@@ -122,7 +122,8 @@ class MonitorNode(Node):
         self.create_subscription(JointState, "state", self._on_state, SENSOR_QOS)
         self.create_subscription(JointState, "excitation", self._on_excitation, SENSOR_QOS)
         self.excitation_received = 0
-        self._input_sum_sq: np.ndarray | None = None
+        self._pending_inputs: list = []  # batched in _absorb: callbacks stay cheap
+        self._input_sum_sq = np.zeros(6)
         for name in self._imu_peak:
             self.create_subscription(Imu, f"{name}/imu",
                                      lambda m, n=name: self._on_imu(n, m), SENSOR_QOS)
@@ -151,11 +152,8 @@ class MonitorNode(Node):
     def _on_excitation(self, msg: JointState) -> None:
         for sink in self.sinks:
             sink("excitation", msg, self.get_clock().now().nanoseconds)
-        values = np.asarray(msg.position[:6], dtype=float)
-        if values.shape == (6,) and np.all(np.isfinite(values)):
-            self._input_sum_sq = (values ** 2 if self._input_sum_sq is None
-                                  else self._input_sum_sq + values ** 2)
-            self.excitation_received += 1
+        if len(msg.position) >= 6:
+            self._pending_inputs.append(msg.position[:6])
 
     def _on_imu(self, name: str, msg: Imu) -> None:
         for sink in self.sinks:
@@ -163,6 +161,12 @@ class MonitorNode(Node):
         self._imu_peak[name] = max(self._imu_peak[name], abs(msg.linear_acceleration.y))
 
     def _absorb(self) -> None:
+        if self._pending_inputs:
+            inputs = np.array(self._pending_inputs, dtype=float)
+            self._pending_inputs = []
+            inputs = inputs[np.all(np.isfinite(inputs), axis=1)]
+            self._input_sum_sq += np.sum(inputs ** 2, axis=0)
+            self.excitation_received += len(inputs)
         if not self._pending:
             return
         block = np.array(self._pending)
@@ -226,9 +230,8 @@ class MonitorNode(Node):
                 "identified_hz": {d: p.tolist() for d, p in zip(DOF_NAMES, s["peaks"])},
                 "modes": modes, "imu_peak_y_m_s2": self._imu_peak,
                 "excitation_received": self.excitation_received,
-                "input_rms": (None if self._input_sum_sq is None else dict(zip(
-                    INPUT_NAMES, np.sqrt(self._input_sum_sq
-                                         / self.excitation_received).tolist())))}
+                "input_rms": dict(zip(INPUT_NAMES, np.sqrt(
+                    self._input_sum_sq / max(self.excitation_received, 1)).tolist()))}
 
     def close(self) -> None:
         """Write the summary."""

@@ -31,8 +31,10 @@ def main() -> None:
     n = int(round(T / DT)) + 1
     values = [acc(k * DT) / G for k in range(n)]
     lines = [
-        "PEER NGA STRONG MOTION DATABASE RECORD (format only; synthetic, made by building_vibration)",
-        "SYNTHETIC PULSE: d(t) = 0.05 sin^4(pi t/20) sin(2 pi t) m, see test/data/make_synthetic_record.py",
+        "PEER NGA STRONG MOTION DATABASE RECORD (format only; synthetic, made by "
+        "building_vibration)",
+        "SYNTHETIC PULSE: d(t) = 0.05 sin^4(pi t/20) sin(2 pi t) m, see "
+        "test/data/make_synthetic_record.py",
         "ACCELERATION TIME SERIES IN UNITS OF G",
         f"NPTS= {n:6d}, DT= {DT:.4f} SEC",
     ]

@@ -1,0 +1,108 @@
+"""Running Welch PSD, peak identification, fidelity; the sample synchroniser; sensors."""
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from building_vibration.psd import RunningWelch, fidelity, identify_peaks
+from building_vibration.sensors import sensor_readings
+from building_vibration.synchronise import Rejected, Synchroniser
+from building_vibration.units import STANDARD_GRAVITY
+
+
+def test_running_welch_equals_scipy_whatever_the_block_sizes(rng):
+    x = rng.normal(size=(50000, 3))
+    rw = RunningWelch(100.0, 3, segment_length=512)
+    for chunk in np.array_split(x, 37):
+        rw.add(chunk)
+    f, g = scipy.signal.welch(x, fs=100.0, nperseg=512, axis=0)
+    np.testing.assert_allclose(rw.frequency_hz, f)
+    np.testing.assert_allclose(rw.estimate(), g, rtol=1e-12)
+    k = (50000 - 512) // 256 + 1
+    assert rw.segments == k
+    assert rw.degrees_of_freedom == pytest.approx(36 * k ** 2 / (19 * k - 1))
+
+
+def test_exponential_forgetting_tracks_a_change(rng):
+    rw = RunningWelch(10.0, 1, segment_length=64, averaging="exponential", forgetting=0.9)
+    rw.add(rng.normal(size=(64 * 200, 1)))
+    rw.add(3.0 * rng.normal(size=(64 * 200, 1)))
+    level = np.median(rw.estimate()[2:-1, 0])  # white noise of variance 9: G = 2 * 9 / fs
+    assert level == pytest.approx(1.8, rel=0.25)
+    assert 10 < rw.degrees_of_freedom < 60  # about 2 (1 + lam) / (1 - lam) = 38, less overlap
+
+
+def test_expected_estimate_and_fidelity_of_an_ar1_process(rng):
+    a, fs = 0.95, 50.0
+
+    def exact(f):
+        z = np.exp(-2j * np.pi * f / fs)
+        return (2 / fs / np.abs(1 - a * z) ** 2)[:, None]
+
+    x = scipy.signal.lfilter([1], [1, -a], rng.normal(size=2 ** 19))
+    rw = RunningWelch(fs, 1, segment_length=256)
+    rw.add(x[:, None])
+    expected = rw.expected(exact)[:, 0]
+    white = rw.expected(lambda f: np.full((len(f), 1), 3.0))
+    np.testing.assert_allclose(white, 3.0, rtol=1e-10)
+    share = fidelity(rw.estimate()[3:-1, 0], expected[3:-1], rw.degrees_of_freedom)
+    assert share > 0.97  # 99 % band: about 99 % of the bins inside
+    assert fidelity(1.3 * rw.estimate()[3:-1, 0], expected[3:-1], rw.degrees_of_freedom) < 0.5
+
+
+def test_identify_peaks_finds_resonances():
+    f = np.linspace(0, 10, 2001)
+
+    def mode(fn, zeta):
+        r = f / fn
+        return 1 / ((1 - r ** 2) ** 2 + (2 * zeta * r) ** 2)
+
+    g = mode(1.0, 0.02) + 0.1 * mode(3.0, 0.05) + 1e-3
+    peaks = identify_peaks(f, g, count=2, f_min=0.05)
+    np.testing.assert_allclose(peaks, [1.0, 3.0], atol=0.01)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(segment_length=4), "segment_length must be an integer >= 8"),
+    (dict(overlap=1.0), "overlap must be in [0, 1)"),
+    (dict(averaging="median"), "averaging must be one of cumulative, exponential"),
+    (dict(window="triangle-ish"), "window 'triangle-ish' is not a scipy.signal window"),
+    (dict(forgetting=1.5), "forgetting must be in (0, 1)"),
+])
+def test_bad_welch_settings_are_refused(kwargs, message):
+    with pytest.raises(ValueError) as info:
+        RunningWelch(100.0, 1, **kwargs)
+    assert message in str(info.value)
+
+
+def test_synchroniser_fills_gaps_and_rejects_bad_samples():
+    sync = Synchroniser(dt_ns=5_000_000, width=2)
+    assert sync.accept(0, [0.0, 0.0]) == [(0, pytest.approx([0.0, 0.0]))]
+    out = sync.accept(15_000_000, [3.0, 6.0])  # samples 1 and 2 are missing
+    assert [s for s, _ in out] == [5_000_000, 10_000_000, 15_000_000]
+    np.testing.assert_allclose([v for _, v in out], [[1, 2], [2, 4], [3, 6]])
+    assert (sync.gaps, sync.filled, sync.accepted) == (1, 2, 2)
+    for stamp, values, message in [
+        (20_000_000, [np.nan, 0], "NaN or infinite"),
+        (20_000_000, [1, 2, 3], "expected 2 values, got 3"),
+        (15_000_000, [1, 2], "does not advance"),
+        (10_000_000, [1, 2], "does not advance"),
+    ]:
+        with pytest.raises(Rejected, match=message):
+            sync.accept(stamp, values)
+    assert sync.rejected == 4 and sync.accepted == 2
+    assert sync.accept(20_000_000, [4.0, 8.0])[0][0] == 20_000_000  # stream continues
+
+
+def test_virtual_imus_follow_rep145():
+    y = np.zeros(18)
+    accel, gyro, angle = sensor_readings(y, 150.0, "roof")
+    np.testing.assert_allclose(accel, [0, 0, STANDARD_GRAVITY])  # at rest: +g on z
+    # phi2, dphi2, ddy2, ddphi2, ddz2
+    y[5], y[11], y[16], y[17], y[15] = 1e-3, 2e-3, 0.1, 0.01, 0.05
+    accel, gyro, angle = sensor_readings(y, 150.0, "roof")
+    assert accel[1] == pytest.approx(0.1 + 75.0 * 0.01 - STANDARD_GRAVITY * 1e-3)
+    assert accel[2] == pytest.approx(STANDARD_GRAVITY + 0.05)
+    assert gyro[0] == 2e-3 and angle == 1e-3
+    foundation, _, _ = sensor_readings(y, 150.0, "foundation")
+    np.testing.assert_allclose(foundation, [0, 0, STANDARD_GRAVITY])
