@@ -18,7 +18,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from building_vibration.config import load_config  # noqa: E402
 from building_vibration.integrate import discretise, simulate  # noqa: E402
@@ -55,6 +55,20 @@ def stop_all(*nodes):
     for n in nodes:
         assert codes[n.name] == 0, f"{n.name} exited with {codes[n.name]}:\n{n.log()[-3000:]}"
     return codes
+
+
+def channel_scale(reference):
+    """
+    Per-channel peak, for comparisons to 1e-9 of each channel.
+
+    Channels the input does not drive (z1, z2 under wind: only rounding, ~1e-19) are
+    scaled by 1e-6 of their group's peak (displacements, velocities, accelerations).
+    """
+    scale = np.abs(reference).max(axis=0)
+    for start in range(0, reference.shape[1], 6):
+        group = slice(start, start + 6)
+        scale[group] = np.maximum(scale[group], 1e-6 * scale[group].max())
+    return scale
 
 
 def check_stream(box, rate, count, rtf):
@@ -134,11 +148,7 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng):
     streamed = np.array([list(m.position) + list(m.velocity) + list(m.effort)
                          for _, m in state_box])
     offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate), u)
-    # 1e-9 of each channel's peak; channels the input does not drive (z1, z2: only
-    # rounding, ~1e-19) are compared against 1e-9 of their group's peak instead.
-    scale = np.abs(offline).max(axis=0)
-    for group in (slice(0, 6), slice(6, 12), slice(12, 18)):
-        scale[group] = np.maximum(scale[group], 1e-6 * scale[group].max())
+    scale = channel_scale(offline)
     np.testing.assert_allclose(streamed / scale, offline / scale, rtol=0, atol=1e-9)
 
 
@@ -274,3 +284,54 @@ def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, messa
     assert code == 2, log
     assert message in log
     assert "Traceback" not in log
+
+
+def test_free_vibration_and_reset(probe, start):
+    rate = 200.0
+    x0 = [0.0] * 12
+    x0[4], x0[5] = 0.02, 1e-4  # y2 [m], phi2 [rad]
+    state_box = probe.collect(JointState, "state")
+    sim = start("simulator", [("free_vibration", "true"), ("initial_state", str(x0)),
+                              ("rate", rate)])
+    assert wait_for(lambda: len(state_box) >= 400, 60), sim.log()
+    reset = probe.node.create_client(Trigger, "/simulator/reset")
+    assert reset.wait_for_service(timeout_sec=10)
+    mark = len(state_box)
+    fut = reset.call_async(Trigger.Request())
+    assert wait_for(fut.done, 10) and fut.result().success
+    assert wait_for(lambda: len(state_box) >= mark + 400, 30)
+    stop_all(sim)
+    offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate),
+                       np.zeros((2000, 6)), x0)[:, :6]
+    first = np.array([m.position for _, m in state_box[:300]])
+    stamps = np.array([stamp_ns(m) for _, m in state_box])
+    scale = channel_scale(offline)
+    # Free vibration from the initial state, exactly (the start may be missed by the
+    # probe's subscription; align on the first received stamp).
+    k0 = int(np.argmin(np.abs(np.abs(offline[:50] - first[0]).sum(axis=1))))
+    np.testing.assert_allclose(first / scale, offline[k0:k0 + 300] / scale, atol=1e-9)
+    assert np.all(np.diff(stamps) > 0)
+    # After the reset the motion starts again from the initial state.
+    after = np.array([m.position for _, m in state_box[mark:]])
+    restart = int(np.argmin(np.abs(after - np.array(x0[:6])).sum(axis=1)))
+    np.testing.assert_allclose(after[restart], x0[:6], atol=1e-12)
+    np.testing.assert_allclose(after[restart:restart + 200] / scale, offline[:200] / scale,
+                               atol=1e-9)
+
+
+def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from rostools import env
+    proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
+                           "20", "--real-time-factor", "5", "--log-dir", str(tmp_path)],
+                          env=env(), capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    for name in ("excitation", "simulator", "monitor"):
+        assert f"{name} exited with status 0" in out
+    assert "samples streamed: 4000" in out and "samples simulated: 4000" in out
+    assert "dropped: 0" in out and "mode 1:" in out
+    assert os.path.exists(tmp_path / "monitor.log")
