@@ -12,7 +12,6 @@ what is allowed.  Nothing is clamped or silently fixed.
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ from building_vibration.wind import SPECTRA as WIND_SPECTRA
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
-           "default_config_path", "Config"]
+           "default_config_path", "validate", "read_yaml", "Config"]
 
 Config = dict[str, dict[str, Any]]
 
@@ -58,10 +57,6 @@ def _above_one(x: float) -> str | None:
 
 def _fraction(x: float) -> str | None:
     return None if 0 < x <= 1 else "must be in (0, 1]"
-
-
-def _any(x: float) -> str | None:
-    return None
 
 
 def _at_least_two(x: float) -> str | None:
@@ -111,7 +106,7 @@ class Field:
             return "a text (file path)"
         probe = {_positive: "> 0", _nonnegative: ">= 0", _poisson: "in [0, 0.5)",
                  _damping_ratio: "in [0, 1)", _above_one: "> 1", _fraction: "in (0, 1]",
-                 _any: "any finite number", _at_least_two: ">= 2"}.get(
+                 _at_least_two: ">= 2"}.get(
                      self.check, "see the documentation")
         unit = si_unit(self.dimension) if self.dimension in UNITS else ""
         return f"{probe}{' ' + unit if unit else ''}"
@@ -454,8 +449,3 @@ def load_config(path: str | os.PathLike | None = None, overrides: Iterable[str] 
         current[key] = value
     return validate(raw, schema)
 
-
-def check_finite(name: str, value: float) -> None:
-    """Raise :class:`ConfigError` if a derived quantity is not a finite number."""
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} = {value!r}: the derived value is not finite")

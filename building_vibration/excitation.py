@@ -267,6 +267,10 @@ class Excitation:
         if self.wind is None:
             self.wind = new
             return
+        if self._fade is not None:
+            # A change during a fade: the field being faded in becomes the one faded out
+            # (its weight jumps from sin to cos of the fade angle: a small, brief step).
+            self.wind = self._fade[0]
         self._fade = (new, 0, max(1, int(round(fade_duration * self.rate))))
 
     def next_block(self, n: int) -> NDArray[np.float64]:

@@ -114,3 +114,33 @@ def test_model_json_reports_the_excitation(capsys):
     assert len(exc["wind"]["z_m"]) == 20 and exc["wind"]["z_m"][0] == pytest.approx(3.75)
     assert exc["ground_horizontal"]["omega_g"] == 10.0
     assert exc["envelope"]["kind"] == "stationary"
+
+
+def test_live_wind_change_cross_fades_without_a_jump_or_dip(params):
+    import dataclasses
+    sc = scenario(params)
+    exc = Excitation(sc, np.random.default_rng(2), rate=10.0)
+    before = exc.wind_block(3000)[:, 0]
+    exc.change_wind(dataclasses.replace(sc.wind, mean_speed=40.0), fade_duration=60.0)
+    fade = exc.wind_block(600)[:, 0]
+    after = exc.wind_block(20000)[:, 0]
+    step = np.abs(np.diff(np.concatenate([before[-1:], fade[:1]])))[0]
+    assert step < 5 * np.std(np.diff(before))  # no jump at the switch
+    assert exc._fade is None  # the new field has taken over
+    # The variance moves to the new speed's (G_WW grows as U^2 x the turbulence spectrum)
+    # with no dip in between: both fields are independent and weighted cos, sin.
+    assert np.var(after) > 1.5 * np.var(before)
+    assert np.var(fade) > 0.5 * np.var(before)
+
+
+def test_earthquake_switches_on_and_off_in_the_core(params):
+    sc = scenario(params, "excitation.wind=false", "excitation.earthquake=true")
+    exc = Excitation(sc, np.random.default_rng(5), rate=50.0, earthquake_active=False)
+    quiet = exc.next_block(500)
+    assert np.all(quiet == 0.0)  # starts at rest, not from a stationary state
+    exc.set_earthquake(True)
+    shaking = exc.next_block(5000)
+    assert np.abs(shaking[:, 2]).max() > 0 and abs(shaking[0, 2]) < 1e-6  # builds from rest
+    exc.set_earthquake(False)
+    decay = exc.next_block(50 * 120)
+    assert np.abs(decay[-500:, 2]).max() < 1e-3 * np.abs(shaking[:, 2]).max()

@@ -36,6 +36,7 @@ from building_vibration.records import RecordError, read_input_csv
 from building_vibration.structure import INPUT_NAMES
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 CHANNELS = list(INPUT_NAMES) + ["ddUz", "ddUy"]  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
 WIND_CHUNK = 0.5  # s of wind generated per producer step
@@ -159,7 +160,6 @@ class ExcitationNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_set_earthquake(self, request, response):
-        from rclpy.parameter import Parameter
         result = self.set_parameters([Parameter("earthquake", value=bool(request.data))])[0]
         response.success = result.successful
         response.message = ("earthquake " + ("on" if request.data else "off")
