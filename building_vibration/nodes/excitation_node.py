@@ -134,7 +134,7 @@ class ExcitationNode(Node):
         self._wind_queue: queue.Queue = queue.Queue(
             maxsize=max(2, int(math.ceil(self.prefetch / WIND_CHUNK))))
         self._threads = [threading.Thread(target=self._stream, daemon=True)]
-        if self.replay is None:
+        if self.replay is None and scenario.wind is not None:
             self._threads.append(threading.Thread(target=self._produce_wind, daemon=True))
         for th in self._threads:
             th.start()
@@ -170,7 +170,7 @@ class ExcitationNode(Node):
     def _produce_wind(self) -> None:
         n = max(1, int(round(WIND_CHUNK * self.rate)))
         while not self._stop.is_set():
-            if self._pending_wind is not None and self.scenario.wind is not None:
+            if self._pending_wind is not None:
                 speed, self._pending_wind = self._pending_wind, None
                 self.excitation.change_wind(dataclasses.replace(self.scenario.wind,
                                                                 mean_speed=speed))
@@ -220,6 +220,8 @@ class ExcitationNode(Node):
                 raise
             self.get_logger().debug(f"stream stopped at shutdown: {exc}")
             return
+        if self._stop.is_set():
+            return  # stopped before the end: close() writes the summary
         self.finished = True
         self.get_logger().info(f"stream finished after {self.published} samples")
         write_summary(self.summary_file, self.summary())
@@ -241,7 +243,11 @@ class ExcitationNode(Node):
                     if self.scenario.wind is None:
                         wind = np.zeros((n, 2))
                         break
-                    wind = np.concatenate([wind, self._wind_queue.get()])
+                    try:
+                        wind = np.concatenate([wind, self._wind_queue.get(timeout=0.5)])
+                    except queue.Empty:
+                        if self._stop.is_set():
+                            return
                 values = np.column_stack([ground, wind[:n], acc])
                 wind = wind[n:]
             for row in values:
