@@ -45,6 +45,10 @@ def test_override_changes_one_value():
     ("roof.height=3", "unknown section 'roof'"),
     ("soil.model=clay", "soil.model = 'clay': one of richart_circular, direct"),
     ("connection.shear_frequency_ratio=1", "must be > 1"),
+    ("soil.k_EV=-1e9", "soil.k_EV = '-1e9': must be > 0 N/m (vertical soil spring"),
+    ("soil.r_EK=-5", "soil.r_EK = -5: must be >= 0 N m s/rad"),
+    ("connection.r_V=-1 kp s/m", "connection.r_V = '-1 kp s/m': must be >= 0 N s/m"),
+    ("connection.k_H=0", "connection.k_H = 0: must be > 0 N/m"),
 ])
 def test_bad_values_are_refused_with_key_value_and_range(override, message):
     with pytest.raises(ConfigError) as info:

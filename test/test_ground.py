@@ -69,6 +69,23 @@ def test_psd_of_displacement_and_acceleration(motion):
         assert_psd_matches(f, g[:, order], aliased(f, order), nu, bins, label=name)
 
 
+def test_excitation_streams_uy_and_uz_with_their_target_spectra(params):
+    """The configured scenario's own channels: Uy, Uz and their accelerations."""
+    from building_vibration.excitation import Excitation
+    sc = build_scenario(load_config(overrides=["excitation.wind=false",
+                                               "excitation.earthquake=true"]), params)
+    fs = 20.0
+    exc = Excitation(sc, np.random.default_rng(8), rate=fs)
+    u = exc.next_block(int(6 * 3600 * fs))
+    acc = exc.last_ground_acceleration
+    f, g, nu = welch(np.column_stack([u[:, 0], u[:, 2], acc]), fs, 2048)
+    bins = bins_in_band(f, 0.03, 9.0)
+    for col, comp, order, name in ((0, sc.vertical, 0, "Uz"), (1, sc.horizontal, 0, "Uy"),
+                                   (2, sc.vertical, 2, "Uz''"), (3, sc.horizontal, 2, "Uy''")):
+        target = aliased(f, order, params=comp, fs=fs)
+        assert_psd_matches(f, g[:, col], target, nu, bins, label=name)
+
+
 def test_zero_mean_and_no_drift(motion):
     u = motion[:, 0]
     duration = len(u) / FS

@@ -67,6 +67,28 @@ def test_an_installed_executable_runs(colcon_prefix, tmp_path):
     assert runner.NODES == ("simulator", "monitor", "excitation")
 
 
+def test_an_installed_node_runs_and_stops_cleanly(colcon_prefix, tmp_path):
+    import signal
+    import time
+    site = next(colcon_prefix.glob("lib/python3*/site-packages"))
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_prefix), PYTHONPATH=str(site),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="88")
+    exe = colcon_prefix / "lib" / "building_vibration" / "simulator"
+    summary = tmp_path / "sim.json"
+    proc = subprocess.Popen([str(exe), "--ros-args", "-p", "free_vibration:=true",
+                             "-p", "initial_state:=[0.0,0.0,0.0,0.0,0.01,0.0,0.0,0.0,0.0,0.0,"
+                             "0.0,0.0]", "-p", f"summary_file:={summary}"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "simulating at 200 Hz" in out
+    import json
+    steps = json.loads(summary.read_text())["steps"]
+    assert steps > 200  # it integrated free vibration in real time for seconds
+
+
 def _launch_nodes():
     tree = ast.parse((REPO / "launch" / "bringup.launch.py").read_text())
     nodes = []
