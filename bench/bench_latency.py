@@ -7,7 +7,8 @@ reports, for 200 Hz and 1 kHz in real time:
 
 - excitation-to-state latency p50 / p99: arrival of a sample's state minus arrival of
   the same sample's excitation, both in the probe (so it is the simulator's receive,
-  step and publish time plus one DDS hop);
+  step and publish time plus one DDS hop), and, measured inside the simulator, from the
+  sample's time stamp (its scheduled publication) to its state being published;
 - period jitter p99: |interval between excitation arrivals - 1/rate|;
 - lost samples (state stamps missing) and the excitation node's overruns;
 - CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat.
@@ -45,7 +46,7 @@ def run(rate: float, seconds: float, tmp: Path) -> dict:
     exc_box = probe.collect(JointState, "excitation")
     state_box = probe.collect(JointState, "state")
     common = [("rate", rate)]
-    sim = NodeProcess("simulator", common, tmp)
+    sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{rate:g}.json")], tmp)
     mon = NodeProcess("monitor", common, tmp)
     probe.wait_for_publisher("state")
     exc = NodeProcess("excitation", common + [("duration", seconds), ("wait_for_subscribers", 3),
@@ -60,6 +61,7 @@ def run(rate: float, seconds: float, tmp: Path) -> dict:
     for n in (exc, sim, mon):
         n.stop()
     summary = json.loads((tmp / f"exc{rate:g}.json").read_text())
+    sim_summary = json.loads((tmp / f"sim{rate:g}.json").read_text())
     probe.close()
     exc_t = {stamp_ns(m): t for t, m in exc_box}
     state_t = {stamp_ns(m): t for t, m in state_box}
@@ -72,7 +74,9 @@ def run(rate: float, seconds: float, tmp: Path) -> dict:
             "latency_p99_ms": 1e3 * np.percentile(latency, 99),
             "jitter_p99_ms": 1e3 * np.percentile(jitter, 99),
             "states_received": len(state_box), "expected": expected,
-            "lost": expected - len(state_t), "overruns": summary["overruns"], "cpu": cpu}
+            "lost": expected - len(state_t), "overruns": summary["overruns"], "cpu": cpu,
+            "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
+            "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
 
 
 def main() -> None:
@@ -89,6 +93,8 @@ def main() -> None:
                   f"{r['latency_p99_ms']:.3f} ms; period jitter p99 {r['jitter_p99_ms']:.3f} "
                   f"ms; lost {r['lost']} of {r['expected']}; overruns {r['overruns']}; "
                   f"CPU {cpu}")
+            print(f"{'':9}in the simulator, sample time to state published: p50 "
+                  f"{r['stream_p50_ms']:.3f} ms, p99 {r['stream_p99_ms']:.3f} ms")
 
 
 if __name__ == "__main__":

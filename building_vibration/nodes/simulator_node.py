@@ -85,6 +85,8 @@ class SimulatorNode(Node):
         self.steps = 0
         self.meter = RateMeter()
         self.latency = []  # wall seconds from message receipt to the last publish
+        self.stream_latency = []  # s from a sample's stamp to its state's publication
+        self._wall_stamps = not self.get_parameter("use_sim_time").value
         self.max_latency = 0.0
         self._lock = threading.Lock()
         self._state = JointState(name=list(DOF_NAMES))
@@ -118,6 +120,11 @@ class SimulatorNode(Node):
                 return
             for k_stamp, u in todo:
                 self._step(k_stamp, u)
+        if self._wall_stamps:
+            # Sample time (ROS time = system time here) to its state being published.
+            self.stream_latency.append(1e-9 * (time.time_ns() - stamp))
+            if len(self.stream_latency) > 100000:
+                del self.stream_latency[:50000]
         elapsed = time.perf_counter() - received
         self.latency.append(elapsed)
         self.max_latency = max(self.max_latency, elapsed)
@@ -170,7 +177,10 @@ class SimulatorNode(Node):
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> dict:
         lat = np.array(self.latency) if self.latency else np.zeros(1)
-        return {"node": "simulator", "steps": self.steps, "accepted": self.sync.accepted,
+        stream = np.array(self.stream_latency) if self.stream_latency else np.full(1, np.nan)
+        return {"node": "simulator",
+                "stream_latency_p50_ms": 1e3 * float(np.percentile(stream, 50)),
+                "stream_latency_p99_ms": 1e3 * float(np.percentile(stream, 99)), "steps": self.steps, "accepted": self.sync.accepted,
                 "gap_samples_filled": self.sync.filled, "gaps": self.sync.gaps,
                 "rejected": self.sync.rejected, "rejected_by_reason": self.sync.reasons,
                 "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
