@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy loads
 
 import rclpy  # noqa: E402
+from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
                                 ParameterDescriptor, SetParametersResult)
@@ -37,7 +38,7 @@ from building_vibration.excitation import build_scenario  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError",
-           "declare", "load_model_config",
+           "declare", "load_model_config", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 
@@ -116,6 +117,16 @@ def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> Di
     array = DiagnosticArray(status=[status])
     array.header.stamp = node.get_clock().now().to_msg()
     return array
+
+
+def to_time(ns: int) -> Time:
+    """builtin_interfaces/Time of an integer number of nanoseconds."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def stamp_ns(msg) -> int:
+    """A stamped message's header time as integer nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def write_summary(path: str, summary: dict) -> None:

@@ -22,7 +22,6 @@ import threading
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -31,7 +30,7 @@ from building_vibration.excitation import Excitation
 from building_vibration.nodes.common import (OK, SENSOR_QOS, STREAM_QOS, WARN, NodeStartError,
                                              RateMeter, SetParametersResult, declare,
                                              diagnostic_array, load_model_config, run_node,
-                                             write_summary)
+                                             to_time, write_summary)
 from building_vibration.records import RecordError, read_input_csv
 from building_vibration.structure import INPUT_NAMES
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,11 +39,6 @@ from rclpy.parameter import Parameter
 
 CHANNELS = list(INPUT_NAMES) + ["ddUz", "ddUy"]  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
 WIND_CHUNK = 0.5  # s of wind generated per producer step
-
-
-def to_time(ns: int) -> Time:
-    """builtin_interfaces/Time of an integer number of nanoseconds."""
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
 
 
 class ExcitationNode(Node):

@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from building_vibration.modal import modal_analysis
 from building_vibration.nodes.common import (OK, SENSOR_QOS, WARN, NodeStartError, declare,
                                              diagnostic_array, load_model_config, run_node,
-                                             write_summary)
+                                             stamp_ns, write_summary)
 from building_vibration.excitation import input_spectra
 from building_vibration.psd import AVERAGING, RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
@@ -136,7 +136,7 @@ class MonitorNode(Node):
                                f"samples ({self.rate / segment:.4g} Hz bins)")
 
     def _on_state(self, msg: JointState) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg)
         for sink in self.sinks:
             sink("state", msg, self.get_clock().now().nanoseconds)
         if self._last_stamp is not None:

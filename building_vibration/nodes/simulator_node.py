@@ -28,8 +28,7 @@ from building_vibration.modal import modal_analysis
 from building_vibration.nodes.common import (ERROR, OK, SENSOR_QOS, STATIC_QOS, STREAM_QOS, WARN,
                                              NodeStartError, RateMeter, declare,
                                              diagnostic_array, load_model_config, run_node,
-                                             write_summary)
-from building_vibration.nodes.excitation_node import to_time
+                                             stamp_ns, to_time, write_summary)
 from building_vibration.sensors import sensor_readings
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble
 from building_vibration.synchronise import Rejected, Synchroniser
@@ -106,7 +105,7 @@ class SimulatorNode(Node):
     # -- stepping -------------------------------------------------------------------------
     def _on_excitation(self, msg: JointState) -> None:
         received = time.perf_counter()
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg)
         with self._lock:
             try:
                 if list(msg.name[:6]) != list(INPUT_NAMES) or len(msg.position) != len(msg.name):
@@ -180,7 +179,8 @@ class SimulatorNode(Node):
         stream = np.array(self.stream_latency) if self.stream_latency else np.full(1, np.nan)
         return {"node": "simulator",
                 "stream_latency_p50_ms": 1e3 * float(np.percentile(stream, 50)),
-                "stream_latency_p99_ms": 1e3 * float(np.percentile(stream, 99)), "steps": self.steps, "accepted": self.sync.accepted,
+                "stream_latency_p99_ms": 1e3 * float(np.percentile(stream, 99)),
+                "steps": self.steps, "accepted": self.sync.accepted,
                 "gap_samples_filled": self.sync.filled, "gaps": self.sync.gaps,
                 "rejected": self.sync.rejected, "rejected_by_reason": self.sync.reasons,
                 "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
