@@ -49,3 +49,41 @@ def test_rms_from_spectra_matches_simulation(tmp_path, capsys, case):
                                              f"{expected:.4e} +/- {bound:.2e}")
         checked += 1
     assert checked == (4 if case == "wind" else 6)
+
+
+LONG = {
+    # name: (overrides, rate [Hz], duration [s], allowance); the core route without CSV
+    # files, for records long enough to make the statistical tolerance tight.
+    "wind": ([], 20.0, 24 * 3600.0, 0.01),
+    "earthquake": (["excitation.wind=false", "excitation.earthquake=true"], 25.0,
+                   12 * 3600.0, 0.02),
+}
+
+
+@pytest.mark.parametrize("case", LONG)
+def test_rms_from_spectra_matches_a_long_simulation(case):
+    from building_vibration.config import load_config
+    from building_vibration.excitation import Excitation, build_scenario, input_spectra
+    from building_vibration.integrate import discretise, simulate
+    from building_vibration.modal import modal_analysis
+    from building_vibration.parameters import resolve
+    from building_vibration.spectra import frequency_grid, frf, response_psd
+    from building_vibration.structure import assemble
+    overrides, rate, duration, allowance = LONG[case]
+    cfg = load_config(overrides=overrides)
+    params = resolve(cfg)
+    scenario = build_scenario(cfg, params)
+    model = assemble(params)
+    f = frequency_grid(modal_analysis(model), f_max=rate / 2)
+    psd = np.einsum("kii->ki", response_psd(frf(model, f), input_spectra(scenario, f))).real
+    u = Excitation(scenario, np.random.default_rng(31), rate=rate).next_block(
+        int(duration * rate))
+    y = simulate(discretise(model, 1 / rate), u)[:, :6]
+    expected = np.trapezoid(psd, f, axis=0)
+    sd = mean_square_sd(f, psd, duration)
+    driven = expected > 0
+    bound = 4.5 * sd[driven] + allowance * expected[driven]
+    got = np.mean(y[:, driven] ** 2, axis=0)
+    assert np.all(np.abs(got - expected[driven]) < bound), (got / expected[driven] - 1,
+                                                            bound / expected[driven])
+    assert np.all(bound / expected[driven] < 0.2)  # the check is tight enough to mean something
