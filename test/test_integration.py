@@ -254,6 +254,8 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
     assert not read_only.successful
     wrong_type = set_param("earthquake", ParameterType.PARAMETER_STRING, string_value="yes")
     assert not wrong_type.successful
+    faster = set_param("mean_wind_speed", ParameterType.PARAMETER_DOUBLE, double_value=40.0)
+    assert faster.successful  # accepted: a new field is built and cross-faded in
     assert all(m.position[0] == 0.0 and m.position[2] == 0.0 for _, m in exc_box)
     trigger = probe.node.create_client(SetBool, "/excitation/set_earthquake")
     assert trigger.wait_for_service(timeout_sec=10)
