@@ -304,13 +304,14 @@ def test_free_vibration_and_reset(probe, start):
     assert wait_for(lambda: len(state_box) >= mark + 400, 30)
     stop_all(sim)
     offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate),
-                       np.zeros((2000, 6)), x0)[:, :6]
+                       np.zeros((6000, 6)), x0)[:, :6]
+    scale = channel_scale(offline)
     first = np.array([m.position for _, m in state_box[:300]])
     stamps = np.array([stamp_ns(m) for _, m in state_box])
-    scale = channel_scale(offline)
-    # Free vibration from the initial state, exactly (the start may be missed by the
-    # probe's subscription; align on the first received stamp).
-    k0 = int(np.argmin(np.abs(np.abs(offline[:50] - first[0]).sum(axis=1))))
+    # Free vibration from the initial state, exactly.  The probe's subscription may
+    # match after the first samples, so align on the first received state: a decaying
+    # free vibration passes through each state once.
+    k0 = int(np.argmin(np.abs((offline[:-300] - first[0]) / scale).sum(axis=1)))
     np.testing.assert_allclose(first / scale, offline[k0:k0 + 300] / scale, atol=1e-9)
     assert np.all(np.diff(stamps) > 0)
     # After the reset the motion starts again from the initial state.
