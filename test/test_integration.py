@@ -162,6 +162,9 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
                                      ("publish_period", 20.0),
                                      ("summary_file", tmp_path / "mon.json")])
     assert probe.wait_for_publisher("statistics"), mon.log()
+    # The monitor's state subscription is known to the graph before the stream starts.
+    assert wait_for(lambda: probe.node.count_subscribers("state") >= 1, 30), mon.log()
+    time.sleep(0.5)
     exc = start("excitation", common + [("duration", duration), ("seed", 3),
                                         ("real_time_factor", rtf), ("wait_for_subscribers", 2),
                                         ("summary_file", tmp_path / "exc.json")])
