@@ -29,6 +29,7 @@ from building_vibration.structure import DOF_NAMES, DOF_UNITS, INPUT_NAMES, asse
 __all__ = ["main", "build_parser"]
 
 EXIT_BAD_INPUT = 2
+SUSTAINED_SAMPLES_PER_S = 2000  # measured: 200 Hz x 10 without loss, 200 Hz x 20 with loss
 
 
 class CliError(Exception):
@@ -255,6 +256,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
         raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
     _load(args)  # refuse a bad configuration before starting any process
+    throughput = (200.0 if args.rate is None else args.rate) * args.real_time_factor
+    if throughput > SUSTAINED_SAMPLES_PER_S:
+        print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
+              f"factor) is more than the {SUSTAINED_SAMPLES_PER_S} /s the three nodes "
+              f"sustained on a 2-core machine; samples may be lost (the summary counts them)",
+              file=sys.stderr)
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
                       rate=args.rate, seed=args.seed, config=args.config,
                       overrides=args.overrides, earthquake=True if args.earthquake else None,
