@@ -255,8 +255,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
     if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
         raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
-    _load(args)  # refuse a bad configuration before starting any process
-    throughput = (200.0 if args.rate is None else args.rate) * args.real_time_factor
+    _, _, scenario = _load(args)  # refuse a bad configuration before starting any process
+    throughput = (scenario.rate if args.rate is None else args.rate) * args.real_time_factor
     if throughput > SUSTAINED_SAMPLES_PER_S:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
               f"factor) is more than the {SUSTAINED_SAMPLES_PER_S} /s the three nodes "
