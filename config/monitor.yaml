@@ -1,11 +1,10 @@
 # Parameters of the monitor node.
 monitor:
   ros__parameters:
+    # rate, wind and earthquake default to the building YAML's excitation: section,
+    # so that one file sets the scenario for all three nodes; set them here to override.
     building_config: ""        # building YAML (same file as the other nodes')
     overrides: [""]            # section.key=value
-    rate: 200.0                # Hz, sample rate of the state stream
-    wind: true                 # the excitation includes wind (exact PSD)
-    earthquake: false          # the excitation includes the stationary earthquake
     segment_length: 2048       # samples per Welch segment (0.098 Hz bins at 200 Hz)
     overlap: 0.5               # fraction
     window: hann               # scipy.signal window name
