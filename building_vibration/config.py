@@ -258,6 +258,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
 }
 
+
 def _validate_value(section: str, key: str, field: Field, value: Any) -> Any:
     where = f"{section}.{key}"
     if field.dimension == "choice":
@@ -448,4 +449,3 @@ def load_config(path: str | os.PathLike | None = None, overrides: Iterable[str] 
             raise ConfigError(f"section {section!r} must be a mapping of keys")
         current[key] = value
     return validate(raw, schema)
-

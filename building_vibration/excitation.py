@@ -288,6 +288,7 @@ class Excitation:
         u[:, 4:] = self.wind_block(n)
         return u
 
+
 def input_spectra(scenario: Scenario, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
     """
     Exact one-sided cross-spectral matrix of u per Hz, shape (nf, 6, 6).

@@ -105,7 +105,6 @@ class Discretisation:
         return x - self.gamma2 @ u
 
 
-
 def discretise(model: StructuralModel, dt: float) -> Discretisation:
     """
     Discretise the model exactly for step ``dt`` with a first-order hold.

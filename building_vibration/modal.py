@@ -161,4 +161,3 @@ def modal_analysis(model: StructuralModel) -> ModalAnalysis:
     return ModalAnalysis(omegas=omegas, shapes=chi, modal_damping=c,
                          damping_ratios=np.diag(c) / (2.0 * omegas),
                          complex=complex_modes(model, chi))
-

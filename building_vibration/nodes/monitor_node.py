@@ -97,6 +97,7 @@ class MonitorNode(Node):
             f"excitation.rate={self.rate}"])
         model = assemble(params)
         self.modal = modal_analysis(model)
+
         def exact(f):
             return np.einsum("kii->ki", response_psd(frf(model, f),
                                                      input_spectra(scenario, f))).real
