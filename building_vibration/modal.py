@@ -87,15 +87,6 @@ class ModalAnalysis:
         diag = np.diag(np.diag(c))
         return float(np.linalg.norm(c - diag) / np.linalg.norm(diag))
 
-    @property
-    def coupling_indices(self) -> NDArray[np.float64]:
-        """Pairwise damping coupling |C_ij| / sqrt(C_ii C_jj), zero on the diagonal."""
-        c = self.modal_damping
-        d = np.sqrt(np.abs(np.diag(c)))
-        idx = np.abs(c) / np.outer(d, d)
-        np.fill_diagonal(idx, 0.0)
-        return idx
-
 
 def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] | None = None
                   ) -> ComplexModes:

@@ -139,16 +139,14 @@ def write_summary(path: str, summary: dict) -> None:
 
 
 class RateMeter:
-    """Counts events and measures the achieved rate over a sliding window of wall time."""
+    """Measures the achieved rate of events over a sliding window of wall time."""
 
     def __init__(self, window: float = 2.0) -> None:
         self.window = window
-        self.count = 0
         self._times: list[float] = []
 
     def tick(self) -> None:
         now = time.monotonic()
-        self.count += 1
         self._times.append(now)
         cut = now - self.window
         if self._times[0] < cut:
