@@ -1,0 +1,591 @@
+"""
+rosbag2-compatible MCAP logs: a crash-safe writer, a tolerant reader, and recovery.
+
+What a file holds (the layout ``ros2 bag record -s mcap`` of Jazzy writes; see
+docs/recording.md): header profile ``ros2``; one ``ros2msg`` schema per type with its
+dependencies (:func:`building_vibration.msgdefs.schema_text`); one channel per topic with
+message encoding ``cdr`` and the metadata keys ``offered_qos_profiles`` and
+``topic_type_hash``; messages with log_time = receive time and publish_time = send time
+[ns since the UNIX epoch] holding the full CDR payload; a metadata record ``rosbag2``
+(key ``serialized_metadata``) at open and at close; chunk indexes, statistics and the
+summary.  A run directory also holds ``metadata.yaml`` so ``ros2 bag play <dir>`` works.
+
+- :class:`BagWriter`: flushes and fsyncs the open chunk at least every
+  ``flush_interval`` seconds (a killed writer loses at most that), splits by size and by
+  duration into numbered files, writes metadata atomically (temporary file + rename).
+- :func:`read_bag`: every message of a file or run directory, counting what it skips;
+  reads a file without a summary (a killed recording) by streaming it.
+- :func:`recover`: rewrites a damaged or unfinished file into a complete, indexed file
+  with its metadata; the input is never modified.
+
+No ROS import: the bytes come from the caller (a ``raw=True`` subscription or
+:mod:`building_vibration.cdr`).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Iterator, NamedTuple
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from building_vibration.msgdefs import (MessageDefinitionError, QosProfile, qos_yaml,
+                                        schema_text, type_hash)
+
+__all__ = ["BagError", "BagWriteError", "BagWriter", "TopicInfo", "BagMessage", "BagContents",
+           "read_bag", "iter_bag", "recover", "bag_files", "COMPRESSION", "ROS_DISTRO",
+           "bag_metadata"]
+
+ROS_DISTRO = "jazzy"
+LIBRARY = "building_vibration"
+COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+               "none": CompressionType.NONE}
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagError(Exception):
+    """A log that cannot be read or written as asked; the message says why."""
+
+
+class BagWriteError(BagError):
+    """Writing failed (disk full, unwritable directory); what was flushed stays readable."""
+
+
+@dataclass
+class TopicInfo:
+    """A recorded topic: name, type, serialization, QoS, type hash and message count."""
+
+    name: str
+    type: str
+    offered_qos_profiles: str = ""
+    type_description_hash: str = ""
+    serialization_format: str = "cdr"
+    message_count: int = 0
+
+    def metadata_entry(self) -> dict:
+        return {"topic_metadata": {"name": self.name, "type": self.type,
+                                   "serialization_format": self.serialization_format,
+                                   "offered_qos_profiles": self.offered_qos_profiles,
+                                   "type_description_hash": self.type_description_hash},
+                "message_count": self.message_count}
+
+
+@dataclass
+class _FileInfo:
+    path: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    count: int = 0
+
+    def entry(self) -> dict:
+        start = self.start_ns or 0
+        return {"path": self.path, "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": (self.end_ns or start) - start},
+                "message_count": self.count}
+
+
+def bag_metadata(topics: list[TopicInfo], files: list[_FileInfo],
+                 custom_data: dict | None = None) -> dict:
+    """rosbag2's bag information (version 9) for the topics and files written."""
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    ends = [f.end_ns for f in files if f.end_ns is not None]
+    start = min(starts) if starts else 0
+    end = max(ends) if ends else start
+    return {"version": 9, "storage_identifier": "mcap",
+            "duration": {"nanoseconds": end - start},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(t.message_count for t in topics),
+            "topics_with_message_count": [t.metadata_entry() for t in topics],
+            # MCAP chunk compression is storage-level: rosbag2 then records no (message or
+            # file) compression here, and readers must not decompress the payloads.
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [f.path for f in files],
+            "files": [f.entry() for f in files],
+            "custom_data": dict(custom_data or {}),
+            "ros_distro": ROS_DISTRO}
+
+
+def _dump(data) -> str:
+    return yaml.safe_dump(data, sort_keys=False, width=10 ** 6)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+class BagWriter:
+    """
+    Write a run directory of rosbag2-compatible MCAP files.
+
+    Parameters
+    ----------
+    directory : path-like
+        The run directory to create; it must not exist already (nothing is overwritten).
+    compression : {"zstd", "lz4", "none"}
+        Chunk compression.
+    chunk_size : int
+        Largest uncompressed chunk [bytes].
+    flush_interval : float
+        Longest time [s] between flushes (chunk closed, written and fsync'd); 0 flushes
+        only when a chunk is full.
+    split_size : int
+        Start a new file after this many bytes [bytes]; 0: no split by size.
+    split_duration : float
+        Start a new file after this much log time [s]; 0: no split by duration.
+    custom_data : dict of str, optional
+        rosbag2 ``custom_data`` (strings).
+    file_name : str, optional
+        Stem of the files (default: the directory's name); files are <stem>_<k>.mcap.
+    clock : callable, optional
+        Monotonic seconds, for the flush interval (tests inject one).
+
+    Raises
+    ------
+    BagWriteError
+        When the directory exists or cannot be created.
+    """
+
+    def __init__(self, directory: str | os.PathLike, *, compression: str = "zstd",
+                 chunk_size: int = 1 << 20, flush_interval: float = 1.0,
+                 split_size: int = 0, split_duration: float = 0.0,
+                 custom_data: dict | None = None, file_name: str | None = None,
+                 clock=time.monotonic) -> None:
+        if compression not in COMPRESSION:
+            raise BagError(f"compression {compression!r}: allowed {', '.join(COMPRESSION)}")
+        if chunk_size < 1024:
+            raise BagError(f"chunk size {chunk_size} bytes: at least 1024 allowed")
+        for name, value in (("flush interval", flush_interval),
+                            ("split duration", split_duration), ("split size", split_size)):
+            if not (value >= 0 and value < float("inf")):
+                raise BagError(f"{name} {value}: must be a finite number >= 0")
+        self.directory = Path(directory)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            raise BagWriteError(f"{self.directory} exists already; choose a new run "
+                                f"directory (nothing is overwritten)") from None
+        except OSError as exc:
+            raise BagWriteError(f"cannot create {self.directory}: {exc.strerror}") from None
+        self.compression = compression
+        self.chunk_size = int(chunk_size)
+        self.flush_interval = float(flush_interval)
+        self.split_size = int(split_size)
+        self.split_duration_ns = int(round(split_duration * 1e9))
+        self.custom_data = {"chunk_compression": compression,
+                            **{str(k): str(v) for k, v in (custom_data or {}).items()}}
+        self.stem = file_name or self.directory.name
+        self._clock = clock
+        self.topics: dict[str, TopicInfo] = {}
+        self._schemas: dict[str, int] = {}
+        self._schema_texts: dict[str, str] = {}
+        self._channels: dict[str, int] = {}
+        self.files: list[_FileInfo] = []
+        self._stream: IO[bytes] | None = None
+        self._writer: Writer | None = None
+        self._last_flush = clock()
+        self.closed = False
+        self.failed: str | None = None
+        self._open_file()
+
+    # -- files ------------------------------------------------------------------------------
+    def _open_file(self) -> None:
+        info = _FileInfo(f"{self.stem}_{len(self.files)}.mcap")
+        try:
+            self._stream = open(self.directory / info.path, "xb")
+            self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+                                  compression=COMPRESSION[self.compression])
+            self._writer.start(profile="ros2", library=LIBRARY)
+        except OSError as exc:
+            self._fail(exc)
+        self.files.append(info)
+        self._schemas, self._channels = {}, {}
+        for topic in self.topics.values():
+            self._register(topic)
+        self._guard(lambda: self._writer.add_metadata("rosbag2", self._serialized()))
+        self._guard(self._flush)
+
+    def _serialized(self) -> dict[str, str]:
+        meta = bag_metadata(list(self.topics.values()), self.files, self.custom_data)
+        return {"serialized_metadata": _dump(meta)}
+
+    def _finish_file(self) -> None:
+        writer, stream = self._writer, self._stream
+        self._writer, self._stream = None, None
+        if writer is None or stream is None:
+            return
+        try:
+            writer.add_metadata("rosbag2", self._serialized())
+            writer.finish()
+            stream.flush()
+            os.fsync(stream.fileno())
+        finally:
+            stream.close()
+
+    def _register(self, topic: TopicInfo) -> None:
+        assert self._writer is not None
+        if topic.type not in self._schemas:
+            self._schemas[topic.type] = self._writer.register_schema(
+                name=topic.type, encoding="ros2msg",
+                data=self._schema_texts[topic.type].encode("utf-8"))
+        self._channels[topic.name] = self._writer.register_channel(
+            topic=topic.name, message_encoding=topic.serialization_format,
+            schema_id=self._schemas[topic.type],
+            metadata={"offered_qos_profiles": topic.offered_qos_profiles,
+                      "topic_type_hash": topic.type_description_hash})
+
+    def _fail(self, exc: OSError) -> None:
+        self.failed = f"{exc.strerror or exc} ({self.directory})"
+        try:
+            if self._stream is not None:
+                self._stream.close()
+        except OSError:
+            pass
+        self._writer, self._stream = None, None
+        raise BagWriteError(f"recording stopped: {self.failed}") from None
+
+    def _guard(self, action):
+        if self.failed:
+            raise BagWriteError(f"recording stopped: {self.failed}")
+        try:
+            return action()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _flush(self) -> None:
+        assert self._writer is not None and self._stream is not None
+        self._writer.flush()
+        os.fsync(self._stream.fileno())
+        self._last_flush = self._clock()
+
+    # -- public -----------------------------------------------------------------------------
+    def add_topic(self, name: str, type_name: str, qos: list[QosProfile] | str = (),
+                  type_description_hash: str | None = None, schema: str | None = None,
+                  serialization_format: str = "cdr") -> None:
+        """
+        Register a topic (absolute name, ``pkg/msg/Type``, the publishers' QoS).
+
+        ``type_description_hash`` and ``schema`` (ros2msg text) default to the installed
+        definition of the type; give them to copy a topic from another file.
+
+        Raises
+        ------
+        BagError
+            For a type whose definition is not installed.
+        """
+        if name in self.topics:
+            return
+        offered = qos if isinstance(qos, str) else qos_yaml(list(qos))
+        try:
+            text_hash = (type_hash(type_name) if type_description_hash is None
+                         else type_description_hash)
+            text = schema_text(type_name) if schema is None else schema
+        except MessageDefinitionError as exc:
+            raise BagError(str(exc)) from None
+        self._schema_texts.setdefault(type_name, text)
+        topic = TopicInfo(name, type_name, offered, text_hash, serialization_format)
+        self.topics[name] = topic
+        self._guard(lambda: self._register(topic))
+
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
+              ) -> None:
+        """
+        Append one message (CDR payload) to ``topic`` [times in ns since the epoch].
+
+        Raises
+        ------
+        BagWriteError
+            When the disk refuses the data; the writer is then closed.
+        KeyError
+            For a topic not added.
+        """
+        info = self.topics[topic]
+        current = self.files[-1]
+        if self._split_due(current, log_time):
+            self._guard(self._finish_file)
+            self._open_file()
+            current = self.files[-1]
+        writer = self._writer
+        if writer is None:
+            raise BagWriteError(f"recording stopped: {self.failed or 'closed'}")
+        try:
+            writer.add_message(self._channels[topic], log_time, data,
+                               log_time if publish_time is None else publish_time)
+        except OSError as exc:
+            self._fail(exc)
+        info.message_count += 1
+        current.count += 1
+        if current.start_ns is None or log_time < current.start_ns:
+            current.start_ns = log_time
+        if current.end_ns is None or log_time > current.end_ns:
+            current.end_ns = log_time
+        if self.flush_interval and self._clock() - self._last_flush >= self.flush_interval:
+            self._guard(self._flush)
+
+    def write_many(self, topic: str, payloads: list[bytes], log_times, publish_times=None
+                   ) -> None:
+        """Append many messages of one topic (the offline writer's fast path)."""
+        publish = log_times if publish_times is None else publish_times
+        for data, t_log, t_pub in zip(payloads, log_times, publish):
+            self.write(topic, data, int(t_log), int(t_pub))
+
+    def _split_due(self, current: _FileInfo, log_time: int) -> bool:
+        if not current.count:
+            return False
+        if self.split_duration_ns and current.start_ns is not None and \
+                log_time - current.start_ns >= self.split_duration_ns:
+            return True
+        return bool(self.split_size and self._stream is not None
+                    and self._stream.tell() >= self.split_size)
+
+    def flush(self) -> None:
+        """Close the open chunk, write it and fsync now."""
+        if self._writer is not None:
+            self._guard(self._flush)
+
+    def close(self) -> None:
+        """Finish the open file (summary, indexes, final metadata) and write metadata.yaml."""
+        if self.closed:
+            return
+        self.closed = True
+        error = None
+        if self._writer is not None:
+            try:
+                self._finish_file()
+            except OSError as exc:
+                error = exc
+                self.failed = f"{exc.strerror or exc} ({self.directory})"
+        try:
+            self.write_metadata_yaml()
+        except OSError as exc:
+            error = error or exc
+        if error is not None:
+            raise BagWriteError(f"finishing the recording failed: {error}") from None
+
+    def write_metadata_yaml(self) -> None:
+        """metadata.yaml of the run directory (rosbag2_bagfile_information wrapper)."""
+        meta = bag_metadata(list(self.topics.values()), self.files, self.custom_data)
+        _write_atomic(self.directory / "metadata.yaml",
+                      _dump({"rosbag2_bagfile_information": meta}))
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# -- reading ----------------------------------------------------------------------------------
+class BagMessage(NamedTuple):
+    """One message: topic, type, log time and publish time [ns], CDR payload."""
+
+    topic: str
+    type: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+@dataclass
+class BagContents:
+    """What :func:`read_bag` found: topics (with QoS and hashes), messages, skips."""
+
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    messages: list[BagMessage] = field(default_factory=list)
+    schemas: dict[str, str] = field(default_factory=dict)
+    metadata: dict | None = None
+    skipped: int = 0
+    problems: list[str] = field(default_factory=list)
+    complete: bool = True
+
+    def by_topic(self, topic: str) -> list[BagMessage]:
+        """The messages of one topic in log-time order."""
+        return [m for m in self.messages if m.topic == topic]
+
+
+def bag_files(path: str | os.PathLike) -> list[Path]:
+    """
+    The MCAP files of a run directory (by metadata.yaml, else *.mcap) or of one file.
+
+    Raises
+    ------
+    BagError
+        For a missing path, a directory without MCAP files or a metadata.yaml that is
+        not rosbag2 bag information.
+    """
+    path = Path(path)
+    if path.is_dir():
+        meta = path / "metadata.yaml"
+        if meta.is_file():
+            try:
+                info = yaml.safe_load(meta.read_text(encoding="utf-8"))
+                rel = info["rosbag2_bagfile_information"]["relative_file_paths"]
+                files = [path / str(r) for r in rel]
+            except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError):
+                raise BagError(f"{meta}: not rosbag2 bag information "
+                               f"(rosbag2_bagfile_information.relative_file_paths)") from None
+            missing = [str(f) for f in files if not f.is_file()]
+            if missing:
+                raise BagError(f"{meta} lists {missing[0]}, which does not exist")
+            return files
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            raise BagError(f"{path}: no .mcap files and no metadata.yaml")
+        return files
+    if not path.exists():
+        raise BagError(f"{path}: no such file or directory")
+    return [path]
+
+
+def _check_magic(path: Path) -> None:
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(_MAGIC))
+    except OSError as exc:
+        raise BagError(f"cannot read {path}: {exc.strerror}") from None
+    if head != _MAGIC:
+        raise BagError(f"{path}: not an MCAP file (it does not start with the MCAP magic "
+                       f"bytes)")
+
+
+def _records(path: Path, contents: BagContents) -> Iterator:
+    """Records of a file: indexed read when it has a summary, else streamed to the end."""
+    _check_magic(path)
+    with open(path, "rb") as fh:
+        try:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+        except (McapError, ValueError, OSError, EOFError, KeyError, IndexError):
+            summary = None
+        if summary is not None:
+            try:
+                for schema in summary.schemas.values():
+                    yield schema
+                for channel in summary.channels.values():
+                    yield channel
+                for meta in reader.iter_metadata():
+                    yield meta
+                for _, _, message in reader.iter_messages(log_time_order=True):
+                    yield message
+                return
+            except (McapError, ValueError, EOFError, KeyError, IndexError) as exc:
+                contents.problems.append(f"{path.name}: indexed read failed ({exc}); "
+                                         f"reading the records in order")
+                contents.complete = False
+        fh.seek(0)
+        contents.complete = False if summary is None else contents.complete
+        stream = StreamReader(fh, skip_magic=False, emit_chunks=False, validate_crcs=True)
+        try:
+            for record in stream.records:
+                yield record
+        except (McapError, ValueError, EOFError, KeyError, IndexError, OSError) as exc:
+            contents.problems.append(f"{path.name}: stopped at a damaged or unfinished "
+                                     f"record ({type(exc).__name__}: {exc})")
+
+
+def iter_bag(path: str | os.PathLike, contents: BagContents | None = None
+             ) -> Iterator[BagMessage]:
+    """
+    Yield every readable message of a file or run directory, in each file's order.
+
+    Schemas, channels and the ``rosbag2`` metadata go into ``contents``; a message on an
+    unknown channel is skipped and counted.
+    """
+    contents = BagContents() if contents is None else contents
+    for file in bag_files(path):
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        for record in _records(file, contents):
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+                contents.schemas.setdefault(record.name, record.data.decode("utf-8",
+                                                                            "replace"))
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+                schema = schemas.get(record.schema_id)
+                type_name = schema.name if schema is not None else ""
+                if record.topic not in contents.topics:
+                    contents.topics[record.topic] = TopicInfo(
+                        record.topic, type_name,
+                        record.metadata.get("offered_qos_profiles", ""),
+                        record.metadata.get("topic_type_hash", ""),
+                        record.message_encoding)
+            elif isinstance(record, Metadata):
+                if record.name == "rosbag2":
+                    try:
+                        contents.metadata = yaml.safe_load(
+                            record.metadata.get("serialized_metadata", ""))
+                    except yaml.YAMLError:
+                        contents.problems.append(f"{file.name}: unreadable rosbag2 metadata")
+            elif isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    contents.skipped += 1
+                    continue
+                info = contents.topics[channel.topic]
+                info.message_count += 1
+                yield BagMessage(channel.topic, info.type, record.log_time,
+                                 record.publish_time, bytes(record.data))
+
+
+def read_bag(path: str | os.PathLike) -> BagContents:
+    """Read a whole file or run directory into memory (see :func:`iter_bag`)."""
+    contents = BagContents()
+    contents.messages = list(iter_bag(path, contents))
+    return contents
+
+
+def recover(source: str | os.PathLike, output: str | os.PathLike, *,
+            compression: str = "zstd") -> BagContents:
+    """
+    Rewrite a damaged or unfinished MCAP file (or run directory) into a complete one.
+
+    Every message up to the first damaged record is kept; schemas, channels and their
+    QoS metadata are kept; the summary, indexes, statistics, ``rosbag2`` metadata and
+    metadata.yaml are written anew.  ``output`` is a new run directory; the source is
+    only read.
+
+    Returns the contents found (with ``problems`` saying where reading stopped).
+
+    Raises
+    ------
+    BagError
+        For a source that is not MCAP, or an output that exists.
+    """
+    out = Path(output)
+    src_files = [f.resolve() for f in bag_files(source)]
+    if out.resolve() in src_files or out.exists():
+        raise BagError(f"{out} exists already; recover writes a new run directory")
+    contents = BagContents()
+    messages = list(iter_bag(source, contents))
+    messages.sort(key=lambda m: m.log_time)
+    writer = BagWriter(out, compression=compression, flush_interval=0.0,
+                       custom_data={"recovered_from": str(Path(source))})
+    try:
+        for info in contents.topics.values():
+            if info.type in contents.schemas:
+                writer.add_topic(info.name, info.type, info.offered_qos_profiles,
+                                 info.type_description_hash, contents.schemas[info.type],
+                                 info.serialization_format)
+        for m in messages:
+            if m.topic in writer.topics:
+                writer.write(m.topic, m.data, m.log_time, m.publish_time)
+            else:
+                contents.skipped += 1
+    finally:
+        writer.close()
+    return contents
+
