@@ -135,6 +135,8 @@ class BagWriter:
     ----------
     directory : path-like
         The run directory to create; it must not exist already (nothing is overwritten).
+        A path ending in ``.mcap`` writes that one file instead (no metadata.yaml, no
+        split).
     compression : {"zstd", "lz4", "none"}
         Chunk compression.
     chunk_size : int
@@ -172,12 +174,16 @@ class BagWriter:
                             ("split duration", split_duration), ("split size", split_size)):
             if not (value >= 0 and value < float("inf")):
                 raise BagError(f"{name} {value}: must be a finite number >= 0")
-        self.directory = Path(directory)
+        path = Path(directory)
+        self.single = path.name if path.suffix == ".mcap" else None
+        self.directory = path.parent if self.single else path
+        if self.single and (split_size or split_duration):
+            raise BagError(f"{path}: a single .mcap file cannot be split; give a directory")
+        if path.exists():
+            raise BagWriteError(f"{path} exists already; choose a new name (nothing is "
+                                f"overwritten)")
         try:
-            self.directory.mkdir(parents=True, exist_ok=False)
-        except FileExistsError:
-            raise BagWriteError(f"{self.directory} exists already; choose a new run "
-                                f"directory (nothing is overwritten)") from None
+            self.directory.mkdir(parents=True, exist_ok=bool(self.single))
         except OSError as exc:
             raise BagWriteError(f"cannot create {self.directory}: {exc.strerror}") from None
         self.compression = compression
@@ -188,6 +194,8 @@ class BagWriter:
         self.custom_data = {"chunk_compression": compression,
                             **{str(k): str(v) for k, v in (custom_data or {}).items()}}
         self.stem = file_name or self.directory.name
+        # the name a single file's own metadata gives it (it may be renamed into place)
+        self._single_name = file_name or self.single
         self._clock = clock
         self.topics: dict[str, TopicInfo] = {}
         self._schemas: dict[str, int] = {}
@@ -203,9 +211,10 @@ class BagWriter:
 
     # -- files ------------------------------------------------------------------------------
     def _open_file(self) -> None:
-        info = _FileInfo(f"{self.stem}_{len(self.files)}.mcap")
+        info = _FileInfo(self._single_name if self.single else
+                         f"{self.stem}_{len(self.files)}.mcap")
         try:
-            self._stream = open(self.directory / info.path, "xb")
+            self._stream = open(self.directory / (self.single or info.path), "xb")
             self._writer = Writer(self._stream, chunk_size=self.chunk_size,
                                   compression=COMPRESSION[self.compression])
             self._writer.start(profile="ros2", library=LIBRARY)
@@ -368,12 +377,20 @@ class BagWriter:
             except OSError as exc:
                 error = exc
                 self.failed = f"{exc.strerror or exc} ({self.directory})"
-        try:
-            self.write_metadata_yaml()
-        except OSError as exc:
-            error = error or exc
+        if not self.single:
+            try:
+                self.write_metadata_yaml()
+            except OSError as exc:
+                error = error or exc
         if error is not None:
             raise BagWriteError(f"finishing the recording failed: {error}") from None
+
+    @property
+    def paths(self) -> list[Path]:
+        """The files written so far."""
+        if self.single:
+            return [self.directory / self.single]
+        return [self.directory / f.path for f in self.files]
 
     def write_metadata_yaml(self) -> None:
         """metadata.yaml of the run directory (rosbag2_bagfile_information wrapper)."""

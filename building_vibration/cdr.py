@@ -318,6 +318,35 @@ class JointStateBatch:
                 rec[key] = np.asarray(values, dtype=float).reshape(len(sec), width)
         return _split(rec, self.size)
 
+    def decode(self, payloads: list[bytes]) -> tuple[NDArray[np.int64], dict[str, NDArray]]:
+        """
+        Stamps (n,) [ns] and arrays {"position": (n, width), ...} of payloads of this
+        layout; raises :class:`CdrError` for one that differs (length or names).
+        """
+        return _decode_batch(self, payloads, ("position", "velocity", "effort"))
+
+
+def _decode_batch(batch, payloads: list[bytes], keys: tuple[str, ...]
+                  ) -> tuple[NDArray[np.int64], dict[str, NDArray]]:
+    """Decode payloads of one template; every byte outside the fields must match it."""
+    bad = next((k for k, d in enumerate(payloads) if len(d) != batch.size), None)
+    if bad is not None:
+        raise CdrError(f"message {bad}: {len(payloads[bad])} bytes, not the {batch.size} "
+                       f"bytes of the expected layout")
+    raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads),
+                                                                    batch.size)
+    fixed = np.ones(batch.size, dtype=bool)
+    for dtype, offset in (v[:2] for v in batch.dtype.fields.values()):
+        fixed[offset:offset + dtype.itemsize] = False
+    template = np.frombuffer(batch.template, dtype=np.uint8)
+    differs = np.any(raw[:, fixed] != template[fixed], axis=1)
+    if differs.any():
+        raise CdrError(f"message {int(np.argmax(differs))}: names, frame or array lengths "
+                       f"differ from the expected layout")
+    rec = raw.reshape(-1).view(batch.dtype)
+    stamps = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"].astype(np.int64)
+    return stamps, {k: np.array(rec[k]) for k in keys if k in batch.dtype.fields}
+
 
 class ImuBatch:
     """Many sensor_msgs/Imu payloads of one frame (zero covariances)."""
@@ -342,6 +371,11 @@ class ImuBatch:
         rec["angular_velocity"] = angular_velocity
         rec["linear_acceleration"] = linear_acceleration
         return _split(rec, self.size)
+
+    def decode(self, payloads: list[bytes]) -> tuple[NDArray[np.int64], dict[str, NDArray]]:
+        """Stamps (n,) [ns] and the quaternion, rate and acceleration arrays."""
+        return _decode_batch(self, payloads, ("orientation", "angular_velocity",
+                                              "linear_acceleration"))
 
 
 # -- decoding ---------------------------------------------------------------------------------

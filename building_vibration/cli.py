@@ -9,13 +9,18 @@ status 2; nothing is half-written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import shutil
 import sys
-from typing import Sequence
+from pathlib import Path
+from typing import Iterator, Sequence
 
 import numpy as np
 
 from building_vibration.accelerogram import RecordFormatError
+from building_vibration.bag import BagError
 from building_vibration.config import ConfigError, load_config
 from building_vibration.excitation import Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
@@ -68,12 +73,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="integrate the model for an input record",
                          description="Integrate the model exactly (first-order hold) for an "
                          "input CSV with columns t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
-                         "N m; uniform time step; a missing column is zero). Writes t, "
-                         "z1..phi2, dz1..dphi2, ddz1..ddphi2 (SI), starting from rest.")
+                         "N m; uniform time step; a missing column is zero), or for the "
+                         "/excitation topic of an MCAP log (a file or a run directory). "
+                         "Writes t, z1..phi2, dz1..dphi2, ddz1..ddphi2 (SI), starting from "
+                         "rest, as CSV; or, for an output ending in .mcap or a directory "
+                         "name without a suffix, the topics a live run records (/excitation, "
+                         "/state, /roof/imu, /foundation/imu, /modal) as rosbag2 MCAP.")
     _add_config_options(sim)
-    sim.add_argument("--input", required=True, metavar="IN.csv", help="input record")
-    sim.add_argument("--output", required=True, metavar="OUT.csv", help="response file "
-                     "to write")
+    sim.add_argument("--input", required=True, metavar="IN", help="input record: .csv, "
+                     ".mcap or a run directory")
+    sim.add_argument("--output", required=True, metavar="OUT", help="file to write: "
+                     "OUT.csv, OUT.mcap, or a new run directory")
+    sim.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                     help="MCAP chunk compression (default zstd)")
     exc = sub.add_parser("excite", help="generate an excitation record (CSV for simulate)",
                          description="Generate the stochastic wind force/moment and ground "
                          "motion of the configuration (excitation.wind / excitation.earthquake,"
@@ -86,7 +98,55 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sample rate [Hz] (default: excitation.rate of the config)")
     exc.add_argument("--seed", type=int, default=0, metavar="N",
                      help="seed of the random generator (same seed, same record)")
-    exc.add_argument("--output", required=True, metavar="EXC.csv", help="file to write")
+    exc.add_argument("--output", required=True, metavar="EXC", help="file to write: "
+                     "EXC.csv, EXC.mcap (the /excitation topic as a live run records it, "
+                     "with the ground accelerations ddUz, ddUy) or a new run directory")
+    exc.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                     help="MCAP chunk compression (default zstd)")
+
+    rec = sub.add_parser("recover", help="rewrite a killed or damaged MCAP log into a "
+                         "complete one", description="Read every record of an MCAP file (or "
+                         "run directory) up to the first damaged or missing byte - a "
+                         "recording killed by SIGKILL or a power loss has no summary - and "
+                         "write a new, complete and indexed run directory with its rosbag2 "
+                         "metadata. The input is only read.")
+    rec.add_argument("input", metavar="IN", help="the damaged .mcap file or run directory")
+    rec.add_argument("output", nargs="?", metavar="OUT", help="new run directory (default: "
+                     "IN without .mcap, plus _recovered)")
+    rec.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                     help="chunk compression of the output (default zstd)")
+
+    rep = sub.add_parser("report", help="plots and a response summary of a recorded run",
+                         description="Read a run (run directory or .mcap) and write PNG "
+                         "plots - time histories of the roof and foundation and of the "
+                         "excitation, each DOF's Welch PSD against the exact PSD with its "
+                         "99 %% chi-square band, identified peaks against the "
+                         "eigenfrequencies - and summary.json; print RMS, peak and peak "
+                         "factor per DOF and the roof's acceleration in milli-g against the "
+                         "ISO 10137:2007 Annex D comfort curves (1-year return period).")
+    _add_config_options(rep)
+    rep.add_argument("input", metavar="RUN", help="run directory or .mcap file")
+    rep.add_argument("--output", metavar="DIR", help="directory for the plots and "
+                     "summary.json (default: RUN/report, or RUN without .mcap + _report)")
+    rep.add_argument("--segment-length", type=int, default=None, metavar="N",
+                     help="Welch segment length [samples] (default: about 1/16 of the "
+                     "record, a power of two, at most 4096)")
+
+    play = sub.add_parser("replay", help="publish a recorded MCAP onto its topics (ROS 2)",
+                          description="Publish the messages of an MCAP log (this package's, "
+                          "ros2 bag record's, or any writer with ros2msg schemas) on their "
+                          "original topics with the recorded QoS and timing (log_time), "
+                          "like ros2 bag play. Runs the replay node.")
+    play.add_argument("input", metavar="BAG", help="run directory or .mcap file")
+    play.add_argument("--rate", type=float, default=1.0, metavar="X", help="playback speed "
+                      "factor (default 1)")
+    play.add_argument("--loop", action="store_true", help="play again from the start")
+    play.add_argument("--topics", nargs="+", metavar="TOPIC", default=[],
+                      help="only these topics (absolute names)")
+    play.add_argument("--remap", action="append", default=[], metavar="FROM:=TO",
+                      help="publish a topic under another name; repeatable")
+    play.add_argument("--clock", type=float, default=0.0, metavar="HZ", help="publish "
+                      "/clock at this rate [Hz] from the log time (0: not)")
 
     spec = sub.add_parser("spectra", help="exact input and response PSDs and RMS",
                           description="One-sided PSDs per Hz of the six inputs (and the "
@@ -183,12 +243,70 @@ def _cmd_model(args: argparse.Namespace) -> None:
         _print_model_table(report)
 
 
+def _is_mcap(path: str) -> bool:
+    """An MCAP output: a .mcap file or a run directory (a name without a suffix)."""
+    return path.endswith(".mcap") or not Path(path).suffix
+
+
+@contextlib.contextmanager
+def _atomic_output(path: str, inputs: Sequence[str] = ()) -> Iterator[str]:
+    """
+    Yield a temporary sibling of ``path``; move it into place only when the block ends
+    without an error (never a half-written output), and refuse to write over an input.
+    """
+    target = Path(path)
+    for given in inputs:
+        if target.resolve() == Path(given).resolve():
+            raise CliError(f"--output {path}: is the input; choose another name")
+    if _is_mcap(path) and target.exists():
+        raise CliError(f"--output {path}: exists already; MCAP outputs are never "
+                       f"overwritten")
+    if not target.parent.is_dir():
+        raise CliError(f"--output {path}: directory {target.parent} does not exist")
+    tmp = target.with_name(f".{target.stem}.partial-{os.getpid()}{target.suffix}")
+    try:
+        yield str(tmp)
+        os.replace(tmp, target)
+    finally:
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        elif tmp.exists():
+            tmp.unlink()
+
+
+def _progress(total: int, what: str):
+    """A tqdm progress bar on stderr for long work (silent when stderr is not a terminal)."""
+    from tqdm import tqdm
+    return tqdm(total=total, unit=" msg", desc=what, disable=None, leave=False)
+
+
+def _read_input(path: str):
+    """(t, u, recorded excitation payloads or None) of a CSV or MCAP input."""
+    if path.endswith(".csv") or (Path(path).is_file() and not path.endswith(".mcap")
+                                 and Path(path).suffix):
+        t, u = read_input_csv(path)
+        return t, u, None
+    from building_vibration.runlog import read_excitation
+    return read_excitation(path)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> None:
-    model = assemble(resolve(load_config(args.config, args.overrides)))
-    t, u = read_input_csv(args.input)
+    params = resolve(load_config(args.config, args.overrides))
+    model = assemble(params)
+    t, u, payloads = _read_input(args.input)
     dt = (t[-1] - t[0]) / (len(t) - 1)
     y = simulate(discretise(model, dt), u)
-    write_csv(args.output, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
+    with _atomic_output(args.output, [args.input]) as tmp:
+        if not _is_mcap(args.output):
+            write_csv(tmp, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
+            return
+        from building_vibration.runlog import write_run
+        with _progress(5 * len(t), "writing MCAP") as bar:
+            write_run(tmp, 1.0 / dt, excitation=u if payloads is None else None,
+                      excitation_payloads=payloads, response=y, tower_height=params.c,
+                      modal=modal_analysis(model), compression=args.compression,
+                      progress=bar.update, file_name=Path(args.output).name
+                      if args.output.endswith(".mcap") else None)
 
 
 def _cmd_excite(args: argparse.Namespace) -> None:
@@ -199,8 +317,60 @@ def _cmd_excite(args: argparse.Namespace) -> None:
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     n = int(round(args.duration * rate)) + 1
-    u = Excitation(scenario, np.random.default_rng(args.seed), rate=rate).next_block(n)
-    write_csv(args.output, INPUT_COLUMNS, np.column_stack([np.arange(n) / rate, u]))
+    excitation = Excitation(scenario, np.random.default_rng(args.seed), rate=rate)
+    u = excitation.next_block(n)
+    with _atomic_output(args.output) as tmp:
+        if not _is_mcap(args.output):
+            write_csv(tmp, INPUT_COLUMNS, np.column_stack([np.arange(n) / rate, u]))
+            return
+        from building_vibration.runlog import write_run
+        channels = np.column_stack([u, excitation.last_ground_acceleration])
+        with _progress(n, "writing MCAP") as bar:
+            write_run(tmp, rate, excitation=channels, compression=args.compression,
+                      progress=bar.update, file_name=Path(args.output).name
+                      if args.output.endswith(".mcap") else None,
+                      custom_data={"seed": str(args.seed)})
+
+
+def _cmd_recover(args: argparse.Namespace) -> None:
+    from building_vibration.bag import recover
+    source = args.input.rstrip("/")
+    output = args.output or (source[:-5] if source.endswith(".mcap") else source) + \
+        "_recovered"
+    contents = recover(source, output, compression=args.compression)
+    total = sum(t.message_count for t in contents.topics.values())
+    print(f"recovered {total} messages on {len(contents.topics)} topics into {output}"
+          + (f"; {contents.skipped} records skipped" if contents.skipped else ""))
+    for problem in contents.problems:
+        print(f"  {problem}")
+
+
+def _cmd_report(args: argparse.Namespace) -> None:
+    from building_vibration.report import write_report
+    config = load_config(args.config, args.overrides)
+    source = args.input.rstrip("/")
+    if args.output:
+        out = args.output
+    elif Path(source).is_dir():
+        out = os.path.join(source, "report")
+    else:
+        out = (source[:-5] if source.endswith(".mcap") else source) + "_report"
+    if args.segment_length is not None and not 16 <= args.segment_length <= 2 ** 22:
+        raise CliError(f"--segment-length {args.segment_length}: allowed 16 to 4194304")
+    print(write_report(source, out, config, segment_length=args.segment_length))
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from building_vibration.nodes.replay_node import main as replay_main
+    if not (np.isfinite(args.rate) and 0.01 <= args.rate <= 1000):
+        raise CliError(f"--rate {args.rate}: allowed 0.01 to 1000")
+    ros = ["--ros-args", "-p", f"file:={args.input}", "-p", f"rate:={float(args.rate)}",
+           "-p", f"loop:={str(args.loop).lower()}", "-p", f"clock:={float(args.clock)}"]
+    if args.topics:
+        ros += ["-p", "topics:=[" + ",".join(json.dumps(t) for t in args.topics) + "]"]
+    if args.remap:
+        ros += ["-p", "remap:=[" + ",".join(json.dumps(r) for r in args.remap) + "]"]
+    return replay_main(ros, exit=False)
 
 
 def _spectra_report(args: argparse.Namespace) -> dict:
@@ -278,7 +448,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
-            "spectra": _cmd_spectra, "run": _cmd_run}
+            "spectra": _cmd_spectra, "run": _cmd_run, "recover": _cmd_recover,
+            "report": _cmd_report, "replay": _cmd_replay}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -294,7 +465,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         code = COMMANDS[args.command](args)
-    except (ConfigError, RecordError, RecordFormatError, CliError) as exc:
+    except (ConfigError, RecordError, RecordFormatError, CliError, BagError) as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

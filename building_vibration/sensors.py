@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from building_vibration.units import STANDARD_GRAVITY
 
-__all__ = ["SENSORS", "sensor_readings"]
+__all__ = ["SENSORS", "sensor_readings", "sensor_records", "orientation_quaternion"]
 
 #: name -> (body index 0/1 for foundation/tower, height of the point above its
 #: centre of gravity in units of c: 0 for s1, 1/2 for the roof)
@@ -48,12 +48,32 @@ def sensor_readings(y: NDArray[np.float64], c: float, sensor: str
     angle : float
         Rocking angle about x [rad] (for the orientation).
     """
+    accel, gyro, angle = sensor_records(np.asarray(y, dtype=float)[None, :], c, sensor)
+    return accel[0], gyro[0], float(angle[0])
+
+
+def sensor_records(y: NDArray[np.float64], c: float, sensor: str
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """
+    :func:`sensor_readings` of a whole record y (N, 18): accelerations (N, 3) [m/s^2],
+    rates (N, 3) [rad/s] and rocking angles (N,) [rad].
+    """
     body, lever = SENSORS[sensor]
     z, ydof, phi = 3 * body, 3 * body + 1, 3 * body + 2
     arm = lever * c
-    acc_y = y[12 + ydof] + arm * y[12 + phi]
-    acc_z = y[12 + z]
-    angle = y[phi]
-    accel = np.array([0.0, acc_y - STANDARD_GRAVITY * angle, STANDARD_GRAVITY + acc_z])
-    gyro = np.array([y[6 + phi], 0.0, 0.0])
-    return accel, gyro, float(angle)
+    n = len(y)
+    angle = y[:, phi]
+    accel = np.zeros((n, 3))
+    accel[:, 1] = y[:, 12 + ydof] + arm * y[:, 12 + phi] - STANDARD_GRAVITY * angle
+    accel[:, 2] = STANDARD_GRAVITY + y[:, 12 + z]
+    gyro = np.zeros((n, 3))
+    gyro[:, 0] = y[:, 6 + phi]
+    return accel, gyro, angle
+
+
+def orientation_quaternion(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Quaternions [x, y, z, w] (N, 4) of rotations by ``angle`` (N,) [rad] about x."""
+    q = np.zeros((len(angle), 4))
+    q[:, 0] = np.sin(np.asarray(angle) / 2)
+    q[:, 3] = np.cos(np.asarray(angle) / 2)
+    return q

@@ -1,0 +1,252 @@
+"""
+Runs as MCAP logs: the offline writer and the readers of recorded runs.
+
+:func:`write_run` writes what a live run records - ``/excitation``, ``/state``, the two
+IMUs and ``/modal`` - with the same types, channel metadata and payload bytes as the
+nodes (:mod:`building_vibration.cdr` templates), at batch speed.  Header stamps are
+simulated time from 0 (as a faster-than-real-time live run under /clock); log and
+publish times are ``start_ns`` plus the sample time, so a replay keeps the timing.
+
+:func:`read_excitation` and :func:`read_run` decode a recorded run (from this package's
+nodes, its offline writer, or any writer of the same message layouts) into arrays.
+No ROS import.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from building_vibration.bag import BagError, BagWriter, read_bag
+from building_vibration.cdr import (CdrError, ImuBatch, JointStateBatch, decode_joint_state,
+                                    decode_string, encode_string)
+from building_vibration.sensors import orientation_quaternion, sensor_records
+from building_vibration.topics import (EXCITATION_CHANNELS, IMU_FRAMES, STATE_NAMES, TOPICS,
+                                       absolute)
+
+__all__ = ["write_run", "RunRecord", "read_excitation", "read_run", "modal_json",
+           "default_run_dir"]
+
+
+def default_run_dir(parent: str | os.PathLike = ".", prefix: str = "building_vibration"
+                    ) -> str:
+    """A timestamped run directory name, rosbag2 style (prefix_YYYY_MM_DD-HH_MM_SS)."""
+    return os.path.join(os.fspath(parent), time.strftime(f"{prefix}_%Y_%m_%d-%H_%M_%S"))
+
+
+def modal_json(modal) -> str:
+    """The ``modal`` topic's JSON text of a modal analysis (the simulator publishes it)."""
+    return json.dumps({
+        "dof": list(STATE_NAMES), "frequencies_hz": modal.frequencies_hz.tolist(),
+        "damping_ratios": modal.damping_ratios.tolist(),
+        "mode_shapes": modal.shapes.tolist(),
+        "complex_frequencies_hz": modal.complex.frequencies_hz.tolist(),
+        "complex_damping_ratios": modal.complex.damping_ratios.tolist(),
+        "damping_nonproportionality": modal.nonproportionality})
+
+
+def _add(writer: BagWriter, name: str) -> str:
+    topic = TOPICS[name]
+    full = absolute(name)
+    writer.add_topic(full, topic.type, [topic.qos])
+    return full
+
+
+def write_run(directory: str | os.PathLike, rate: float, *,
+              excitation: NDArray[np.float64] | None = None,
+              response: NDArray[np.float64] | None = None, tower_height: float = 0.0,
+              modal=None, excitation_payloads: list[bytes] | None = None,
+              start_ns: int | None = None, compression: str = "zstd",
+              custom_data: dict | None = None, progress=None,
+              file_name: str | None = None) -> BagWriter:
+    """
+    Write an offline run directory.
+
+    Parameters
+    ----------
+    directory : path-like
+        New run directory.
+    rate : float
+        Sample rate [Hz].
+    excitation : (N, 6) or (N, 8) ndarray, optional
+        Input samples (the excitation channels, :data:`EXCITATION_CHANNELS`, SI).
+    response : (N, 18) ndarray, optional
+        [q, q', q''] per sample; writes ``state`` and the IMUs (needs ``tower_height``).
+    tower_height : float
+        c [m], the roof IMU's lever.
+    modal : ModalAnalysis, optional
+        Written once on ``modal``.
+    excitation_payloads : list of bytes, optional
+        Recorded excitation messages to copy unchanged instead of encoding ``excitation``.
+    start_ns : int, optional
+        Log time of sample 0 [ns since the epoch] (default: now).
+    progress : callable, optional
+        Called with a number of messages written (a progress bar's update).
+    file_name : str, optional
+        The name the files' metadata give them (when written under a temporary name).
+
+    Returns
+    -------
+    BagWriter
+        The closed writer (topics and counts).
+    """
+    start = time.time_ns() if start_ns is None else int(start_ns)
+    dt_ns = 1e9 / rate
+    writer = BagWriter(directory, compression=compression, flush_interval=0.0,
+                       file_name=file_name,
+                       custom_data={"source": "building-vibration offline",
+                                    "rate_hz": f"{rate:.17g}", **(custom_data or {})})
+    tick = progress or (lambda n: None)
+    try:
+        n = len(excitation_payloads if excitation_payloads is not None else
+                (excitation if excitation is not None else response))
+        stamps = np.round(np.arange(n) * dt_ns).astype(np.int64)
+        log_times = (start + stamps).tolist()
+        streams: list[tuple[str, list[bytes]]] = []
+        if modal is not None:
+            full = _add(writer, "modal")
+            writer.write(full, encode_string(modal_json(modal)), start, start)
+        if excitation_payloads is not None:
+            streams.append((_add(writer, "excitation"), excitation_payloads))
+        elif excitation is not None:
+            names = EXCITATION_CHANNELS[:excitation.shape[1]]
+            batch = JointStateBatch(names, (len(names), 0, 0))
+            streams.append((_add(writer, "excitation"), batch.encode(stamps, excitation)))
+        if response is not None:
+            batch = JointStateBatch(STATE_NAMES, (6, 6, 6))
+            streams.append((_add(writer, "state"), batch.encode(
+                stamps, response[:, :6], response[:, 6:12], response[:, 12:18])))
+            for sensor, frame in IMU_FRAMES.items():
+                accel, gyro, angle = sensor_records(response, tower_height, sensor)
+                streams.append((_add(writer, f"{sensor}/imu"), ImuBatch(frame).encode(
+                    stamps, orientation_quaternion(angle), gyro, accel)))
+        # Interleave the topics by time in blocks, as a live recording is ordered.
+        block = 4096
+        for k in range(0, n, block):
+            times = log_times[k:k + block]
+            for topic, payloads in streams:
+                writer.write_many(topic, payloads[k:k + block], times)
+                tick(len(times))
+    finally:
+        writer.close()
+    return writer
+
+
+class RunRecord(NamedTuple):
+    """A decoded run: sample times [s] from the first stamp and the arrays of each topic."""
+
+    rate: float
+    t: NDArray[np.float64]
+    excitation: NDArray[np.float64] | None   # (N, channels)
+    excitation_names: list[str]
+    state: NDArray[np.float64] | None        # (N, 18) [q, q', q'']
+    state_t: NDArray[np.float64] | None
+    imu: dict[str, dict[str, NDArray[np.float64]]]
+    modal: dict | None
+    counts: dict[str, int]
+    problems: list[str]
+
+
+def _joint_states(payloads: list[bytes], topic: str) -> tuple[NDArray[np.int64],
+                                                             list[str], NDArray]:
+    if not payloads:
+        raise BagError(f"{topic}: no messages")
+    first = decode_joint_state(payloads[0])
+    widths = (len(first.position), len(first.velocity), len(first.effort))
+    batch = JointStateBatch(first.names, widths, first.frame_id)
+    try:
+        stamps, arrays = batch.decode(payloads)
+    except CdrError as exc:
+        raise BagError(f"{topic}: {exc}") from None
+    values = np.hstack([arrays[k] for k in ("position", "velocity", "effort") if k in arrays])
+    return stamps, first.names, values
+
+
+def _rate(stamps: NDArray[np.int64], topic: str) -> float:
+    if len(stamps) < 2:
+        raise BagError(f"{topic}: needs at least 2 messages to give a sample rate")
+    steps = np.diff(stamps)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise BagError(f"{topic}: stamp of message {k + 1} does not advance")
+    dt = float(np.median(steps))
+    if np.any(np.abs(steps - dt) > max(2.0, 1e-6 * dt)):
+        k = int(np.argmax(np.abs(steps - dt) > max(2.0, 1e-6 * dt)))
+        raise BagError(f"{topic}: stamps are not uniform (step {int(steps[k])} ns after "
+                       f"message {k}, typical {dt:.0f} ns): a sample is missing")
+    return 1e9 / dt
+
+
+def read_excitation(path: str | os.PathLike, topic: str = "/excitation"
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[bytes]]:
+    """
+    The excitation of a recorded run: t (N,) [s], u (N, 6) SI, and the raw payloads.
+
+    Raises
+    ------
+    BagError
+        For a file without the topic, with another layout, or with missing samples.
+    """
+    contents = read_bag(path)
+    payloads = [m.data for m in contents.by_topic(topic)]
+    if topic not in contents.topics:
+        raise BagError(f"{path}: no {topic} topic (topics: "
+                       f"{', '.join(sorted(contents.topics)) or 'none'})")
+    stamps, names, values = _joint_states(payloads, topic)
+    if list(names[:6]) != list(EXCITATION_CHANNELS[:6]):
+        raise BagError(f"{topic}: joint names {names[:6]}; expected "
+                       f"{list(EXCITATION_CHANNELS[:6])}")
+    _rate(stamps, topic)  # uniform, nothing missing
+    t = (stamps - stamps[0]) / 1e9
+    return t, values[:, :6], payloads
+
+
+def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
+    """Decode every run topic found (excitation, state, IMUs, modal) of a log."""
+    contents = read_bag(path)
+    counts = {name: info.message_count for name, info in contents.topics.items()}
+    groups: dict[str, list[bytes]] = {}
+    for m in contents.messages:
+        groups.setdefault(m.topic, []).append(m.data)
+    problems = list(contents.problems)
+    exc = exc_names = state = state_t = None
+    rate = 0.0
+    t = np.zeros(0)
+    if groups.get("/excitation"):
+        stamps, exc_names, exc = _joint_states(groups["/excitation"], "/excitation")
+        t = (stamps - stamps[0]) / 1e9
+        rate = _rate(stamps, "/excitation") if len(stamps) > 1 else 0.0
+    if groups.get("/state"):
+        stamps, _, state = _joint_states(groups["/state"], "/state")
+        state_t = (stamps - stamps[0]) / 1e9
+        if len(stamps) > 1:
+            steps = np.diff(stamps)
+            rate = rate or 1e9 / float(np.median(steps))
+            gaps = int(np.sum(np.round(steps * rate / 1e9) - 1))
+            if gaps:
+                problems.append(f"/state: {gaps} samples missing in the record")
+    imu = {}
+    for sensor, frame in IMU_FRAMES.items():
+        payloads = groups.get(f"/{sensor}/imu")
+        if payloads:
+            try:
+                stamps, arrays = ImuBatch(frame).decode(payloads)
+            except CdrError as exc_:
+                problems.append(f"/{sensor}/imu: {exc_}")
+                continue
+            imu[sensor] = {"t": (stamps - stamps[0]) / 1e9, **arrays}
+    modal = None
+    if groups.get("/modal"):
+        try:
+            modal = json.loads(decode_string(groups["/modal"][-1]))
+        except (CdrError, ValueError) as exc_:
+            problems.append(f"/modal: {exc_}")
+    if progress:
+        progress(len(contents.messages))
+    return RunRecord(rate, t, exc, list(exc_names or []), state, state_t, imu, modal, counts,
+                     problems)

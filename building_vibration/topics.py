@@ -1,0 +1,72 @@
+"""
+The topics of a run: names, message types, offered QoS and channel layouts.
+
+One source for the nodes (which build their rclpy QoS from these descriptions), the
+recorder, the offline MCAP writer and the replay.  Names are relative to the nodes'
+namespace (an absolute ``/`` name is global); a recorded file holds absolute names.
+
+QoS (see the README's topic table):
+
+- ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM`): the simulator
+  integrates every sample.
+- ``state``, the IMUs and /clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200 (:data:`SENSOR`):
+  a slow reader loses samples (the monitor counts them) but never holds up the
+  simulator.
+- ``modal``: RELIABLE, TRANSIENT_LOCAL, depth 1 (:data:`STATIC`), for late joiners.
+- the monitor's outputs and /diagnostics: RELIABLE, VOLATILE, depth 10 (:data:`DEFAULT`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from building_vibration.msgdefs import QosProfile
+from building_vibration.structure import DOF_NAMES, INPUT_NAMES
+
+__all__ = ["STREAM", "SENSOR", "STATIC", "DEFAULT", "Topic", "TOPICS", "EXCITATION_CHANNELS",
+           "IMU_FRAMES", "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
+
+STREAM = QosProfile(depth=2000, reliability="reliable", durability="volatile")
+SENSOR = QosProfile(depth=200, reliability="best_effort", durability="volatile")
+STATIC = QosProfile(depth=1, reliability="reliable", durability="transient_local")
+DEFAULT = QosProfile(depth=10, reliability="reliable", durability="volatile")
+
+#: the excitation stream's joint names: the six inputs [m, m/s, m, m/s, N, N m] and the
+#: ground accelerations [m/s^2]
+EXCITATION_CHANNELS = (*INPUT_NAMES, "ddUz", "ddUy")
+#: the state's joint names (position [m, rad], velocity, effort = acceleration)
+STATE_NAMES = tuple(DOF_NAMES)
+#: virtual IMU name -> frame id (axes x across the wind, y along it, z up at rest)
+IMU_FRAMES = {"roof": "building_roof", "foundation": "building_foundation"}
+
+
+class Topic(NamedTuple):
+    """A topic of the pipeline: name, ``pkg/msg/Type`` and the QoS it is offered with."""
+
+    name: str
+    type: str
+    qos: QosProfile
+
+
+TOPICS = {t.name: t for t in [
+    Topic("excitation", "sensor_msgs/msg/JointState", STREAM),
+    Topic("state", "sensor_msgs/msg/JointState", SENSOR),
+    Topic("roof/imu", "sensor_msgs/msg/Imu", SENSOR),
+    Topic("foundation/imu", "sensor_msgs/msg/Imu", SENSOR),
+    Topic("modal", "std_msgs/msg/String", STATIC),
+    Topic("psd", "std_msgs/msg/Float64MultiArray", DEFAULT),
+    Topic("psd_exact", "std_msgs/msg/Float64MultiArray", DEFAULT),
+    Topic("statistics", "std_msgs/msg/Float64MultiArray", DEFAULT),
+    Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DEFAULT),
+    Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR),
+]}
+
+RECORDED_BY_DEFAULT = tuple(TOPICS)
+
+
+def absolute(name: str, namespace: str = "/") -> str:
+    """The absolute name of a topic in a namespace ('/' + name when relative)."""
+    if name.startswith("/"):
+        return name
+    ns = namespace.rstrip("/")
+    return f"{ns}/{name}"
