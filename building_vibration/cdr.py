@@ -2,9 +2,11 @@
 Exact CDR (little-endian, XCDR1) payloads of the messages this package publishes.
 
 The bytes are what a ROS 2 publisher puts on the wire and what a ``raw=True``
-subscription delivers: the 4-byte encapsulation header ``00 01 00 00`` followed by the
-fields, each aligned to its own size measured from the end of the header, with every
-padding byte zero and nothing after the last field.  (``rclpy.serialization.
+subscription in another process delivers: the 4-byte encapsulation header
+``00 01 00 00`` followed by the fields, each aligned to its own size measured from the
+end of the header, every padding byte zero, and the whole payload zero-padded to a
+multiple of 4 bytes (measured here: Fast DDS pads between processes, e.g. a 1,557-byte
+String arrived as 1,560 bytes; within one process it arrived unpadded).  (``rclpy.serialization.
 serialize_message`` was seen to leave uninitialised padding, so recorded files never
 use it; see docs/recording.md.)
 
@@ -47,6 +49,10 @@ class _Writer:
 
     def __init__(self) -> None:
         self.buf = bytearray(ENCAPSULATION)
+
+    def payload(self) -> bytes:
+        """The finished payload, zero-padded to a multiple of 4 bytes."""
+        return bytes(self.buf) + b"\x00" * (-len(self.buf) % 4)
 
     def align(self, size: int) -> None:
         pad = (-(len(self.buf) - _HEADER)) % size
@@ -150,6 +156,9 @@ class _Reader:
         return sec * 1_000_000_000 + nsec
 
     def end(self) -> None:
+        tail = bytes(self.data[self.pos:])
+        if len(tail) < 4 and (self.pos + len(tail)) % 4 == 0 and not any(tail):
+            return  # the transport's padding to a multiple of 4 bytes
         if self.pos != len(self.data):
             raise CdrError(f"{self.type_name}: {len(self.data) - self.pos} bytes after the "
                            f"last field")
@@ -178,7 +187,7 @@ def encode_joint_state(stamp_ns: int, names: Sequence[str], position: ArrayLike,
         w.string(name)
     for values in (position, velocity, effort):
         w.doubles(np.asarray(values, dtype=float).ravel(), sequence=True)
-    return bytes(w.buf)
+    return w.payload()
 
 
 def _imu(w: _Writer, stamp_ns: int, frame_id: str, orientation: ArrayLike,
@@ -217,14 +226,14 @@ def encode_imu(stamp_ns: int, frame_id: str, orientation: ArrayLike,
     w = _Writer()
     _imu(w, stamp_ns, frame_id, orientation, angular_velocity, linear_acceleration,
          covariances)
-    return bytes(w.buf)
+    return w.payload()
 
 
 def encode_string(text: str) -> bytes:
     """std_msgs/msg/String."""
     w = _Writer()
     w.string(text)
-    return bytes(w.buf)
+    return w.payload()
 
 
 def encode_clock(stamp_ns: int) -> bytes:
@@ -233,7 +242,7 @@ def encode_clock(stamp_ns: int) -> bytes:
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     w.i32(sec)
     w.u32(nsec)
-    return bytes(w.buf)
+    return w.payload()
 
 
 def encode_float64_multi_array(labels: Sequence[tuple[str, int, int]], data: ArrayLike,
@@ -247,7 +256,7 @@ def encode_float64_multi_array(labels: Sequence[tuple[str, int, int]], data: Arr
         w.u32(stride)
     w.u32(data_offset)
     w.doubles(np.asarray(data, float).ravel(), sequence=True)
-    return bytes(w.buf)
+    return w.payload()
 
 
 # -- batches of one layout --------------------------------------------------------------------
@@ -302,7 +311,7 @@ class JointStateBatch:
             offset = w.doubles(np.zeros(width), sequence=True)
             if width:
                 fields[key] = (offset, ("<f8", (width,)))
-        self.template, self.dtype = _template(bytes(w.buf), fields)
+        self.template, self.dtype = _template(w.payload(), fields)
         self.size = len(self.template)
 
     def encode(self, stamps_ns: ArrayLike, position: ArrayLike | None = None,
@@ -358,7 +367,7 @@ class ImuBatch:
                   "orientation": (offsets["orientation"], ("<f8", (4,))),
                   "angular_velocity": (offsets["angular_velocity"], ("<f8", (3,))),
                   "linear_acceleration": (offsets["linear_acceleration"], ("<f8", (3,)))}
-        self.template, self.dtype = _template(bytes(w.buf), fields)
+        self.template, self.dtype = _template(w.payload(), fields)
         self.size = len(self.template)
 
     def encode(self, stamps_ns: ArrayLike, orientation: ArrayLike, angular_velocity: ArrayLike,

@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "99 %% chi-square band, identified peaks against the "
                          "eigenfrequencies - and summary.json; print RMS, peak and peak "
                          "factor per DOF and the roof's acceleration in milli-g against the "
-                         "ISO 10137:2007 Annex D comfort curves (1-year return period).")
+                         "ISO 6897:1984 comfort curve (5-year return period).")
     _add_config_options(rep)
     rep.add_argument("input", metavar="RUN", help="run directory or .mcap file")
     rep.add_argument("--output", metavar="DIR", help="directory for the plots and "

@@ -1,15 +1,15 @@
 """
-What the three nodes share: environment defaults, parameters, QoS, diagnostics, main.
+What the nodes share: environment defaults, parameters, QoS, diagnostics, main.
 
-QoS (documented in the README's topic table):
+The QoS profiles are built from the ROS-free descriptions of
+:mod:`building_vibration.topics` (one source, also written into recorded files):
 
 - ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM_QOS`).  The
-  simulator must integrate every sample, so it subscribes reliably; other readers (the
-  monitor, plotting tools) may subscribe best-effort.
+  simulator must integrate every sample, so it subscribes reliably.
 - output streams (``state``, IMUs) and the clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200
-  (:data:`SENSOR_QOS`, sensor-data style with a deeper queue): a slow reader loses
-  samples (the monitor counts them) but can never hold up the simulator.  Seen here: a
-  reliable state publisher stalled the simulator when a reader fell behind.
+  (:data:`SENSOR_QOS`): a slow reader loses samples (the monitor counts them) but can
+  never hold up the simulator.  Seen here: a reliable state publisher stalled the
+  simulator when a reader fell behind.
 - static information (``modal``): RELIABLE, TRANSIENT_LOCAL, depth 1, for late joiners.
 """
 
@@ -35,22 +35,51 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E40
 
 from building_vibration.config import ConfigError, load_config  # noqa: E402
 from building_vibration.excitation import build_scenario  # noqa: E402
+from building_vibration.msgdefs import QosProfile  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
+from building_vibration import topics  # noqa: E402
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError",
+           "rclpy_qos", "qos_description",
            "declare", "load_model_config", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
-                        reliability=ReliabilityPolicy.BEST_EFFORT,
-                        durability=DurabilityPolicy.VOLATILE)
-STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE,
+                "best_effort": ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE,
+               "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
+
+
+def rclpy_qos(profile: QosProfile) -> QoSProfile:
+    """
+    The rclpy QoS of a recorded/catalogued profile.  Policies a file may hold but a
+    publisher cannot offer (unknown, system default; depth 0 from the graph) become
+    keep_last 10, reliable, volatile - what rosbag2 plays with.
+    """
+    return QoSProfile(history=_HISTORY.get(profile.history, HistoryPolicy.KEEP_LAST),
+                      depth=profile.depth if profile.depth > 0 else 10,
+                      reliability=_RELIABILITY.get(profile.reliability,
+                                                   ReliabilityPolicy.RELIABLE),
+                      durability=_DURABILITY.get(profile.durability,
+                                                 DurabilityPolicy.VOLATILE))
+
+
+def qos_description(qos) -> QosProfile:
+    """A publisher's rclpy QoS (e.g. from the graph API) as a recorded profile."""
+    def name(policy, default):
+        text = getattr(policy, "name", str(policy)).lower()
+        return text if text else default
+
+    return QosProfile(history=name(qos.history, "keep_last"), depth=int(qos.depth),
+                      reliability=name(qos.reliability, "reliable"),
+                      durability=name(qos.durability, "volatile"))
+
+
+STREAM_QOS = rclpy_qos(topics.STREAM)
+SENSOR_QOS = rclpy_qos(topics.SENSOR)
+STATIC_QOS = rclpy_qos(topics.STATIC)
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 

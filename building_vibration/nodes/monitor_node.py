@@ -1,9 +1,10 @@
 """
-Monitor node: running PSDs, RMS, peaks and identified frequencies of the response.
+Monitor node: running PSDs, RMS, peaks and identified frequencies; records the run.
 
-Subscribes to ``state``, the IMUs and ``excitation``, keeps a running Welch PSD of the six
-displacements (:class:`building_vibration.psd.RunningWelch`) and publishes at a set
-period, as std_msgs/Float64MultiArray with a self-describing layout:
+Subscribes (``raw=True``: payloads are recorded as they arrived, decoded only where
+computed on) to ``state``, the IMUs and ``excitation``; the computations live in
+:class:`building_vibration.monitor.ResponseMonitor`.  Publishes at a set period, as
+std_msgs/Float64MultiArray with a self-describing layout:
 
 - ``psd``: dim[0].label = "frequency_hz|z1|y1|phi1|z2|y2|phi2" (rows: the frequency
   axis [Hz], then one-sided PSDs per Hz [m^2/Hz or rad^2/Hz]), dim[1].label = "bin";
@@ -14,31 +15,41 @@ period, as std_msgs/Float64MultiArray with a self-describing layout:
   bins inside the 99 % chi-square band around the exact PSD as the Welch estimator sees
   it (smoothed by the window's spectral kernel, :meth:`RunningWelch.expected`).
 
-Every received message also goes to the callables in :attr:`MonitorNode.sinks`
-(topic, message, receive time [ns]), the seam for recording.
+With ``record`` (default on) every topic of ``record_topics`` goes into a rosbag2 MCAP
+run directory (:class:`building_vibration.recorder.Recorder`): flushed to disk every
+``record_flush_interval`` seconds, finalised on SIGINT/SIGTERM; a disk fault stops the
+recording (what was written stays readable) and is reported as an ERROR on
+/diagnostics while the monitoring goes on.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Callable
+import importlib
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from building_vibration.modal import modal_analysis
-from building_vibration.nodes.common import (OK, SENSOR_QOS, WARN, NodeStartError, declare,
-                                             diagnostic_array, load_model_config, run_node,
-                                             stamp_ns, write_summary)
-from building_vibration.excitation import input_spectra
-from building_vibration.psd import AVERAGING, RunningWelch, fidelity, identify_peaks
-from building_vibration.spectra import frf, response_psd
-from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble
+from building_vibration.bag import BagError
+from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
+from building_vibration.monitor import ResponseMonitor
+from building_vibration.msgdefs import MessageDefinitionError
+from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, declare,
+                                             diagnostic_array, load_model_config,
+                                             qos_description, rclpy_qos, run_node,
+                                             write_summary)
+from building_vibration.psd import AVERAGING, RunningWelch
+from building_vibration.recorder import Recorder, RecorderSettings
+from building_vibration.structure import DOF_NAMES, assemble
+from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS, absolute
 
-Sink = Callable[[str, object, int], None]
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not needed)."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def multi_array(rows: list[str], columns: list[str], data: np.ndarray) -> Float64MultiArray:
@@ -83,159 +94,174 @@ class MonitorNode(Node):
                                   "channel", read_only=True, low=1, high=20)
         self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
                                     "the end (used by the runner)", read_only=True)
+        settings = self._recorder_settings()
         if averaging not in AVERAGING:
             raise NodeStartError(f"parameter averaging = {averaging!r}: allowed "
                                  f"{', '.join(AVERAGING)}")
         try:
-            self.welch = RunningWelch(self.rate, 6, segment_length=segment, overlap=overlap,
-                                      window=window, averaging=averaging,
-                                      forgetting=forgetting)
+            welch = RunningWelch(self.rate, 6, segment_length=segment, overlap=overlap,
+                                 window=window, averaging=averaging, forgetting=forgetting)
         except ValueError as exc:
             raise NodeStartError(f"monitor parameters: {exc}") from None
         _, params, scenario = load_model_config(self, [
             f"excitation.wind={str(wind).lower()}", f"excitation.earthquake={str(quake).lower()}",
             f"excitation.rate={self.rate}"])
-        model = assemble(params)
-        self.modal = modal_analysis(model)
-
-        def exact(f):
-            return np.einsum("kii->ki", response_psd(frf(model, f),
-                                                     input_spectra(scenario, f))).real
-
-        f = self.welch.frequency_hz
-        self.exact = exact(f)
-        # Fidelity compares against what the estimator returns on average (window
-        # leakage included), not the raw PSD: a displacement PSD is steep.
-        self.expected = self.welch.expected(exact)
-        fine = np.linspace(0.0, self.rate / 2, 20001)
-        self.rms_exact = np.sqrt(np.trapezoid(exact(fine), fine, axis=0))
-
-        self.sinks: list[Sink] = []
-        self._pending: list[list[float]] = []
-        self.received = 0
-        self.lost = 0
-        self.repeated = 0
-        self._last_stamp = None
-        self._dt_ns = round(1e9 / self.rate)
-        self._sum_sq = np.zeros(6)
-        self._peak = np.zeros(6)
-        self._imu_peak = {"roof": 0.0, "foundation": 0.0}
-        self.create_subscription(JointState, "state", self._on_state, SENSOR_QOS)
-        self.create_subscription(JointState, "excitation", self._on_excitation, SENSOR_QOS)
-        self.excitation_received = 0
-        self._pending_inputs: list = []  # batched in _absorb: callbacks stay cheap
-        self._input_sum_sq = np.zeros(6)
-        for name in self._imu_peak:
-            self.create_subscription(Imu, f"{name}/imu",
-                                     lambda m, n=name: self._on_imu(n, m), SENSOR_QOS)
+        self.monitor = ResponseMonitor(assemble(params), scenario, self.rate, welch,
+                                       self.peak_count)
+        self.recorder = None
+        self.undecodable = 0
+        self._reported_error = False
+        if settings is not None:
+            try:
+                self.recorder = Recorder(settings, self.get_namespace(), self._offered_qos)
+            except (BagError, ValueError) as exc:
+                raise NodeStartError(f"recording: {exc}") from None
+        self._subscribe(settings.topics if settings is not None else ())
         self.psd_pub = self.create_publisher(Float64MultiArray, "psd", 10)
         self.exact_pub = self.create_publisher(Float64MultiArray, "psd_exact", 10)
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(period, self._publish)
+        if self.recorder is not None:
+            # Wall (steady) time: under use_sim_time a stopped clock must not stop flushing.
+            self.create_timer(settings.flush_interval, self.recorder.tick,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"monitoring at {self.rate:g} Hz, segments of {segment} "
-                               f"samples ({self.rate / segment:.4g} Hz bins)")
+                               f"samples ({self.rate / segment:.4g} Hz bins)"
+                               + (f"; recording to {self.recorder.path}" if self.recorder
+                                  else ""))
 
-    def _on_state(self, msg: JointState) -> None:
-        stamp = stamp_ns(msg)
-        for sink in self.sinks:
-            sink("state", msg, self.get_clock().now().nanoseconds)
-        if self._last_stamp is not None:
-            steps = round((stamp - self._last_stamp) / self._dt_ns)
-            if steps <= 0:
-                self.repeated += 1
-                return
-            self.lost += steps - 1
-        self._last_stamp = stamp
-        self.received += 1
-        self._pending.append(list(msg.position))
+    def _recorder_settings(self) -> RecorderSettings | None:
+        defaults = RecorderSettings()
+        on = declare(self, "record", True, "record the run to a rosbag2 MCAP directory",
+                     read_only=True)
+        directory = declare(self, "record_directory", defaults.directory, "parent directory "
+                            "of the run directories", read_only=True)
+        name = declare(self, "record_name", defaults.name, "run directory name ('': "
+                       "building_vibration_<date>-<time>)", read_only=True)
+        topics = declare(self, "record_topics", list(defaults.topics), "topics to record "
+                         f"(allowed: {', '.join(RECORDED_BY_DEFAULT)})", read_only=True)
+        compression = declare(self, "record_compression", defaults.compression, "chunk "
+                              "compression: zstd, lz4 or none", read_only=True)
+        chunk = declare(self, "record_chunk_size", defaults.chunk_size, "largest chunk "
+                        "[bytes]", read_only=True, low=1024, high=1 << 30)
+        flush = declare(self, "record_flush_interval", defaults.flush_interval, "longest "
+                        "time between flushes to disk [s]: what a kill may lose",
+                        read_only=True, low=0.01, high=3600.0)
+        split_mb = declare(self, "record_split_size_mb", 0.0, "new file after this many MB "
+                           "[MB] (0: never)", read_only=True, low=0.0, high=1e6)
+        split_s = declare(self, "record_split_duration", 0.0, "new file after this many "
+                          "seconds [s] (0: never)", read_only=True, low=0.0, high=1e7)
+        if not on:
+            return None
+        unknown = [t for t in topics if t not in TOPICS]
+        if unknown:
+            raise NodeStartError(f"parameter record_topics: unknown topic {unknown[0]!r} "
+                                 f"(allowed: {', '.join(RECORDED_BY_DEFAULT)})")
+        settings = RecorderSettings(directory or ".", name, tuple(topics), compression, chunk,
+                                    flush, int(split_mb * 1e6), split_s)
+        try:
+            settings.check()
+        except ValueError as exc:
+            raise NodeStartError(f"parameter {exc}") from None
+        return settings
 
-    def _on_excitation(self, msg: JointState) -> None:
-        for sink in self.sinks:
-            sink("excitation", msg, self.get_clock().now().nanoseconds)
-        if len(msg.position) >= 6:
-            self._pending_inputs.append(msg.position[:6])
+    def _offered_qos(self, topic: str) -> list:
+        try:
+            return [qos_description(i.qos_profile)
+                    for i in self.get_publishers_info_by_topic(topic)]
+        except Exception:  # the graph is best effort; the catalogue's QoS is the fallback
+            return []
 
-    def _on_imu(self, name: str, msg: Imu) -> None:
-        for sink in self.sinks:
-            sink(f"{name}/imu", msg, self.get_clock().now().nanoseconds)
-        self._imu_peak[name] = max(self._imu_peak[name], abs(msg.linear_acceleration.y))
+    def _subscribe(self, recorded) -> None:
+        """Raw subscriptions: the analysed topics and every recorded one, once each."""
+        analysed = {"state": self._on_state, "excitation": self._on_excitation,
+                    "roof/imu": lambda d: self._on_imu("roof", d),
+                    "foundation/imu": lambda d: self._on_imu("foundation", d)}
+        for name in dict.fromkeys([*analysed, *recorded]):
+            topic = TOPICS[name]
+            full = absolute(self.resolve_topic_name(name) if not name.startswith("/")
+                            else name)
+            record = name in recorded and self.recorder is not None
+            handler = analysed.get(name)
+            try:
+                msg_type = message_class(topic.type)
+            except (ImportError, AttributeError):
+                raise NodeStartError(f"topic {name}: message type {topic.type} is not "
+                                     f"installed") from None
+            self.create_subscription(
+                msg_type, name, self._callback(full, topic.type, handler, record),
+                rclpy_qos(topic.qos), raw=True)
 
-    def _absorb(self) -> None:
-        if self._pending_inputs:
-            inputs = np.array(self._pending_inputs, dtype=float)
-            self._pending_inputs = []
-            inputs = inputs[np.all(np.isfinite(inputs), axis=1)]
-            self._input_sum_sq += np.sum(inputs ** 2, axis=0)
-            self.excitation_received += len(inputs)
-        if not self._pending:
-            return
-        block = np.array(self._pending)
-        self._pending = []
-        self._sum_sq += np.sum(block ** 2, axis=0)
-        self._peak = np.maximum(self._peak, np.abs(block).max(axis=0))
-        self.welch.add(block)
+    def _callback(self, topic: str, type_name: str, handler, record: bool):
+        recorder = self.recorder
 
-    def statistics(self) -> dict:
-        """Running RMS, peaks, fidelity and identified frequencies of the six DOF."""
-        self._absorb()
-        f = self.welch.frequency_hz
-        g = self.welch.estimate()
-        dof = self.welch.degrees_of_freedom
-        rms = np.sqrt(self._sum_sq / max(self.received, 1))
-        # Skip DC, the two bins next to it (biased by each segment's mean removal) and
-        # Nyquist.
-        fid = [fidelity(g[3:-1, i], self.expected[3:-1, i], dof) for i in range(6)]
-        peaks = [identify_peaks(f, g[:, i], count=self.peak_count, f_min=f[1])
-                 if self.welch.segments else np.zeros(0) for i in range(6)]
-        return {"frequency_hz": f, "psd": g, "rms": rms, "peak": self._peak.copy(),
-                "fidelity": np.array(fid), "peaks": peaks, "dof": dof}
+        def on_message(data: bytes, info: dict) -> None:
+            if record:
+                recorder.write(topic, type_name, data, info["received_timestamp"],
+                               info["source_timestamp"])
+            if handler is not None:
+                try:
+                    handler(data)
+                except CdrError:
+                    self.undecodable += 1
+        return on_message
+
+    def _on_state(self, data: bytes) -> None:
+        msg = decode_joint_state(data)
+        self.monitor.add_state(msg.stamp_ns, msg.position)
+
+    def _on_excitation(self, data: bytes) -> None:
+        self.monitor.add_excitation(decode_joint_state(data).position)
+
+    def _on_imu(self, name: str, data: bytes) -> None:
+        self.monitor.add_imu_acceleration(name, decode_imu(data).linear_acceleration[1])
 
     def _publish(self) -> None:
-        s = self.statistics()
+        mon = self.monitor
+        s = mon.statistics()
         f = s["frequency_hz"]
         rows = ["frequency_hz", *DOF_NAMES]
         self.psd_pub.publish(multi_array(rows, ["bin"], np.vstack([f, s["psd"].T])))
-        self.exact_pub.publish(multi_array(rows, ["bin"], np.vstack([f, self.exact.T])))
-        peak_rows = np.full((self.peak_count, 6), math.nan)
-        for i, p in enumerate(s["peaks"]):
-            peak_rows[:len(p), i] = p
-        table = np.vstack([s["rms"], self.rms_exact, s["peak"], s["fidelity"], peak_rows])
-        labels = ["rms", "rms_exact", "peak", "fidelity",
-                  *[f"peak_frequency_{k + 1}_hz" for k in range(self.peak_count)]]
+        self.exact_pub.publish(multi_array(rows, ["bin"], np.vstack([f, mon.exact.T])))
+        labels, table = mon.statistics_table(s)
         self.stats_pub.publish(multi_array(labels, list(DOF_NAMES), table))
-        level = OK if self.lost == 0 and self.repeated == 0 else WARN
-        values = {"samples_received": self.received, "samples_missing": self.lost,
-                  "messages_rejected": self.repeated, "segments": self.welch.segments,
-                  "dof": s["dof"], **{f"fidelity_{d}": float(v)
-                                      for d, v in zip(DOF_NAMES, s["fidelity"])}}
-        self.diag_pub.publish(diagnostic_array(self, level, "monitoring", values))
+        level = OK if mon.lost == 0 and mon.repeated == 0 else WARN
+        message = "monitoring"
+        values = {"samples_received": mon.received, "samples_missing": mon.lost,
+                  "messages_rejected": mon.repeated, "messages_undecodable": self.undecodable,
+                  "segments": mon.welch.segments, "dof": s["dof"],
+                  **{f"fidelity_{d}": float(v) for d, v in zip(DOF_NAMES, s["fidelity"])}}
+        rec = self.recorder
+        if rec is not None:
+            values.update({"recording": str(rec.path), "messages_recorded": rec.written,
+                           "messages_not_recorded": rec.dropped})
+            if rec.error is not None:
+                level, message = ERROR, f"recording stopped: {rec.error}"
+                if not self._reported_error:
+                    self.get_logger().error(message)
+                    self._reported_error = True
+        self.diag_pub.publish(diagnostic_array(self, level, message, values))
 
     def summary(self) -> dict:
-        s = self.statistics()
-        f = s["frequency_hz"]
-        bin_hz = float(f[1] - f[0])
-        identified = sorted({float(x) for p in s["peaks"] for x in p})
-        modes = []
-        for fn, zn in zip(self.modal.frequencies_hz, self.modal.damping_ratios):
-            near = min(identified, key=lambda x: abs(x - fn)) if identified else math.nan
-            modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),
-                          "nearest_identified_hz": near,
-                          "within_one_bin": bool(abs(near - fn) <= bin_hz)})
-        return {"node": "monitor", "samples_received": self.received,
-                "samples_missing": self.lost, "repeated": self.repeated,
-                "segments": self.welch.segments, "bin_hz": bin_hz,
-                "rms": dict(zip(DOF_NAMES, s["rms"].tolist())),
-                "rms_exact": dict(zip(DOF_NAMES, self.rms_exact.tolist())),
-                "fidelity": dict(zip(DOF_NAMES, s["fidelity"].tolist())),
-                "identified_hz": {d: p.tolist() for d, p in zip(DOF_NAMES, s["peaks"])},
-                "modes": modes, "imu_peak_y_m_s2": self._imu_peak,
-                "excitation_received": self.excitation_received,
-                "input_rms": dict(zip(INPUT_NAMES, np.sqrt(
-                    self._input_sum_sq / max(self.excitation_received, 1)).tolist()))}
+        out = {"node": "monitor", **self.monitor.summary(),
+               "messages_undecodable": self.undecodable}
+        if self.recorder is not None:
+            out["recording"] = {"path": str(self.recorder.path), "error": self.recorder.error,
+                                "messages": self.recorder.written,
+                                "not_recorded": self.recorder.dropped,
+                                "topics": self.recorder.counts()}
+        return out
 
     def close(self) -> None:
-        """Write the summary."""
+        """Finish the recording, then write the summary."""
+        if self.recorder is not None:
+            self.recorder.close()
+            if self.recorder.error:
+                self.get_logger().error(f"recording: {self.recorder.error}")
+            else:
+                self.get_logger().info(f"recorded {self.recorder.written} messages to "
+                                       f"{self.recorder.path}")
         write_summary(self.summary_file, self.summary())
 
 

@@ -1,0 +1,170 @@
+"""
+The monitor's computations: running PSD, exact PSD, fidelity, statistics, mode matching.
+
+:class:`ResponseMonitor` takes the state stream sample by sample (or in blocks) and
+keeps a running Welch PSD of the six displacements (:class:`building_vibration.psd.
+RunningWelch`), RMS and peaks, and compares them with the exact analytic PSD of the
+configured stationary excitation (:mod:`building_vibration.spectra`).  The monitor node,
+the ``report`` command and the tests use it; it imports no ROS.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from building_vibration.excitation import Scenario, input_spectra
+from building_vibration.modal import modal_analysis
+from building_vibration.psd import RunningWelch, fidelity, identify_peaks
+from building_vibration.spectra import frf, response_psd
+from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
+
+__all__ = ["ResponseMonitor", "exact_response_psd"]
+
+
+def exact_response_psd(model: StructuralModel, scenario: Scenario,
+                       frequency_hz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """One-sided PSD per Hz (nf, 6) of the six DOF for the scenario's stationary input."""
+    return np.einsum("kii->ki", response_psd(frf(model, frequency_hz),
+                                             input_spectra(scenario, frequency_hz))).real
+
+
+class ResponseMonitor:
+    """
+    Running statistics of the response against the exact ones.
+
+    Parameters
+    ----------
+    model : StructuralModel
+    scenario : Scenario
+        The stationary excitation the exact PSD is computed for.
+    rate : float
+        Sample rate of the state stream [Hz].
+    welch : RunningWelch
+        The estimator (segment length, overlap, window, averaging).
+    peak_count : int
+        Identified peak frequencies per channel.
+    """
+
+    def __init__(self, model: StructuralModel, scenario: Scenario, rate: float,
+                 welch: RunningWelch, peak_count: int = 3) -> None:
+        self.rate = float(rate)
+        self.welch = welch
+        self.peak_count = int(peak_count)
+        self.modal = modal_analysis(model)
+
+        def exact(f):
+            return exact_response_psd(model, scenario, f)
+
+        f = welch.frequency_hz
+        self.exact = exact(f)
+        # Fidelity compares against what the estimator returns on average (window
+        # leakage included), not the raw PSD: a displacement PSD is steep.
+        self.expected = welch.expected(exact)
+        fine = np.linspace(0.0, self.rate / 2, 20001)
+        self.rms_exact = np.sqrt(np.trapezoid(exact(fine), fine, axis=0))
+        self.received = 0
+        self.lost = 0
+        self.repeated = 0
+        self._last_stamp: int | None = None
+        self._dt_ns = round(1e9 / self.rate)
+        self._pending: list[NDArray[np.float64]] = []
+        self._sum_sq = np.zeros(6)
+        self._peak = np.zeros(6)
+        self.excitation_received = 0
+        self._pending_inputs: list[NDArray[np.float64]] = []
+        self._input_sum_sq = np.zeros(6)
+        self.imu_peak = {"roof": 0.0, "foundation": 0.0}
+
+    def add_state(self, stamp_ns: int, position: NDArray[np.float64]) -> bool:
+        """
+        One state sample (stamp [ns], six displacements).  Returns False for a sample
+        whose stamp does not advance (counted in :attr:`repeated`); a gap in the stamps
+        is counted in :attr:`lost`.
+        """
+        if self._last_stamp is not None:
+            steps = round((stamp_ns - self._last_stamp) / self._dt_ns)
+            if steps <= 0:
+                self.repeated += 1
+                return False
+            self.lost += steps - 1
+        self._last_stamp = stamp_ns
+        self.received += 1
+        self._pending.append(np.asarray(position[:6], dtype=float))
+        return True
+
+    def add_excitation(self, values: NDArray[np.float64]) -> None:
+        """One excitation sample (its first six channels are the inputs, SI)."""
+        if len(values) >= 6:
+            self._pending_inputs.append(np.asarray(values[:6], dtype=float))
+
+    def add_imu_acceleration(self, sensor: str, acceleration_y: float) -> None:
+        """A virtual IMU's along-wind specific force [m/s^2] (its peak is kept)."""
+        self.imu_peak[sensor] = max(self.imu_peak.get(sensor, 0.0), abs(acceleration_y))
+
+    def _absorb(self) -> None:
+        if self._pending_inputs:
+            inputs = np.array(self._pending_inputs)
+            self._pending_inputs = []
+            inputs = inputs[np.all(np.isfinite(inputs), axis=1)]
+            self._input_sum_sq += np.sum(inputs ** 2, axis=0)
+            self.excitation_received += len(inputs)
+        if not self._pending:
+            return
+        block = np.array(self._pending)
+        self._pending = []
+        self._sum_sq += np.sum(block ** 2, axis=0)
+        self._peak = np.maximum(self._peak, np.abs(block).max(axis=0))
+        self.welch.add(block)
+
+    def statistics(self) -> dict:
+        """Running RMS, peaks, fidelity and identified frequencies of the six DOF."""
+        self._absorb()
+        f = self.welch.frequency_hz
+        g = self.welch.estimate()
+        dof = self.welch.degrees_of_freedom
+        rms = np.sqrt(self._sum_sq / max(self.received, 1))
+        # Skip DC, the two bins next to it (biased by each segment's mean removal) and
+        # Nyquist.
+        fid = [fidelity(g[3:-1, i], self.expected[3:-1, i], dof) for i in range(6)]
+        peaks = [identify_peaks(f, g[:, i], count=self.peak_count, f_min=f[1])
+                 if self.welch.segments else np.zeros(0) for i in range(6)]
+        return {"frequency_hz": f, "psd": g, "rms": rms, "peak": self._peak.copy(),
+                "fidelity": np.array(fid), "peaks": peaks, "dof": dof}
+
+    def statistics_table(self, s: dict | None = None) -> tuple[list[str], NDArray]:
+        """Rows (labels) and the (rows, 6) table the ``statistics`` topic carries."""
+        s = self.statistics() if s is None else s
+        peak_rows = np.full((self.peak_count, 6), math.nan)
+        for i, p in enumerate(s["peaks"]):
+            peak_rows[:len(p), i] = p
+        table = np.vstack([s["rms"], self.rms_exact, s["peak"], s["fidelity"], peak_rows])
+        labels = ["rms", "rms_exact", "peak", "fidelity",
+                  *[f"peak_frequency_{k + 1}_hz" for k in range(self.peak_count)]]
+        return labels, table
+
+    def summary(self) -> dict:
+        """The end-of-run summary: counts, RMS against exact, modes against peaks."""
+        s = self.statistics()
+        f = s["frequency_hz"]
+        bin_hz = float(f[1] - f[0])
+        identified = sorted({float(x) for p in s["peaks"] for x in p})
+        modes = []
+        for fn, zn in zip(self.modal.frequencies_hz, self.modal.damping_ratios):
+            near = min(identified, key=lambda x: abs(x - fn)) if identified else math.nan
+            modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),
+                          "nearest_identified_hz": near,
+                          "within_one_bin": bool(abs(near - fn) <= bin_hz)})
+        return {"samples_received": self.received, "samples_missing": self.lost,
+                "repeated": self.repeated, "segments": self.welch.segments,
+                "bin_hz": bin_hz,
+                "rms": dict(zip(DOF_NAMES, s["rms"].tolist())),
+                "rms_exact": dict(zip(DOF_NAMES, self.rms_exact.tolist())),
+                "fidelity": dict(zip(DOF_NAMES, s["fidelity"].tolist())),
+                "identified_hz": {d: p.tolist() for d, p in zip(DOF_NAMES, s["peaks"])},
+                "modes": modes, "imu_peak_y_m_s2": dict(self.imu_peak),
+                "excitation_received": self.excitation_received,
+                "input_rms": dict(zip(INPUT_NAMES, np.sqrt(
+                    self._input_sum_sq / max(self.excitation_received, 1)).tolist()))}

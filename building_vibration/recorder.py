@@ -1,0 +1,155 @@
+"""
+Recording of a live run: which topics, where, and what happens when the disk fails.
+
+:class:`Recorder` is the monitor node's recording logic without ROS: the node hands it
+each received payload (from a ``raw=True`` subscription, so nothing is decoded or
+re-encoded) with its receive and send times; the recorder registers a topic on its
+first message (so /clock appears only when someone publishes it), writes through
+:class:`building_vibration.bag.BagWriter`, flushes at the flush interval even when no
+message arrives (:meth:`tick`), and on a write fault stops recording - keeping what
+was flushed readable - and reports the fault in :attr:`error` instead of raising.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from building_vibration.bag import COMPRESSION, BagError, BagWriteError, BagWriter
+from building_vibration.msgdefs import QosProfile
+from building_vibration.runlog import default_run_dir
+from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS
+
+__all__ = ["RecorderSettings", "Recorder"]
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """
+    What and how to record.
+
+    directory : the parent directory of the run directory
+    name : run directory name ('' : building_vibration_<date-time>)
+    topics : topic names (relative names are resolved in the node's namespace)
+    compression : zstd, lz4 or none
+    chunk_size : largest chunk [bytes]
+    flush_interval : longest time between flushes to disk [s] (what a SIGKILL may lose)
+    split_size : new file after this many bytes (0: never)
+    split_duration : new file after this many seconds of log time (0: never)
+    """
+
+    directory: str = "."
+    name: str = ""
+    topics: tuple[str, ...] = RECORDED_BY_DEFAULT
+    compression: str = "zstd"
+    chunk_size: int = 1 << 20
+    flush_interval: float = 1.0
+    split_size: int = 0
+    split_duration: float = 0.0
+
+    def check(self) -> None:
+        """Raise ValueError naming the setting that is not allowed."""
+        if self.compression not in COMPRESSION:
+            raise ValueError(f"record_compression = {self.compression!r}: allowed "
+                             f"{', '.join(COMPRESSION)}")
+        if not 1024 <= self.chunk_size <= 1 << 30:
+            raise ValueError(f"record_chunk_size = {self.chunk_size}: allowed 1024 to "
+                             f"{1 << 30} bytes")
+        if not 0.01 <= self.flush_interval <= 3600:
+            raise ValueError(f"record_flush_interval = {self.flush_interval}: allowed 0.01 "
+                             f"to 3600 s")
+        if self.name and (os.sep in self.name or self.name in (".", "..")):
+            raise ValueError(f"record_name = {self.name!r}: a plain directory name, not a "
+                             f"path")
+        if not self.topics:
+            raise ValueError("record_topics is empty: name at least one topic")
+
+
+class Recorder:
+    """
+    Record payloads into a run directory; never raises on a write fault.
+
+    Parameters
+    ----------
+    settings : RecorderSettings
+    namespace : str
+        The node's namespace, for relative topic names.
+    qos_lookup : callable, optional
+        topic -> list of QosProfile offered by its publishers (the graph); the topic
+        catalogue's QoS when it returns nothing.
+
+    Raises
+    ------
+    BagError
+        When the run directory cannot be created (at start, so the node can refuse).
+    """
+
+    def __init__(self, settings: RecorderSettings, namespace: str = "/",
+                 qos_lookup=None) -> None:
+        settings.check()
+        self.settings = settings
+        parent = Path(settings.directory)
+        self.path = (parent / settings.name if settings.name else
+                     Path(default_run_dir(parent)))
+        self.writer = BagWriter(self.path, compression=settings.compression,
+                                chunk_size=settings.chunk_size,
+                                flush_interval=settings.flush_interval,
+                                split_size=settings.split_size,
+                                split_duration=settings.split_duration)
+        self.namespace = namespace
+        self._qos_lookup = qos_lookup or (lambda topic: [])
+        self.error: str | None = None
+        self.written = 0
+        self.dropped = 0
+
+    def write(self, topic: str, type_name: str, data: bytes, log_time: int,
+              publish_time: int) -> bool:
+        """Record one payload (absolute topic name); False once recording has stopped."""
+        if self.error is not None:
+            self.dropped += 1
+            return False
+        try:
+            if topic not in self.writer.topics:
+                offered: list[QosProfile] = list(self._qos_lookup(topic))
+                if not offered:
+                    key = topic.lstrip("/") if topic.lstrip("/") in TOPICS else topic
+                    offered = [TOPICS[key].qos] if key in TOPICS else []
+                self.writer.add_topic(topic, type_name, offered)
+            self.writer.write(topic, data, log_time, publish_time)
+        except (BagError, OSError) as exc:
+            self._stop(exc)
+            self.dropped += 1
+            return False
+        self.written += 1
+        return True
+
+    def tick(self) -> None:
+        """Flush what arrived since the last flush (called at the flush interval)."""
+        if self.error is None:
+            try:
+                self.writer.flush()
+            except (BagError, OSError) as exc:
+                self._stop(exc)
+
+    def _stop(self, exc: Exception) -> None:
+        self.error = str(exc)
+        if isinstance(exc, BagWriteError) or isinstance(exc, OSError):
+            try:
+                self.writer.write_metadata_yaml()
+            except OSError:
+                pass
+
+    def counts(self) -> dict[str, int]:
+        """Messages recorded per topic."""
+        return {name: t.message_count for name, t in self.writer.topics.items()}
+
+    def close(self) -> None:
+        """Finish the files and metadata; a fault is kept in :attr:`error`."""
+        try:
+            if self.error is None:
+                self.writer.close()
+            else:
+                self.writer.closed = True
+        except (BagError, OSError) as exc:
+            self.error = self.error or str(exc)
