@@ -36,6 +36,7 @@ setup(
             "excitation = building_vibration.nodes.excitation_node:main",
             "simulator = building_vibration.nodes.simulator_node:main",
             "monitor = building_vibration.nodes.monitor_node:main",
+            "replay = building_vibration.nodes.replay_node:main",
         ],
     },
 )

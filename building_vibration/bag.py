@@ -41,7 +41,7 @@ from building_vibration.msgdefs import (MessageDefinitionError, QosProfile, qos_
                                         schema_text, type_hash)
 
 __all__ = ["BagError", "BagWriteError", "BagWriter", "TopicInfo", "BagMessage", "BagContents",
-           "read_bag", "iter_bag", "recover", "bag_files", "COMPRESSION", "ROS_DISTRO",
+           "read_bag", "iter_bag", "scan_bag", "recover", "bag_files", "COMPRESSION", "ROS_DISTRO",
            "bag_metadata"]
 
 ROS_DISTRO = "jazzy"
@@ -556,6 +556,46 @@ def iter_bag(path: str | os.PathLike, contents: BagContents | None = None
                 info.message_count += 1
                 yield BagMessage(channel.topic, info.type, record.log_time,
                                  record.publish_time, bytes(record.data))
+
+
+def scan_bag(path: str | os.PathLike) -> BagContents:
+    """
+    Topics (with message counts), schemas and metadata of a log without reading its
+    messages where the files have a summary; a file without one is streamed.
+    """
+    contents = BagContents()
+    for file in bag_files(path):
+        _check_magic(file)
+        summary = None
+        with open(file, "rb") as fh:
+            try:
+                reader = make_reader(fh)
+                summary = reader.get_summary()
+                metadata = list(reader.iter_metadata()) if summary is not None else []
+            except (McapError, ValueError, OSError, EOFError, KeyError, IndexError):
+                summary = None
+        if summary is None or summary.statistics is None:
+            for _ in iter_bag(file, contents):
+                pass
+            continue
+        counts = summary.statistics.channel_message_counts
+        for schema in summary.schemas.values():
+            contents.schemas.setdefault(schema.name, schema.data.decode("utf-8", "replace"))
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            info = contents.topics.setdefault(channel.topic, TopicInfo(
+                channel.topic, schema.name if schema else "",
+                channel.metadata.get("offered_qos_profiles", ""),
+                channel.metadata.get("topic_type_hash", ""), channel.message_encoding))
+            info.message_count += counts.get(channel.id, 0)
+        for meta in metadata:
+            if meta.name == "rosbag2":
+                try:
+                    contents.metadata = yaml.safe_load(
+                        meta.metadata.get("serialized_metadata", ""))
+                except yaml.YAMLError:
+                    contents.problems.append(f"{file.name}: unreadable rosbag2 metadata")
+    return contents
 
 
 def read_bag(path: str | os.PathLike) -> BagContents:

@@ -183,6 +183,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
+    run.add_argument("--record-dir", metavar="DIR", default="runs", help="the monitor "
+                     "records the run (rosbag2 MCAP) into a new timestamped directory here "
+                     "(default: runs)")
+    run.add_argument("--no-record", action="store_true", help="do not record the run")
+    run.add_argument("--no-report", action="store_true", help="do not write the report "
+                     "(plots, summary.json) of the recorded run")
     return parser
 
 
@@ -364,7 +370,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from building_vibration.nodes.replay_node import main as replay_main
     if not (np.isfinite(args.rate) and 0.01 <= args.rate <= 1000):
         raise CliError(f"--rate {args.rate}: allowed 0.01 to 1000")
-    ros = ["--ros-args", "-p", f"file:={args.input}", "-p", f"rate:={float(args.rate)}",
+    ros = ["building-vibration-replay", "--ros-args", "-p", f"file:={args.input}", "-p", f"rate:={float(args.rate)}",
            "-p", f"loop:={str(args.loop).lower()}", "-p", f"clock:={float(args.clock)}"]
     if args.topics:
         ros += ["-p", "topics:=[" + ",".join(json.dumps(t) for t in args.topics) + "]"]
@@ -432,12 +438,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"factor) is more than the {SUSTAINED_SAMPLES_PER_S} /s the three nodes "
               f"sustained on a 2-core machine; samples may be lost (the summary counts them)",
               file=sys.stderr)
+    record_dir = None if args.no_record else args.record_dir
+    record_name = ""
+    if record_dir is not None:
+        from building_vibration.runlog import default_run_dir
+        Path(record_dir).mkdir(parents=True, exist_ok=True)
+        record_name = Path(default_run_dir(record_dir)).name
+        if (Path(record_dir) / record_name).exists():
+            raise CliError(f"{Path(record_dir) / record_name} exists already")
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
                       rate=args.rate, seed=args.seed, config=args.config,
                       overrides=args.overrides, earthquake=True if args.earthquake else None,
-                      log_dir=args.log_dir)
+                      log_dir=args.log_dir, record_dir=record_dir, record_name=record_name)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
+    if record_dir is not None:
+        run_dir = Path(record_dir) / record_name
+        print(f"recording: {run_dir}  (ros2 bag info {run_dir}; building-vibration replay "
+              f"{run_dir})")
+        if not args.no_report and (run_dir / "metadata.yaml").exists():
+            from building_vibration.report import write_report
+            config = load_config(args.config, [*args.overrides, *(
+                ["excitation.earthquake=true"] if args.earthquake else [])])
+            try:
+                print(write_report(run_dir, run_dir / "report", config))
+            except BagError as exc:
+                print(f"building-vibration: report not written: {exc}", file=sys.stderr)
     failed = {n: c for n, c in codes.items() if c != 0}
     if failed or any(s is None for s in summaries.values()):
         print(f"building-vibration: error: node exit statuses {codes}; see the logs"

@@ -66,6 +66,8 @@ class RunOptions:
     wind: bool | None = None
     earthquake: bool | None = None
     log_dir: str | None = None
+    record_dir: str | None = None  # parent of the run directory; None: no recording
+    record_name: str = ""
     grace: float = 30.0  # s beyond the expected wall time before giving up
 
 
@@ -92,6 +94,12 @@ def _arguments(name: str, opts: RunOptions, summary: Path) -> list[str]:
                  "-p", "wait_for_subscribers:=2"]
     elif opts.real_time_factor != 1.0:
         args += ["-p", "use_sim_time:=true"]
+    if name == "monitor":
+        if opts.record_dir is None:
+            args += ["-p", "record:=false"]
+        else:
+            args += ["-p", f"record_directory:={Path(opts.record_dir).resolve()}",
+                     "-p", f"record_name:={opts.record_name}"]
     return args
 
 

@@ -214,9 +214,11 @@ class TolerantExecutor(SingleThreadedExecutor):
             return None
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
+             until: Callable[[Node], bool] | None = None) -> int:
     """
-    Initialise rclpy, build the node, spin until SIGINT, shut down cleanly.
+    Initialise rclpy, build the node, spin until SIGINT/SIGTERM (or ``until(node)``),
+    shut down cleanly.
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
     """
@@ -226,7 +228,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         node = factory()
         executor = TolerantExecutor()
         executor.add_node(node)
-        executor.spin()
+        if until is None:
+            executor.spin()
+        else:
+            while rclpy.ok() and not until(node):
+                executor.spin_once(timeout_sec=0.1)
     except NodeStartError as exc:
         rclpy.logging.get_logger("building_vibration").error(str(exc))
         return 2

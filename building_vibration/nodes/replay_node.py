@@ -1,0 +1,141 @@
+"""
+Replay node: publishes a recorded MCAP log onto its topics, like ``ros2 bag play``.
+
+``ros2 run building_vibration replay --ros-args -p file:=run_dir`` (or
+``building-vibration replay run_dir``).  Each recorded topic gets a publisher of its
+type with the recorded QoS (:func:`building_vibration.replay.playback_qos`: transient
+local kept for ``modal``); the recorded payload bytes are published as they are
+(``Publisher.publish(bytes)``), timed by log_time divided by ``rate``.  With ``clock``
+> 0 it publishes rosgraph_msgs/Clock on /clock from the log time, as
+``ros2 bag play --clock``.  It exits when the log is played (unless ``loop``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from building_vibration.bag import BagError
+from building_vibration.nodes.common import (NodeStartError, SENSOR_QOS, declare, rclpy_qos,
+                                             run_node, to_time, write_summary)
+from building_vibration.nodes.monitor_node import message_class
+from building_vibration.replay import Playback, ReplaySettings, parse_remaps, playback_qos
+
+
+class ReplayNode(Node):
+    """Publishes the messages of ``file`` on their recorded (or remapped) topics."""
+
+    def __init__(self) -> None:
+        super().__init__("replay")
+        path = declare(self, "file", "", "MCAP file or run directory to play", read_only=True)
+        rate = declare(self, "rate", 1.0, "playback speed factor [-]", read_only=True,
+                       low=0.01, high=1000.0)
+        loop = declare(self, "loop", False, "play again from the start", read_only=True)
+        topics = declare(self, "topics", [""], "topics to play (absolute names; empty: all)",
+                         read_only=True)
+        remap = declare(self, "remap", [""], "FROM:=TO remappings of recorded topics",
+                        read_only=True)
+        self.clock_hz = declare(self, "clock", 0.0, "publish /clock from the log time at "
+                                "this rate [Hz] (0: not)", read_only=True, low=0.0,
+                                high=10000.0)
+        self.wait_count = declare(self, "wait_for_subscribers", 0, "wait until this many "
+                                  "subscriptions are matched (over all topics) before "
+                                  "playing", read_only=True, low=0, high=1000)
+        self.wait_timeout = declare(self, "wait_timeout", 30.0, "longest wait for "
+                                    "subscribers [s]", read_only=True, low=0.0, high=3600.0)
+        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
+                                    "the end", read_only=True)
+        try:
+            settings = ReplaySettings(path, rate, loop, tuple(t for t in topics if t),
+                                      parse_remaps(list(remap)))
+            self.playback = Playback(settings)
+        except (BagError, ValueError) as exc:
+            raise NodeStartError(f"replay: {exc}") from None
+        self.publishers_by_topic = {}
+        for name, info in self.playback.topics.items():
+            try:
+                msg_type = message_class(info.type)
+            except (ImportError, AttributeError, ValueError):
+                self.playback.skip_topic(name, f"message type {info.type!r} is not installed")
+                self.get_logger().warn(f"skipping {name}: message type {info.type!r} is not "
+                                       f"installed")
+                continue
+            out = self.playback.output_topic(name)
+            self.publishers_by_topic[out] = self.create_publisher(
+                msg_type, out, rclpy_qos(playback_qos(info)))
+        if not self.publishers_by_topic:
+            raise NodeStartError(f"replay: no topic of {path} can be published")
+        self.clock_pub = (self.create_publisher(Clock, "/clock", SENSOR_QOS)
+                          if self.clock_hz > 0 else None)
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self.failed = 0
+        self._thread = threading.Thread(target=self._play, daemon=True)
+        self._thread.start()
+        self.get_logger().info(f"playing {path}: {len(self.publishers_by_topic)} topics at "
+                               f"rate {rate:g}" + (", looping" if loop else ""))
+
+    def _wait(self) -> None:
+        deadline = time.monotonic() + self.wait_timeout
+        while (sum(p.get_subscription_count() for p in self.publishers_by_topic.values())
+               < self.wait_count and time.monotonic() < deadline and not self._stop.is_set()):
+            time.sleep(0.05)
+        if self.wait_count:
+            time.sleep(0.3)  # let the matched subscriptions settle
+
+    def _play(self) -> None:
+        try:
+            self._wait()
+            clock_period = 1.0 / self.clock_hz if self.clock_hz > 0 else None
+            next_clock = 0.0
+            clock_msg = Clock()
+            for due in self.playback.messages(self._stop.is_set):
+                delay = due.due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                if clock_period is not None and due.due >= next_clock:
+                    clock_msg.clock = to_time(due.log_time)
+                    self.clock_pub.publish(clock_msg)
+                    next_clock = due.due + clock_period
+                try:
+                    self.publishers_by_topic[due.topic].publish(due.data)
+                except Exception:  # a payload rclpy refuses: counted, the replay goes on
+                    if self._stop.is_set() or not self.context.ok():
+                        return
+                    self.failed += 1
+        except Exception as exc:  # the context goes away under us at shutdown
+            if not self._stop.is_set() and self.context.ok():
+                self.get_logger().error(f"replay stopped: {exc}")
+        finally:
+            self.done.set()
+
+    def summary(self) -> dict:
+        return {"node": "replay", "published": self.playback.published - self.failed,
+                "failed": self.failed, "skipped_topics": self.playback.skipped_topics,
+                "problems": self.playback.contents.problems,
+                "finished": self.done.is_set() and not self._stop.is_set()}
+
+    def close(self) -> None:
+        """Stop playing and write the summary."""
+        finished = self.done.is_set()
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        summary = self.summary()
+        summary["finished"] = finished
+        write_summary(self.summary_file, summary)
+
+
+def main(args=None, exit: bool = True) -> int:
+    """Entry point of ``ros2 run building_vibration replay``."""
+    code = run_node(ReplayNode, args, until=lambda node: node.done.is_set())
+    if exit:
+        raise SystemExit(code)
+    return code
+
+
+if __name__ == "__main__":
+    main()
