@@ -24,9 +24,18 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- the MCAP Python library (PyPI: mcap), through rosdep's pip key -->
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-sympy</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>test_msgs</test_depend>
+  <!-- rosbags and mcap-ros2-support (independent log readers) through rosdep's pip keys -->
+  <test_depend>python3-rosbags-pip</test_depend>
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -22,11 +22,17 @@ setup(
         (f"share/{PACKAGE}/config/records", sorted(glob("config/records/*"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
-    install_requires=["numpy>=1.25", "scipy>=1.10", "mcap>=1.1", "PyYAML>=6"],
+    # mcap writes and reads the logs (zstandard, lz4: its chunk compressions); matplotlib
+    # draws the report; tqdm shows progress on long work.
+    install_requires=["numpy>=1.25", "scipy>=1.10", "mcap>=1.6", "zstandard>=0.22",
+                      "lz4>=4", "PyYAML>=6", "matplotlib>=3.7", "tqdm>=4.60"],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels, for machines without a ROS install.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=7", "sympy>=1.12"],
+        # rosbags and mcap-ros2-support are independent readers of the logs in the tests;
+        # test_msgs provides the types of rosbag2's own test files.
+        "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10",
+                 "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
         "bench": ["openseespy>=3.5"],
     },
     zip_safe=False,

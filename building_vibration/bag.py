@@ -24,6 +24,7 @@ No ROS import: the bytes come from the caller (a ``raw=True`` subscription or
 
 from __future__ import annotations
 
+import io
 import os
 import time
 from dataclasses import dataclass, field
@@ -31,7 +32,7 @@ from pathlib import Path
 from typing import IO, Iterator, NamedTuple
 
 import yaml
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -478,32 +479,52 @@ def _check_magic(path: Path) -> None:
                        f"bytes)")
 
 
+def _chunk_records(fh, index, path: Path, contents: BagContents) -> list:
+    """The records of one chunk (CRC checked); a damaged chunk is skipped and counted."""
+    fh.seek(index.chunk_start_offset)
+    raw = fh.read(index.chunk_length)
+    records: list = []
+    try:
+        stream = StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=False,
+                              validate_crcs=True)
+        try:
+            for r in stream.records:
+                if isinstance(r, (Schema, Channel, Message)):
+                    records.append(r)
+        except EndOfFile:
+            if not records:  # the slice ended before its chunk did
+                raise
+    except (McapError, ValueError, EOFError, KeyError, IndexError, OSError) as exc:
+        contents.skipped += 1
+        contents.complete = False
+        contents.problems.append(f"{path.name}: skipped the damaged chunk at byte "
+                                 f"{index.chunk_start_offset} ({type(exc).__name__}: {exc})")
+        return []
+    return records
+
+
 def _records(path: Path, contents: BagContents) -> Iterator:
-    """Records of a file: indexed read when it has a summary, else streamed to the end."""
+    """Records of a file: chunk by chunk when it has a summary, else streamed to the end."""
     _check_magic(path)
     with open(path, "rb") as fh:
         try:
             reader = make_reader(fh)
             summary = reader.get_summary()
+            metadata = list(reader.iter_metadata()) if summary is not None else []
         except (McapError, ValueError, OSError, EOFError, KeyError, IndexError):
             summary = None
-        if summary is not None:
-            try:
-                for schema in summary.schemas.values():
-                    yield schema
-                for channel in summary.channels.values():
-                    yield channel
-                for meta in reader.iter_metadata():
-                    yield meta
-                for _, _, message in reader.iter_messages(log_time_order=True):
-                    yield message
-                return
-            except (McapError, ValueError, EOFError, KeyError, IndexError) as exc:
-                contents.problems.append(f"{path.name}: indexed read failed ({exc}); "
-                                         f"reading the records in order")
-                contents.complete = False
+        if summary is not None and summary.chunk_indexes:
+            yield from summary.schemas.values()
+            yield from summary.channels.values()
+            yield from metadata
+            for index in sorted(summary.chunk_indexes, key=lambda c: c.message_start_time):
+                records = _chunk_records(fh, index, path, contents)
+                yield from (r for r in records if not isinstance(r, Message))
+                yield from sorted((r for r in records if isinstance(r, Message)),
+                                  key=lambda m: m.log_time)
+            return
         fh.seek(0)
-        contents.complete = False if summary is None else contents.complete
+        contents.complete = False
         stream = StreamReader(fh, skip_magic=False, emit_chunks=False, validate_crcs=True)
         try:
             for record in stream.records:

@@ -86,12 +86,24 @@ class _Writer:
         return start
 
     def header(self, stamp_ns: int, frame_id: str) -> int:
-        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        sec, nsec = _split_stamp(stamp_ns)
         start = len(self.buf)
         self.i32(sec)
         self.u32(nsec)
         self.string(frame_id)
         return start
+
+
+_SEC_MIN, _SEC_MAX = -2 ** 31, 2 ** 31 - 1
+
+
+def _split_stamp(stamp_ns: int) -> tuple[int, int]:
+    """builtin_interfaces/Time (sec int32, nanosec) of a stamp [ns]."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    if not _SEC_MIN <= sec <= _SEC_MAX:
+        raise CdrError(f"stamp {stamp_ns} ns is outside builtin_interfaces/Time (int32 "
+                       f"seconds, {_SEC_MIN} to {_SEC_MAX} s)")
+    return sec, nsec
 
 
 class _Reader:
@@ -239,7 +251,7 @@ def encode_string(text: str) -> bytes:
 def encode_clock(stamp_ns: int) -> bytes:
     """rosgraph_msgs/msg/Clock."""
     w = _Writer()
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    sec, nsec = _split_stamp(stamp_ns)
     w.i32(sec)
     w.u32(nsec)
     return w.payload()
@@ -280,7 +292,11 @@ def _split(records: NDArray, size: int) -> list[bytes]:
 
 def _stamps(stamps_ns: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     s = np.asarray(stamps_ns, dtype=np.int64)
-    return s // 1_000_000_000, s % 1_000_000_000
+    sec = s // 1_000_000_000
+    if len(s) and (sec.min() < _SEC_MIN or sec.max() > _SEC_MAX):
+        raise CdrError(f"a stamp is outside builtin_interfaces/Time (int32 seconds, "
+                       f"{_SEC_MIN} to {_SEC_MAX} s)")
+    return sec, s % 1_000_000_000
 
 
 class JointStateBatch:
