@@ -517,7 +517,9 @@ def _records(path: Path, contents: BagContents) -> Iterator:
             yield from summary.schemas.values()
             yield from summary.channels.values()
             yield from metadata
-            for index in sorted(summary.chunk_indexes, key=lambda c: c.message_start_time):
+            # File order: each writer here appends in arrival (time) order, so the chunks
+            # and the messages in them are in log-time order per topic.
+            for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                 records = _chunk_records(fh, index, path, contents)
                 yield from (r for r in records if not isinstance(r, Message))
                 yield from sorted((r for r in records if isinstance(r, Message)),
@@ -650,6 +652,10 @@ def recover(source: str | os.PathLike, output: str | os.PathLike, *,
     contents = BagContents()
     messages = list(iter_bag(source, contents))
     messages.sort(key=lambda m: m.log_time)
+    if not contents.topics:
+        reason = contents.problems[0] if contents.problems else "no records"
+        raise BagError(f"{source}: nothing to recover, no channel before the damage "
+                       f"({reason})")
     writer = BagWriter(out, compression=compression, flush_interval=0.0,
                        custom_data={"recovered_from": str(Path(source))})
     try:

@@ -125,13 +125,15 @@ def write_run(directory: str | os.PathLike, rate: float, *,
                 accel, gyro, angle = sensor_records(response, tower_height, sensor)
                 streams.append((_add(writer, f"{sensor}/imu"), ImuBatch(frame).encode(
                     stamps, orientation_quaternion(angle), gyro, accel)))
-        # Interleave the topics by time in blocks, as a live recording is ordered.
+        # Interleave the topics sample by sample, as a live recording is ordered (a
+        # replay publishes in file order at the log times).
         block = 4096
         for k in range(0, n, block):
             times = log_times[k:k + block]
-            for topic, payloads in streams:
-                writer.write_many(topic, payloads[k:k + block], times)
-                tick(len(times))
+            for j, t_log in enumerate(times, k):
+                for topic, payloads in streams:
+                    writer.write(topic, payloads[j], t_log, t_log)
+            tick(len(times) * len(streams))
     finally:
         writer.close()
     return writer
