@@ -38,7 +38,7 @@ def env():
 class NodeProcess:
     """One node executable started as a process."""
 
-    def __init__(self, name, params=(), log_dir=None):
+    def __init__(self, name, params=(), log_dir=None, preexec_fn=None):
         self.name = name
         args = ["--ros-args"]
         for key, value in params:
@@ -46,7 +46,7 @@ class NodeProcess:
         self.log_path = Path(log_dir or "/tmp") / f"{name}-{DOMAIN_ID}-{time.monotonic_ns()}.log"
         self._log = open(self.log_path, "w")
         self.proc = subprocess.Popen(node_command(name) + args, env=env(), stdout=self._log,
-                                     stderr=subprocess.STDOUT)
+                                     stderr=subprocess.STDOUT, preexec_fn=preexec_fn)
 
     def stop(self, timeout=20.0):
         """SIGINT by pid; return the exit status."""

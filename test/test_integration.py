@@ -39,8 +39,10 @@ def start(tmp_path):
     """Start a node process; every process still running at teardown is stopped."""
     started = []
 
-    def _start(name, params=()):
-        node = NodeProcess(name, params, tmp_path)
+    def _start(name, params=(), **kwargs):
+        if name == "monitor" and not any(k == "record_directory" for k, _ in params):
+            params = [*params, ("record_directory", tmp_path)]
+        node = NodeProcess(name, params, tmp_path, **kwargs)
         started.append(node)
         return node
 
@@ -280,6 +282,12 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
     ("excitation", [("overrides", "['building.c=-1']")], "building.c = -1: must be > 0 m"),
     ("simulator", [("initial_state", "[1.0, 2.0]")], "parameter initial_state: expected 12 "
      "finite numbers"),
+    ("monitor", [("record_compression", "bzip2")], "record_compression = 'bzip2': allowed "
+     "zstd, lz4, none"),
+    ("monitor", [("record_topics", "['state', 'nonsense']")], "parameter record_topics: "
+     "unknown topic 'nonsense'"),
+    ("monitor", [("record_directory", "/proc/forbidden")], "recording: cannot create "
+     "/proc/forbidden"),
 ])
 def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
     node = start(name, params)
@@ -332,7 +340,8 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
 
     from rostools import env
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
-                           "20", "--real-time-factor", "5", "--log-dir", str(tmp_path)],
+                           "20", "--real-time-factor", "5", "--log-dir", str(tmp_path),
+                           "--record-dir", str(tmp_path / "runs")],
                           env=env(), capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
@@ -341,3 +350,10 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
     assert "samples streamed: 4000" in out and "samples simulated: 4000" in out
     assert "dropped: 0" in out and "mode 1:" in out
     assert os.path.exists(tmp_path / "monitor.log")
+    # The run was recorded and reported, and the summary says where.
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert f"recording: {tmp_path / 'runs' / run_dir.name}" in out
+    assert (run_dir / "metadata.yaml").exists()
+    for png in ("time_histories.png", "psd.png", "peaks.png", "summary.json"):
+        assert (run_dir / "report" / png).exists()
+    assert "ISO 6897" in out

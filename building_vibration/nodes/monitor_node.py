@@ -24,6 +24,7 @@ recording (what was written stays readable) and is reported as an ERROR on
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 
 import numpy as np
@@ -167,11 +168,22 @@ class MonitorNode(Node):
         return settings
 
     def _offered_qos(self, topic: str) -> list:
+        """
+        The publishers' QoS from the graph.  The graph reports history unknown and depth
+        0; for this package's own topics those two come from the topic catalogue.
+        """
+        own = TOPICS.get(topic.lstrip("/")) or TOPICS.get(topic)
         try:
-            return [qos_description(i.qos_profile)
-                    for i in self.get_publishers_info_by_topic(topic)]
+            infos = self.get_publishers_info_by_topic(topic)
         except Exception:  # the graph is best effort; the catalogue's QoS is the fallback
             return []
+        offered = []
+        for info in infos:
+            q = qos_description(info.qos_profile)
+            if own is not None and q.depth == 0:
+                q = dataclasses.replace(q, history=own.qos.history, depth=own.qos.depth)
+            offered.append(q)
+        return offered
 
     def _subscribe(self, recorded) -> None:
         """Raw subscriptions: the analysed topics and every recorded one, once each."""
