@@ -141,7 +141,7 @@ def report_figures(record: RunRecord, summary: dict) -> dict:
     t = record.state_t
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     series = [
-        (axes[0], [(record.state[:, 4], "y2 roof-level sway [m]"),
+        (axes[0], [(record.state[:, 4], "y2 tower sway at s2 [m]"),
                    (record.state[:, 1], "y1 foundation sway [m]")], "displacement [m]"),
         (axes[1], [(record.state[:, 5], "phi2 tower rocking [rad]"),
                    (record.state[:, 2], "phi1 foundation rocking [rad]")], "rotation [rad]"),
@@ -191,7 +191,8 @@ def report_figures(record: RunRecord, summary: dict) -> dict:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(f"PSD [{unit}^2/Hz]")
         ax.grid(True, which="both", alpha=0.2)
-    axes[0, 0].legend(fontsize=7)
+    if axes[0, 1].get_legend_handles_labels()[0]:
+        axes[0, 1].legend(fontsize=7)
     fig.suptitle(f"One-sided PSDs, {summary['welch']['segments']} segments of "
                  f"{summary['welch']['segment_length']} samples (dotted: eigenfrequencies)")
     fig.tight_layout()

@@ -39,6 +39,7 @@ from rclpy.parameter import Parameter
 
 CHANNELS = list(INPUT_NAMES) + ["ddUz", "ddUy"]  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
 WIND_CHUNK = 0.5  # s of wind generated per producer step
+CLOCK_HZ = 100.0  # most /clock messages per wall second
 
 
 class ExcitationNode(Node):
@@ -205,8 +206,10 @@ class ExcitationNode(Node):
         msg = JointState(name=self.channels)
         clock = Clock()
         chunk = max(1, int(round(0.01 * self.rate)))
-        # /clock at most every millisecond of wall time: enough for timers, less load.
-        clock_every = max(1, int(round(self.rate * self.rtf / 1000.0)))
+        # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
+        # 40 Hz): enough for the nodes' timers, and every reader of /clock (each node's
+        # time source, the recorder) pays rclpy's ~150 us per message.
+        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
         try:
             self._stream_loop(total, t0_ns, period, msg, clock, chunk, clock_every)
         except Exception as exc:  # the context goes away under us at shutdown
