@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 DURATION ?= 60
 RUN_ARGS ?=
 
-.PHONY: install run test bench bench-latency clean
+.PHONY: install run test bench bench-latency bench-recording clean
 
 $(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py building_vibration/*/*.py config/*.yaml config/records/* launch/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,3 +35,6 @@ clean:
 
 bench-latency: $(STAMP)
 	$(BIN)/python bench/bench_latency.py
+
+bench-recording: $(STAMP)
+	$(BIN)/python bench/bench_recording.py

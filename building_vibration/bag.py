@@ -345,12 +345,35 @@ class BagWriter:
         if self.flush_interval and self._clock() - self._last_flush >= self.flush_interval:
             self._guard(self._flush)
 
-    def write_many(self, topic: str, payloads: list[bytes], log_times, publish_times=None
-                   ) -> None:
-        """Append many messages of one topic (the offline writer's fast path)."""
-        publish = log_times if publish_times is None else publish_times
-        for data, t_log, t_pub in zip(payloads, log_times, publish):
-            self.write(topic, data, int(t_log), int(t_pub))
+    def write_interleaved(self, streams: list[tuple[str, list[bytes]]], log_times: list[int]
+                          ) -> None:
+        """
+        The offline fast path: sample k of every stream at ``log_times[k]`` (also the
+        publish time), topic after topic, straight into the mcap writer.  Only for a
+        writer without splitting or a flush interval.
+        """
+        if self.split_size or self.split_duration_ns or self.flush_interval:
+            raise BagError("write_interleaved needs a writer without split or flush interval")
+        writer = self._writer
+        if writer is None:
+            raise BagWriteError(f"recording stopped: {self.failed or 'closed'}")
+        ids = [(self._channels[topic], payloads) for topic, payloads in streams]
+        add = writer.add_message
+        try:
+            for k, t in enumerate(log_times):
+                for channel, payloads in ids:
+                    add(channel, t, payloads[k], t)
+        except OSError as exc:
+            self._fail(exc)
+        if not log_times:
+            return
+        current = self.files[-1]
+        for topic, _ in streams:
+            self.topics[topic].message_count += len(log_times)
+        current.count += len(log_times) * len(streams)
+        first, last = min(log_times), max(log_times)
+        current.start_ns = first if current.start_ns is None else min(current.start_ns, first)
+        current.end_ns = last if current.end_ns is None else max(current.end_ns, last)
 
     def _split_due(self, current: _FileInfo, log_time: int) -> bool:
         if not current.count:
@@ -536,15 +559,17 @@ def _records(path: Path, contents: BagContents) -> Iterator:
                                      f"record ({type(exc).__name__}: {exc})")
 
 
-def iter_bag(path: str | os.PathLike, contents: BagContents | None = None
-             ) -> Iterator[BagMessage]:
+def iter_bag(path: str | os.PathLike, contents: BagContents | None = None,
+             progress=None) -> Iterator[BagMessage]:
     """
     Yield every readable message of a file or run directory, in each file's order.
 
     Schemas, channels and the ``rosbag2`` metadata go into ``contents``; a message on an
-    unknown channel is skipped and counted.
+    unknown channel is skipped and counted.  ``progress(n)`` is called every 10,000
+    messages (a progress bar's update).
     """
     contents = BagContents() if contents is None else contents
+    done = 0
     for file in bag_files(path):
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -577,6 +602,9 @@ def iter_bag(path: str | os.PathLike, contents: BagContents | None = None
                     continue
                 info = contents.topics[channel.topic]
                 info.message_count += 1
+                done += 1
+                if progress is not None and done % 10_000 == 0:
+                    progress(10_000)
                 yield BagMessage(channel.topic, info.type, record.log_time,
                                  record.publish_time, bytes(record.data))
 
@@ -621,10 +649,10 @@ def scan_bag(path: str | os.PathLike) -> BagContents:
     return contents
 
 
-def read_bag(path: str | os.PathLike) -> BagContents:
+def read_bag(path: str | os.PathLike, progress=None) -> BagContents:
     """Read a whole file or run directory into memory (see :func:`iter_bag`)."""
     contents = BagContents()
-    contents.messages = list(iter_bag(path, contents))
+    contents.messages = list(iter_bag(path, contents, progress))
     return contents
 
 

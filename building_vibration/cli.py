@@ -35,6 +35,7 @@ __all__ = ["main", "build_parser"]
 
 EXIT_BAD_INPUT = 2
 SUSTAINED_SAMPLES_PER_S = 2000  # measured: 200 Hz x 10 without loss, 200 Hz x 20 with loss
+RECORDED_SAMPLES_PER_S = 1000  # measured: recorded without loss at 1 kHz, not at 2,000/s
 
 
 class CliError(Exception):
@@ -433,6 +434,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
     _, _, scenario = _load(args)  # refuse a bad configuration before starting any process
     throughput = (scenario.rate if args.rate is None else args.rate) * args.real_time_factor
+    if not args.no_record and SUSTAINED_SAMPLES_PER_S >= throughput > RECORDED_SAMPLES_PER_S:
+        print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
+              f"factor) is more than the {RECORDED_SAMPLES_PER_S} /s recorded without loss "
+              f"on a 2-core machine; the recording may miss state and IMU messages",
+              file=sys.stderr)
     if throughput > SUSTAINED_SAMPLES_PER_S:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
               f"factor) is more than the {SUSTAINED_SAMPLES_PER_S} /s the three nodes "

@@ -251,7 +251,9 @@ def write_report(source: str | os.PathLike, out_dir: str | os.PathLike, config: 
     if out.exists() and any(out.iterdir()):
         raise BagError(f"report directory {out} is not empty; give a new --output")
     from tqdm import tqdm
-    with tqdm(total=None, desc="reading log", unit=" msg", disable=None, leave=False) as bar:
+    from building_vibration.bag import scan_bag
+    total = sum(t.message_count for t in scan_bag(source).topics.values())
+    with tqdm(total=total, desc="reading log", unit=" msg", disable=None, leave=False) as bar:
         record = read_run(source, progress=bar.update)
     summary = response_summary(record, config, segment_length)
     figs = report_figures(record, summary)

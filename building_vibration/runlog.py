@@ -130,9 +130,8 @@ def write_run(directory: str | os.PathLike, rate: float, *,
         block = 4096
         for k in range(0, n, block):
             times = log_times[k:k + block]
-            for j, t_log in enumerate(times, k):
-                for topic, payloads in streams:
-                    writer.write(topic, payloads[j], t_log, t_log)
+            writer.write_interleaved([(topic, payloads[k:k + block])
+                                      for topic, payloads in streams], times)
             tick(len(times) * len(streams))
     finally:
         writer.close()
@@ -210,7 +209,7 @@ def read_excitation(path: str | os.PathLike, topic: str = "/excitation"
 
 def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
     """Decode every run topic found (excitation, state, IMUs, modal) of a log."""
-    contents = read_bag(path)
+    contents = read_bag(path, progress)
     counts = {name: info.message_count for name, info in contents.topics.items()}
     groups: dict[str, list[bytes]] = {}
     for m in contents.messages:
@@ -248,7 +247,5 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
             modal = json.loads(decode_string(groups["/modal"][-1]))
         except (CdrError, ValueError) as exc_:
             problems.append(f"/modal: {exc_}")
-    if progress:
-        progress(len(contents.messages))
     return RunRecord(rate, t, exc, list(exc_names or []), state, state_t, imu, modal, counts,
                      problems)

@@ -218,6 +218,24 @@ def test_two_seeded_faster_than_real_time_runs_record_identical_payloads(tmp_pat
         assert len(a) == 4000 and a == b, topic
     assert first.topics["/clock"].message_count > 0  # sim time: /clock is recorded
     assert cdr.decode_stamp(first.by_topic("/state")[0].data) == 0
+    # The offline CLI with the same seed and configuration writes the same excitation
+    # and, integrated by the block integrator, the same states to 1e-9.
+    cli = [sys.executable, "-m", "building_vibration"]
+    for cmd in (["excite", "--duration", "20", "--seed", "5", "--output",
+                 str(tmp_path / "exc.mcap")],
+                ["simulate", "--input", str(tmp_path / "exc.mcap"), "--output",
+                 str(tmp_path / "run.mcap")]):
+        proc = subprocess.run(cli + cmd, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+    offline = read_bag(tmp_path / "run.mcap")
+    live_exc = [m.data for m in first.by_topic("/excitation")]
+    assert [m.data for m in offline.by_topic("/excitation")][:4000] == live_exc
+    live = np.array([np.concatenate(cdr.decode_joint_state(m.data)[3:])
+                     for m in first.by_topic("/state")])
+    off = np.array([np.concatenate(cdr.decode_joint_state(m.data)[3:])
+                    for m in offline.by_topic("/state")])[:4000]
+    scale = channel_scale(off)
+    np.testing.assert_allclose(live / scale, off / scale, rtol=0, atol=1e-9)
 
 
 def test_sigkill_loses_at_most_the_flush_interval_and_sigterm_finalises(tmp_path):
