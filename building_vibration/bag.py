@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import io
 import os
+import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Iterator, NamedTuple
 
 import yaml
+import zstandard
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
@@ -50,6 +52,10 @@ LIBRARY = "building_vibration"
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
 _MAGIC = b"\x89MCAP0\r\n"
+#: what the mcap reader and the decompressors raise on damaged bytes (a truncated record
+#: surfaces as struct.error, a bad zstd/lz4 frame as their own errors)
+_READ_ERRORS = (McapError, ValueError, EOFError, KeyError, IndexError, OSError, struct.error,
+                RuntimeError, OverflowError, MemoryError, zstandard.ZstdError)
 
 
 class BagError(Exception):
@@ -517,7 +523,7 @@ def _chunk_records(fh, index, path: Path, contents: BagContents) -> list:
         except EndOfFile:
             if not records:  # the slice ended before its chunk did
                 raise
-    except (McapError, ValueError, EOFError, KeyError, IndexError, OSError) as exc:
+    except _READ_ERRORS as exc:
         contents.skipped += 1
         contents.complete = False
         contents.problems.append(f"{path.name}: skipped the damaged chunk at byte "
@@ -534,7 +540,7 @@ def _records(path: Path, contents: BagContents) -> Iterator:
             reader = make_reader(fh)
             summary = reader.get_summary()
             metadata = list(reader.iter_metadata()) if summary is not None else []
-        except (McapError, ValueError, OSError, EOFError, KeyError, IndexError):
+        except _READ_ERRORS:
             summary = None
         if summary is not None and summary.chunk_indexes:
             yield from summary.schemas.values()
@@ -554,7 +560,7 @@ def _records(path: Path, contents: BagContents) -> Iterator:
         try:
             for record in stream.records:
                 yield record
-        except (McapError, ValueError, EOFError, KeyError, IndexError, OSError) as exc:
+        except _READ_ERRORS as exc:
             contents.problems.append(f"{path.name}: stopped at a damaged or unfinished "
                                      f"record ({type(exc).__name__}: {exc})")
 
@@ -623,7 +629,7 @@ def scan_bag(path: str | os.PathLike) -> BagContents:
                 reader = make_reader(fh)
                 summary = reader.get_summary()
                 metadata = list(reader.iter_metadata()) if summary is not None else []
-            except (McapError, ValueError, OSError, EOFError, KeyError, IndexError):
+            except _READ_ERRORS:
                 summary = None
         if summary is None or summary.statistics is None:
             for _ in iter_bag(file, contents):

@@ -18,6 +18,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from conftest import ROSBAG2_FILES
+
 from building_vibration import cdr
 from building_vibration.bag import BagError, BagWriteError, BagWriter, read_bag, recover
 from building_vibration.msgdefs import (SEPARATOR, QosProfile, parse_qos_yaml, qos_yaml,
@@ -26,7 +28,6 @@ from building_vibration.recorder import Recorder, RecorderSettings
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 NAMES = ["z1", "y1", "phi1", "z2", "y2", "phi2"]
-ROSBAG2_FILES = Path(__file__).resolve().parents[2] / "shared" / "rosbag2_files"
 
 
 def sha(path):
@@ -339,3 +340,29 @@ def test_files_written_by_rosbag2_read_with_their_qos_and_types():
     cdr_test = read_bag(ROSBAG2_FILES / "cdr_test")
     assert {t: i.message_count for t, i in cdr_test.topics.items()} == {
         "/test_topic": 3, "/array_topic": 4}
+
+
+@pytest.fixture(scope="module")
+def small_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("small")
+    writer, _, _ = write_example(d / "run", n=300, chunk_size=4096)
+    writer.close()
+    return (d / "run" / "run_0.mcap").read_bytes()
+
+
+@settings(max_examples=80, deadline=None)
+@given(cut=st.floats(0.0, 1.0), noise=st.binary(min_size=0, max_size=64))
+def test_truncated_or_garbled_files_give_messages_or_a_reason_never_a_crash(
+        small_file, tmp_path_factory, cut, noise):
+    data = small_file[:max(8, int(cut * len(small_file)))] + noise
+    path = tmp_path_factory.mktemp("cut") / "cut.mcap"
+    path.write_bytes(data)
+    try:
+        contents = read_bag(path)
+    except BagError as exc:
+        assert str(exc)
+        return
+    stamps = [cdr.decode_stamp(m.data) for m in contents.by_topic("/state")]
+    assert stamps == sorted(stamps) and len(stamps) <= 300
+    if len(data) < len(small_file):
+        assert not contents.complete or len(stamps) == 300

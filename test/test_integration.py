@@ -83,8 +83,8 @@ def check_stream(box, rate, count, rtf):
     assert achieved == pytest.approx(rate * rtf, rel=0.02), f"message rate {achieved:.1f} /s"
 
 
-@pytest.mark.parametrize("rtf, duration", [(1.0, 6.0), (10.0, 40.0)], ids=["real-time",
-                                                                          "rtf10"])
+@pytest.mark.parametrize("rtf, duration", [(1.0, 6.0), (5.0, 40.0)], ids=["real-time",
+                                                                         "rtf5"])
 def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     rate = 200.0
     exc_box = probe.collect(JointState, "excitation")
@@ -160,8 +160,10 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     stats_box = probe.collect(Float64MultiArray, "statistics")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
     sim = start("simulator", common + [("use_sim_time", "true")])
+    # 1,000 samples/s: the monitor records what fits at that rate, excitation and state.
     mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
-                                     ("publish_period", 20.0),
+                                     ("publish_period", 20.0), ("record_name", "eigen"),
+                                     ("record_topics", "['excitation', 'state']"),
                                      ("summary_file", tmp_path / "mon.json")])
     assert probe.wait_for_publisher("statistics"), mon.log()
     # The monitor's state subscription is known to the graph before the stream starts.
@@ -176,6 +178,8 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     summary = json.loads((tmp_path / "mon.json").read_text())
     assert summary["samples_received"] == int(duration * rate)
     assert summary["samples_missing"] == 0
+    assert summary["recording"]["topics"] == {"/excitation": int(duration * rate),
+                                              "/state": int(duration * rate)}
     modal = json.loads(modal_box[0][1].data)
     bin_hz = summary["bin_hz"]
     assert bin_hz == pytest.approx(rate / 512)

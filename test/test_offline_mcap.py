@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from conftest import ROSBAG2_FILES
+
 from building_vibration import cdr
 from building_vibration.bag import read_bag
 from building_vibration.config import load_config
@@ -26,7 +28,6 @@ from building_vibration.runlog import read_run
 from building_vibration.sensors import sensor_readings
 from building_vibration.topics import TOPICS
 
-ROSBAG2_FILES = Path(__file__).resolve().parents[2] / "shared" / "rosbag2_files"
 
 
 def run_cli(*args, timeout=300):

@@ -27,6 +27,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from conftest import ROSBAG2_FILES
+
 from building_vibration import cdr  # noqa: E402
 from building_vibration.bag import read_bag, recover  # noqa: E402
 from building_vibration.config import load_config  # noqa: E402
@@ -37,7 +39,6 @@ from building_vibration.runlog import read_run  # noqa: E402
 from building_vibration.structure import assemble  # noqa: E402
 from building_vibration.topics import STATE_NAMES  # noqa: E402
 
-ROSBAG2_FILES = Path(__file__).resolve().parents[2] / "shared" / "rosbag2_files"
 RATE = 200.0
 
 

@@ -186,11 +186,15 @@ class MonitorNode(Node):
         return offered
 
     def _subscribe(self, recorded) -> None:
-        """Raw subscriptions: the analysed topics and every recorded one, once each."""
+        """
+        Raw subscriptions: state and excitation (analysed) and every recorded topic, once
+        each.  The IMUs are read (for their peak) only when they are recorded: every
+        subscription costs rclpy's ~150 us per message.
+        """
         analysed = {"state": self._on_state, "excitation": self._on_excitation,
                     "roof/imu": lambda d: self._on_imu("roof", d),
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
-        for name in dict.fromkeys([*analysed, *recorded]):
+        for name in dict.fromkeys(["state", "excitation", *recorded]):
             topic = TOPICS[name]
             full = absolute(self.resolve_topic_name(name) if not name.startswith("/")
                             else name)
