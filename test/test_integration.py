@@ -290,8 +290,6 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
      "zstd, lz4, none"),
     ("monitor", [("record_topics", "['state', 'nonsense']")], "parameter record_topics: "
      "unknown topic 'nonsense'"),
-    ("monitor", [("record_directory", "/proc/forbidden")], "recording: cannot create "
-     "/proc/forbidden"),
 ])
 def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
     node = start(name, params)

@@ -330,6 +330,65 @@ def test_a_write_fault_stops_recording_reports_it_and_the_simulation_goes_on(tmp
     assert saved.topics["/state"].message_count > RATE
 
 
+def test_an_unwritable_directory_is_reported_and_monitoring_goes_on(tmp_path):
+    probe = Probe()
+    diag = probe.collect(DiagnosticArray, "/diagnostics", QoSProfile(depth=100))
+    mon = NodeProcess("monitor", [("rate", RATE), ("record_directory", "/proc/forbidden"),
+                                  ("publish_period", 0.3)], tmp_path)
+    try:
+        assert wait_for(lambda: any(s.name.endswith("/monitor") for _, d in diag
+                                    for s in d.status), 30), mon.log()
+        assert mon.proc.poll() is None  # still running
+        stop_all(mon)
+    finally:
+        if mon.proc.poll() is None:
+            mon.stop()
+        probe.close()
+    status = next(s for _, d in diag for s in d.status if s.name.endswith("/monitor"))
+    assert status.level == b"\x02"
+    assert status.message.startswith("recording not started: cannot create /proc/forbidden")
+    assert "recording not started" in mon.log() and "Traceback" not in mon.log()
+
+
+def test_replay_skips_unknown_types_publishes_clock_and_refuses_nothing_to_play(tmp_path):
+    from building_vibration.bag import BagWriter
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+    path = tmp_path / "mixed"
+    writer = BagWriter(path)
+    writer.add_topic("/text", "std_msgs/msg/String", [])
+    writer.add_topic("/thing", "my_pkg/msg/Thing", [], "", "int32 x\n")
+    t0 = 1_700_000_000_000_000_000
+    for k in range(50):
+        writer.write("/text", cdr.encode_string(f"m{k}"), t0 + k * 20_000_000)
+        writer.write("/thing", b"\x00\x01\x00\x00" + k.to_bytes(4, "little"),
+                     t0 + k * 20_000_000)
+    writer.close()
+    only_unknown = tmp_path / "unknown"
+    w2 = BagWriter(only_unknown)
+    w2.add_topic("/thing", "my_pkg/msg/Thing", [], "", "int32 x\n")
+    w2.write("/thing", b"\x00\x01\x00\x00\x01\x00\x00\x00", t0)
+    w2.close()
+    probe = Probe()
+    texts = probe.collect(String, "/renamed", QoSProfile(depth=100))
+    clocks = probe.collect(Clock, "/clock")
+    play = NodeProcess("replay", [("file", path), ("remap", "['/text:=/renamed']"),
+                                  ("clock", 100.0), ("wait_for_subscribers", 1)], tmp_path)
+    try:
+        assert play.proc.wait(timeout=60) == 0, play.log()
+        time.sleep(0.3)
+        refused = NodeProcess("replay", [("file", only_unknown)], tmp_path)
+        assert refused.proc.wait(timeout=60) == 2
+    finally:
+        play.stop()
+        probe.close()
+    assert [m.data for _, m in texts] == [f"m{k}" for k in range(50)]
+    assert "skipping /thing: message type 'my_pkg/msg/Thing' is not installed" in play.log()
+    stamps = [c.clock.sec * 10 ** 9 + c.clock.nanosec for _, c in clocks]
+    assert stamps and all(t0 <= s <= t0 + 49 * 20_000_000 for s in stamps)
+    assert "no topic of" in refused.log() and "Traceback" not in refused.log()
+
+
 @pytest.mark.skipif(not ROSBAG2_FILES.is_dir(), reason="rosbag2 test files not present")
 @pytest.mark.parametrize("name, topics, msg_types", [
     ("talker", ["/topic"], ["std_msgs.msg:String"]),

@@ -33,7 +33,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from building_vibration.bag import BagError
+from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor
 from building_vibration.msgdefs import MessageDefinitionError
@@ -111,13 +111,18 @@ class MonitorNode(Node):
                                        self.peak_count)
         self.recorder = None
         self.undecodable = 0
+        self._record_error: str | None = None
         self._reported_error = False
         if settings is not None:
             try:
                 self.recorder = Recorder(settings, self.get_namespace(), self._offered_qos)
+            except BagWriteError as exc:
+                # The disk or directory refuses: monitor without recording and say so.
+                self._record_error = f"recording not started: {exc}"
+                self.get_logger().error(self._record_error)
             except (BagError, ValueError) as exc:
                 raise NodeStartError(f"recording: {exc}") from None
-        self._subscribe(settings.topics if settings is not None else ())
+        self._subscribe(settings.topics if self.recorder is not None else ())
         self.psd_pub = self.create_publisher(Float64MultiArray, "psd", 10)
         self.exact_pub = self.create_publisher(Float64MultiArray, "psd_exact", 10)
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
@@ -249,6 +254,8 @@ class MonitorNode(Node):
                   "segments": mon.welch.segments, "dof": s["dof"],
                   **{f"fidelity_{d}": float(v) for d, v in zip(DOF_NAMES, s["fidelity"])}}
         rec = self.recorder
+        if self._record_error is not None:
+            level, message = ERROR, self._record_error
         if rec is not None:
             values.update({"recording": str(rec.path), "messages_recorded": rec.written,
                            "messages_not_recorded": rec.dropped})
@@ -262,6 +269,9 @@ class MonitorNode(Node):
     def summary(self) -> dict:
         out = {"node": "monitor", **self.monitor.summary(),
                "messages_undecodable": self.undecodable}
+        if self._record_error is not None:
+            out["recording"] = {"path": None, "error": self._record_error, "messages": 0,
+                                "not_recorded": 0, "topics": {}}
         if self.recorder is not None:
             out["recording"] = {"path": str(self.recorder.path), "error": self.recorder.error,
                                 "messages": self.recorder.written,
