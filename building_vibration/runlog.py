@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from building_vibration.bag import BagError, BagWriter, read_bag
 from building_vibration.cdr import (CdrError, ImuBatch, JointStateBatch, decode_joint_state,
                                     decode_string, encode_string)
-from building_vibration.sensors import orientation_quaternion, sensor_records
+from building_vibration.sensors import sensor_records
 from building_vibration.topics import (EXCITATION_CHANNELS, IMU_FRAMES, STATE_NAMES, TOPICS,
                                        absolute)
 
@@ -122,9 +122,9 @@ def write_run(directory: str | os.PathLike, rate: float, *,
             streams.append((_add(writer, "state"), batch.encode(
                 stamps, response[:, :6], response[:, 6:12], response[:, 12:18])))
             for sensor, frame in IMU_FRAMES.items():
-                accel, gyro, angle = sensor_records(response, tower_height, sensor)
+                accel, gyro, quat = sensor_records(response, tower_height, sensor)
                 streams.append((_add(writer, f"{sensor}/imu"), ImuBatch(frame).encode(
-                    stamps, orientation_quaternion(angle), gyro, accel)))
+                    stamps, quat, gyro, accel)))
         # Interleave the topics sample by sample, as a live recording is ordered (a
         # replay publishes in file order at the log times).
         block = 4096

@@ -1,14 +1,27 @@
-"""
-Virtual sensors on the two rigid bodies, computed from the model state.
+r"""
+Virtual IMUs on the two rigid bodies: one consistent rigid-body reading per sample.
 
-Accelerometers follow REP 145: ``linear_acceleration`` is the specific force, the
-point's acceleration minus gravity, expressed in the body's own axes (x across the
-wind, y along the wind, z up when at rest), so a sensor at rest reads +g on z.  For
-the small rotations of the model (linearised): a_y - g phi, g + a_z.  Gyros read the
-rocking rate about x.
+Frames (REP 103): x across the wind, y along it, z up; the sensor frame is the body's
+own frame, equal to the world frame at rest.  A rocking angle phi > 0 tips the top of a
+body towards +y, which in this right-handed frame is a rotation by theta = -phi about x
+(the body's z axis turns to (0, sin phi, cos phi)).  Each reading (REP 145) is then
 
-Sensor points: the roof centre, c/2 above the tower's centre of gravity s2
-(y_roof = y2 + c/2 phi2), and the foundation's centre of gravity s1.
+- ``orientation``: the quaternion of R = R_x(-phi), [x, y, z, w] =
+  [-sin(phi/2), 0, 0, cos(phi/2)];
+- ``angular_velocity``: the body rate in the sensor frame, (-phi', 0, 0) [rad/s];
+- ``linear_acceleration``: the specific force in the sensor frame,
+
+  .. math:: f = R^T (a + g e_z), \quad
+            f_y = a_y \cos\phi - (g + a_z) \sin\phi, \quad
+            f_z = a_y \sin\phi + (g + a_z) \cos\phi
+
+  with a = (0, a_y, a_z) the sensor point's acceleration in the world frame [m/s^2],
+  so a sensor at rest reads +g on z and a static tilt reads -g sin(phi) on y.
+
+The motion itself is the model's (small rotations: the roof point moves by
+y2 + c/2 phi2); only the sensor's projection is exact, so the three fields agree with
+each other to rounding.  Sensor points: the roof centre, c/2 above the tower's centre
+of gravity s2, and the foundation's centre of gravity s1.  See docs/model.md.
 """
 
 from __future__ import annotations
@@ -26,7 +39,7 @@ SENSORS = {"foundation": (0, 0.0), "roof": (1, 0.5)}
 
 
 def sensor_readings(y: NDArray[np.float64], c: float, sensor: str
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """
     Readings of one virtual IMU for an output sample y = [q, q', q''] (18,).
 
@@ -42,38 +55,39 @@ def sensor_readings(y: NDArray[np.float64], c: float, sensor: str
     Returns
     -------
     linear_acceleration : (3,) ndarray
-        Specific force [m/s^2] in the body axes (x, y, z).
+        Specific force [m/s^2] in the sensor frame.
     angular_velocity : (3,) ndarray
-        [rad/s] in the body axes.
-    angle : float
-        Rocking angle about x [rad] (for the orientation).
+        [rad/s] in the sensor frame.
+    orientation : (4,) ndarray
+        Quaternion [x, y, z, w] of the sensor frame in the world frame.
     """
-    accel, gyro, angle = sensor_records(np.asarray(y, dtype=float)[None, :], c, sensor)
-    return accel[0], gyro[0], float(angle[0])
+    accel, gyro, quat = sensor_records(np.asarray(y, dtype=float)[None, :], c, sensor)
+    return accel[0], gyro[0], quat[0]
 
 
 def sensor_records(y: NDArray[np.float64], c: float, sensor: str
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """
-    :func:`sensor_readings` of a whole record y (N, 18): accelerations (N, 3) [m/s^2],
-    rates (N, 3) [rad/s] and rocking angles (N,) [rad].
-    """
+    """:func:`sensor_readings` of a whole record y (N, 18): (N, 3), (N, 3), (N, 4)."""
     body, lever = SENSORS[sensor]
     z, ydof, phi = 3 * body, 3 * body + 1, 3 * body + 2
     arm = lever * c
     n = len(y)
     angle = y[:, phi]
+    a_y = y[:, 12 + ydof] + arm * y[:, 12 + phi]
+    up = STANDARD_GRAVITY + y[:, 12 + z]
+    cos, sin = np.cos(angle), np.sin(angle)
     accel = np.zeros((n, 3))
-    accel[:, 1] = y[:, 12 + ydof] + arm * y[:, 12 + phi] - STANDARD_GRAVITY * angle
-    accel[:, 2] = STANDARD_GRAVITY + y[:, 12 + z]
+    accel[:, 1] = a_y * cos - up * sin
+    accel[:, 2] = a_y * sin + up * cos
     gyro = np.zeros((n, 3))
-    gyro[:, 0] = y[:, 6 + phi]
-    return accel, gyro, angle
+    gyro[:, 0] = -y[:, 6 + phi]
+    return accel, gyro, orientation_quaternion(angle)
 
 
 def orientation_quaternion(angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Quaternions [x, y, z, w] (N, 4) of rotations by ``angle`` (N,) [rad] about x."""
+    """Quaternions [x, y, z, w] (N, 4) of the sensor frame for rocking angles (N,) [rad]."""
+    angle = np.asarray(angle, dtype=float)
     q = np.zeros((len(angle), 4))
-    q[:, 0] = np.sin(np.asarray(angle) / 2)
-    q[:, 3] = np.cos(np.asarray(angle) / 2)
+    q[:, 0] = -np.sin(angle / 2)
+    q[:, 3] = np.cos(angle / 2)
     return q

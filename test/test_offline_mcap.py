@@ -89,9 +89,10 @@ def test_offline_run_mcap_states_equal_the_simulation_and_imus_equal_the_sensors
     assert run.counts["/roof/imu"] == len(t) and run.counts["/modal"] == 1
     assert run.modal["frequencies_hz"][0] == pytest.approx(0.2863, abs=1e-4)
     k = 12345
-    accel, gyro, angle = sensor_readings(y[k], params.c, "roof")
+    accel, gyro, quat = sensor_readings(y[k], params.c, "roof")
     np.testing.assert_allclose(run.imu["roof"]["linear_acceleration"][k], accel, rtol=1e-14)
     np.testing.assert_allclose(run.imu["roof"]["angular_velocity"][k], gyro, rtol=1e-14)
+    np.testing.assert_array_equal(run.imu["roof"]["orientation"][k], quat)
     # The excitation payloads are copied from the input file byte for byte.
     a = [m.data for m in read_bag(offline_run / "exc.mcap").by_topic("/excitation")]
     b = [m.data for m in read_bag(offline_run / "run.mcap").by_topic("/excitation")]

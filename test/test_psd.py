@@ -5,7 +5,8 @@ import pytest
 import scipy.signal
 
 from building_vibration.psd import RunningWelch, fidelity, identify_peaks
-from building_vibration.sensors import sensor_readings
+from building_vibration.integrate import discretise, simulate
+from building_vibration.sensors import sensor_readings, sensor_records
 from building_vibration.synchronise import Rejected, Synchroniser
 from building_vibration.units import STANDARD_GRAVITY
 
@@ -94,15 +95,51 @@ def test_synchroniser_fills_gaps_and_rejects_bad_samples():
     assert sync.accept(20_000_000, [4.0, 8.0])[0][0] == 20_000_000  # stream continues
 
 
-def test_virtual_imus_follow_rep145():
+def rotation(quat):
+    """R (sensor -> world) of a quaternion [x, y, z, w], from first principles."""
+    x, y, z, w = quat
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+@pytest.mark.parametrize("sensor, phi_index, lever", [("roof", 5, 75.0),
+                                                      ("foundation", 2, 0.0)])
+def test_a_static_tilt_reads_the_specific_force_in_the_tilted_sensor_frame(sensor, phi_index,
+                                                                          lever):
     y = np.zeros(18)
-    accel, gyro, angle = sensor_readings(y, 150.0, "roof")
+    accel, gyro, quat = sensor_readings(y, 150.0, sensor)
     np.testing.assert_allclose(accel, [0, 0, STANDARD_GRAVITY])  # at rest: +g on z
-    # phi2, dphi2, ddy2, ddphi2, ddz2
-    y[5], y[11], y[16], y[17], y[15] = 1e-3, 2e-3, 0.1, 0.01, 0.05
-    accel, gyro, angle = sensor_readings(y, 150.0, "roof")
-    assert accel[1] == pytest.approx(0.1 + 75.0 * 0.01 - STANDARD_GRAVITY * 1e-3)
-    assert accel[2] == pytest.approx(STANDARD_GRAVITY + 0.05)
-    assert gyro[0] == 2e-3 and angle == 1e-3
-    foundation, _, _ = sensor_readings(y, 150.0, "foundation")
-    np.testing.assert_allclose(foundation, [0, 0, STANDARD_GRAVITY])
+    np.testing.assert_allclose(quat, [0, 0, 0, 1])
+    y[phi_index] = 0.05  # the top tipped towards +y
+    accel, gyro, quat = sensor_readings(y, 150.0, sensor)
+    r = rotation(quat)
+    # The body's z axis turns towards +y: a negative rotation about x (right-handed).
+    assert r[1, 2] > 0 and quat[0] < 0
+    np.testing.assert_allclose(accel, r.T @ [0, 0, STANDARD_GRAVITY], atol=1e-12)
+    assert accel[1] < 0  # gravity's reaction seen along the tipped-down y axis
+    np.testing.assert_array_equal(gyro, 0)
+    # Moving: the specific force of the point's acceleration, projected the same way.
+    y[phi_index + 12], y[phi_index + 11], y[phi_index + 10] = 0.01, 0.1, 0.05  # ddphi, ddy, ddz
+    accel, _, quat = sensor_readings(y, 150.0, sensor)
+    a = np.array([0.0, 0.1 + lever * 0.01, 0.05])
+    np.testing.assert_allclose(accel, rotation(quat).T @ (a + [0, 0, STANDARD_GRAVITY]),
+                               atol=1e-12)
+
+
+def test_the_gyro_is_the_derivative_of_the_published_orientation(model):
+    rate = 200.0
+    x0 = np.zeros(12)
+    x0[5], x0[4] = 2e-3, 0.05
+    y = simulate(discretise(model, 1 / rate), np.zeros((2000, 6)), x0)
+    for sensor in ("roof", "foundation"):
+        _, gyro, quat = sensor_records(y, 150.0, sensor)
+        # rotation angle about x from the quaternion, then its central difference
+        theta = 2 * np.arctan2(quat[:, 0], quat[:, 3])
+        rate_x = (theta[2:] - theta[:-2]) * rate / 2
+        scale = np.abs(gyro[:, 0]).max()
+        assert scale > 0
+        # central-difference error dt^2/6 times the third derivative at the 4.4 Hz mode:
+        # about 0.3 % of the rate's scale; a sign or factor error would be 100 % or more
+        np.testing.assert_allclose(rate_x, gyro[1:-1, 0], atol=1e-2 * scale)
+        np.testing.assert_array_equal(gyro[:, 1:], 0)

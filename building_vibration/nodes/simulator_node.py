@@ -140,12 +140,12 @@ class SimulatorNode(Node):
         state.effort = y[12:18].tolist()  # generalised accelerations [m/s^2, rad/s^2]
         self.state_pub.publish(state)
         for name, msg in self._imu.items():
-            accel, gyro, angle = sensor_readings(y, self.c, name)
+            accel, gyro, quat = sensor_readings(y, self.c, name)
             msg.header.stamp = header_stamp
             msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (
                 float(a) for a in accel)
             msg.angular_velocity.x = float(gyro[0])
-            msg.orientation.x, msg.orientation.w = math.sin(angle / 2), math.cos(angle / 2)
+            msg.orientation.x, msg.orientation.w = float(quat[0]), float(quat[3])
             self.imu_pub[name].publish(msg)
         self.steps += 1
         self.meter.tick()
