@@ -71,6 +71,13 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_argument("--json", action="store_true", help="print one JSON object instead "
                        "of a table")
 
+    cfg = sub.add_parser("config", help="print the fully resolved configuration as YAML",
+                         description="Load the building YAML (or the reference building), "
+                         "apply --set, validate, and print every section and key with its "
+                         "value in SI units (null: not given, the model derives it). The "
+                         "output loads back (--config) to the same model.")
+    _add_config_options(cfg)
+
     sim = sub.add_parser("simulate", help="integrate the model for an input record",
                          description="Integrate the model exactly (first-order hold) for an "
                          "input CSV with columns t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
@@ -241,6 +248,18 @@ def _print_model_table(report: dict) -> None:
         print(f"  {key:<12} {value:.6g}")
 
 
+def _cmd_config(args: argparse.Namespace) -> None:
+    import yaml
+    config = load_config(args.config, args.overrides)
+    record = config.get("ground_motion", {}).get("record")
+    if record:
+        config["ground_motion"]["record"] = str(Path(record).resolve())
+    print(f"# building_vibration configuration, resolved (SI units)"
+          f"{' from ' + str(args.config) if args.config else ''}"
+          f"{' with ' + ' '.join(args.overrides) if args.overrides else ''}")
+    sys.stdout.write(yaml.safe_dump(config, sort_keys=False))
+
+
 def _cmd_model(args: argparse.Namespace) -> None:
     report = _model_report(args)
     if args.json:
@@ -368,6 +387,9 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
+    # As the runner: DDS on loopback unless the user chose otherwise (node code itself
+    # leaves the setting alone).
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from building_vibration.nodes.replay_node import main as replay_main
     if not (np.isfinite(args.rate) and 0.01 <= args.rate <= 1000):
         raise CliError(f"--rate {args.rate}: allowed 0.01 to 1000")
@@ -479,7 +501,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
+COMMANDS = {"config": _cmd_config, "model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
             "spectra": _cmd_spectra, "run": _cmd_run, "recover": _cmd_recover,
             "report": _cmd_report, "replay": _cmd_replay}
 

@@ -3,7 +3,7 @@ The excitation of the model: wind and ground motion as one stream of input vecto
 
 :func:`build_scenario` turns the validated ``excitation``, ``wind`` and
 ``ground_motion`` sections (and the tower's geometry) into an :class:`Scenario`;
-:class:`Excitation` streams ``u = [Uz, Uz', Uy, Uy', W, M_W]`` (MODEL.md) block by
+:class:`Excitation` streams ``u = [Uz, Uz', Uy, Uy', W, M_W]`` (docs/model.md) block by
 block, and :func:`input_spectra` gives the exact one-sided cross-spectral matrix of u
 that the response spectra need.  Ground components and the wind are independent.
 """

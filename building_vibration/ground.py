@@ -1,7 +1,7 @@
 r"""
 Stochastic earthquake ground motion: Clough-Penzien and Kanai-Tajimi filters.
 
-Drift-free real-time filter (PHYSICS.md) with states x = [xg, xg', y, y']:
+Drift-free real-time filter (docs/excitation.md) with states x = [xg, xg', y, y']:
 
 .. math::
     x_g'' + 2\zeta_g\omega_g x_g' + \omega_g^2 x_g = -e(t) w(t), \qquad
@@ -39,7 +39,7 @@ __all__ = ["FilterParameters", "Envelope", "GroundMotionFilter", "SOIL_PRESETS",
 MODELS = ("clough_penzien", "kanai_tajimi")
 ENVELOPES = ("stationary", "jennings_housner_tsai", "saragoni_hart")
 #: omega_g [rad/s], zeta_g, omega_f [rad/s], zeta_f for firm / medium / soft soil
-#: (typical Clough-Penzien values, PHYSICS.md).
+#: (typical Clough-Penzien values, docs/excitation.md).
 SOIL_PRESETS = {
     "firm": (15.0, 0.6, 1.5, 0.6),
     "medium": (10.0, 0.4, 1.0, 0.6),

@@ -21,7 +21,22 @@ from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
 
-__all__ = ["ResponseMonitor", "exact_response_psd"]
+__all__ = ["ResponseMonitor", "exact_response_psd", "array_layout"]
+
+
+def array_layout(row_labels: list[str], column_label: str, shape: tuple[int, int]
+                 ) -> list[tuple[str, int, int]]:
+    """
+    The std_msgs/MultiArrayLayout dims (label, size, stride) of a row-major (rows,
+    columns) table, by the stride rule: dim[0].stride = rows x columns (the whole
+    array), dim[1].stride = columns; element [i, j] is data[i * dim[1].stride + j].
+    Row labels are joined with '|'; the column label names the columns ('bin', or the
+    DOF names joined with '|').
+    """
+    rows, columns = shape
+    if len(row_labels) != rows:
+        raise ValueError(f"{len(row_labels)} row labels for {rows} rows")
+    return [("|".join(row_labels), rows, rows * columns), (column_label, columns, columns)]
 
 
 def exact_response_psd(model: StructuralModel, scenario: Scenario,

@@ -6,7 +6,7 @@ of the one-sided PSD per Hz of several channels: a window (Hann by default), a s
 length and an overlap; cumulative averaging (all segments weighted equally) or
 exponential forgetting (each new segment weighted ``1 - forgetting``).  It also gives
 the estimate's equivalent degrees of freedom, used by :func:`fidelity` to count the
-bins inside the chi-square band around an exact PSD (PHYSICS.md).
+bins inside the chi-square band around an exact PSD (docs/verification.md).
 """
 
 from __future__ import annotations

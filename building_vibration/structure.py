@@ -1,5 +1,5 @@
 """
-The 6-DOF equations of motion M q'' + R q' + K q = B u (paper eq. 12, MODEL.md).
+The 6-DOF equations of motion M q'' + R q' + K q = B u (paper eq. 12, docs/model.md).
 
 Coordinates ``q = [z1, y1, phi1, z2, y2, phi2]`` [m, m, rad, m, m, rad]; inputs
 ``u = [Uz, Uz', Uy, Uy', W, M_W]`` [m, m/s, m, m/s, N, N m].  The ground enters through
@@ -78,7 +78,7 @@ def coupling_matrix(*, vertical: float, horizontal: float, rocking: float,
                     soil_vertical: float, soil_horizontal: float, b: float, c: float
                     ) -> NDArray[np.float64]:
     """
-    The common pattern of K and R (MODEL.md eq. 12).
+    The common pattern of K and R (docs/model.md, eq. 12).
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ the one-sided cross-spectral matrix
 (Davenport 1961 coherence, U_m the mean of the two mean speeds).  Turbulence spectra:
 Davenport (1961, height-independent, the paper's assumption 12) and Kaimal (1972).
 
-Generation: FIR factorisation streamed by overlap-save (PHYSICS.md, option b).  The
+Generation: FIR factorisation streamed by overlap-save (docs/excitation.md).  The
 matrix factor is split as H(n) = D(n) L(n) with D = diag(sqrt(G_U(z_i, n))) and
 L = Coh^{1/2} (symmetric square root).  Unit white noise streams pass first through L
 (short kernels: the coherence only matters below a few Hz, so L - I is stored for the

@@ -1,7 +1,7 @@
 # Parameters of the excitation node (ros2 run building_vibration excitation --ros-args
 # --params-file config/excitation.yaml).  The physical scenario (wind, ground motion)
 # comes from the building YAML (building_config; empty = the reference building).
-excitation:
+/**:  # any node name and namespace (a key 'excitation:' is ignored under a namespace)
   ros__parameters:
     # rate, wind and earthquake default to the building YAML's excitation: section,
     # so that one file sets the scenario for all three nodes; set them here to override.

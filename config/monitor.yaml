@@ -1,5 +1,5 @@
 # Parameters of the monitor node.
-monitor:
+/**:  # any node name and namespace (a key 'monitor:' is ignored under a namespace)
   ros__parameters:
     # rate, wind and earthquake default to the building YAML's excitation: section,
     # so that one file sets the scenario for all three nodes; set them here to override.

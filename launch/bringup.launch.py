@@ -3,38 +3,64 @@ Bring up building_vibration on a ROS 2 Jazzy install: ``ros2 launch building_vib
 bringup.launch.py``.
 
 The three nodes with their config files from the package's share directory, the same
-bring-up as ``building-vibration run`` on machines without the launch package.  Pass
-``real_time_factor:=10`` to run faster than real time (the excitation node publishes
-/clock and the others use sim time).
+bring-up as ``building-vibration run`` on machines without the launch package.
+
+Arguments:
+
+- ``real_time_factor`` (default 1.0): simulated seconds per wall second; any other
+  value makes the excitation node publish /clock and the other nodes use sim time
+  (``real_time_factor:=10`` and ``:=10.0`` are the same: the value is a number);
+- ``use_sim_time`` (default: automatic, true when real_time_factor != 1);
+- ``building_config`` (default: the reference building): the building YAML for all
+  three nodes;
+- ``namespace`` (default: none): the namespace of the three nodes and their topics.
+
+DDS discovery is left to the environment (ROS_AUTOMATIC_DISCOVERY_RANGE).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
-from launch.conditions import UnlessCondition
+from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 
 def generate_launch_description():
     share = get_package_share_directory("building_vibration")
     config = os.path.join(share, "config")
     rtf = LaunchConfiguration("real_time_factor")
-    sim_time = PythonExpression(["'", rtf, "' not in ('1', '1.0')"])
+    namespace = LaunchConfiguration("namespace")
+    building = LaunchConfiguration("building_config")
+    # A number, not a string, decides sim time: 1, 1.0 and 1.00 are all real time.
+    sim_time = PythonExpression([
+        "(float('", rtf, "') != 1.0) if '", LaunchConfiguration("use_sim_time"),
+        "' == 'auto' else ('", LaunchConfiguration("use_sim_time"),
+        "'.lower() in ('true', '1'))"])
+    common = {"building_config": building}
+    timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool)}
     return LaunchDescription([
         DeclareLaunchArgument("real_time_factor", default_value="1.0",
-                              description="simulated seconds per wall second"),
-        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST",
-                               condition=UnlessCondition(PythonExpression(
-                                   ["'", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", ""),
-                                    "' != ''"]))),
+                              description="simulated seconds per wall second [-]"),
+        DeclareLaunchArgument("use_sim_time", default_value="auto",
+                              description="true, false, or auto (true when "
+                                          "real_time_factor != 1)"),
+        DeclareLaunchArgument("building_config", default_value="",
+                              description="building YAML for all three nodes ('' : the "
+                                          "reference building)"),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="namespace of the nodes and their topics"),
         Node(package="building_vibration", executable="simulator", name="simulator",
-             parameters=[os.path.join(config, "simulator.yaml"), {"use_sim_time": sim_time}]),
+             namespace=namespace,
+             parameters=[os.path.join(config, "simulator.yaml"), common, timed]),
         Node(package="building_vibration", executable="monitor", name="monitor",
-             parameters=[os.path.join(config, "monitor.yaml"), {"use_sim_time": sim_time}]),
+             namespace=namespace,
+             parameters=[os.path.join(config, "monitor.yaml"), common, timed]),
         Node(package="building_vibration", executable="excitation", name="excitation",
-             parameters=[os.path.join(config, "excitation.yaml"),
-                         {"real_time_factor": rtf, "wait_for_subscribers": 2}]),
+             namespace=namespace,
+             parameters=[os.path.join(config, "excitation.yaml"), common,
+                         {"real_time_factor": ParameterValue(rtf, value_type=float),
+                          "wait_for_subscribers": 2}]),
     ])

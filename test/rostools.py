@@ -38,9 +38,9 @@ def env():
 class NodeProcess:
     """One node executable started as a process."""
 
-    def __init__(self, name, params=(), log_dir=None, preexec_fn=None):
+    def __init__(self, name, params=(), log_dir=None, preexec_fn=None, ros_args=()):
         self.name = name
-        args = ["--ros-args"]
+        args = ["--ros-args", *ros_args]
         for key, value in params:
             args += ["-p", f"{key}:={value}"]
         self.log_path = Path(log_dir or "/tmp") / f"{name}-{DOMAIN_ID}-{time.monotonic_ns()}.log"

@@ -1,5 +1,5 @@
 """
-Statistical checks for stochastic output (PHYSICS.md, "Validating stochastic output").
+Statistical checks for stochastic output (docs/verification.md).
 
 Welch estimates with a Hann window and 50 % overlap over K segments have
 nu = 36 K^2 / (19 K - 1) equivalent degrees of freedom (Percival & Walden 1993), and

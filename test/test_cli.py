@@ -12,7 +12,7 @@ from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "building_vibration", *args],
+    return subprocess.run([sys.executable, "-m", "building_vibration", *map(str, args)],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -101,3 +101,20 @@ def test_help_explains_units():
     proc = run_cli("simulate", "--help")
     assert proc.returncode == 0
     assert "t,Uz,dUz,Uy,dUy,W,Mw" in proc.stdout and "N m" in proc.stdout
+
+
+def test_config_prints_a_resolved_configuration_that_loads_back_to_the_same_model(tmp_path):
+    proc = run_cli("config", "--set", "building.c=200", "--set", "soil.E_d=20e6 kp/m^2",
+                   "--set", "excitation.earthquake=true")
+    assert proc.returncode == 0, proc.stderr
+    assert "E_d: 196133000.0" in proc.stdout  # 20e6 kp/m^2 in Pa
+    path = tmp_path / "resolved.yaml"
+    path.write_text(proc.stdout)
+    again = json.loads(run_cli("model", "--config", path, "--json").stdout)
+    direct = json.loads(run_cli("model", "--set", "building.c=200", "--set",
+                                "soil.E_d=20e6 kp/m^2", "--set", "excitation.earthquake=true",
+                                "--json").stdout)
+    for key in ("M", "R", "K", "B", "frequencies_hz", "parameters", "excitation"):
+        assert again[key] == direct[key], key
+    second = run_cli("config", "--config", path)
+    assert second.stdout.splitlines()[1:] == proc.stdout.splitlines()[1:]

@@ -301,6 +301,34 @@ def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, messa
     assert "Traceback" not in log
 
 
+def test_shipped_parameter_files_apply_under_a_namespace_and_integers_are_doubles(probe,
+                                                                                    start):
+    # monitor.yaml sets segment_length 2048 (the code's default is 1024); under a
+    # namespace a file keyed "monitor:" would be ignored, "/**:" applies.
+    from rostools import REPO
+    mon = start("monitor", [("rate", 100), ("record", "false")],
+                ros_args=["--params-file", str(REPO / "config" / "monitor.yaml"), "-r",
+                          "__ns:=/bldg"])
+    sim = start("simulator", [("rate", 100), ("diagnostics_period", 1)],
+                ros_args=["-r", "__ns:=/bldg"])
+    assert probe.wait_for_publisher("/bldg/statistics"), mon.log()
+    assert probe.wait_for_publisher("/bldg/state"), sim.log()
+    stop_all(mon, sim)
+    assert "monitoring at 100 Hz, segments of 2048 samples" in mon.log()
+    assert "simulating at 100 Hz" in sim.log()  # -p rate:=100, an integer, is 100.0 Hz
+
+
+def test_sigint_during_free_vibration_and_before_any_subscriber_is_clean(start):
+    sim = start("simulator", [("free_vibration", "true"), ("initial_state",
+                                                           str([0.0] * 4 + [0.01] + [0.0] * 7))])
+    exc = start("excitation", [("wait_for_subscribers", 5), ("wait_timeout", 60.0)])
+    time.sleep(4.0)
+    stop_all(sim, exc)
+    for node in (sim, exc):
+        log = node.log()
+        assert "Traceback" not in log and "context is invalid" not in log, log
+
+
 def test_free_vibration_and_reset(probe, start):
     rate = 200.0
     x0 = [0.0] * 12

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ("excitation", "simulator", "monitor")
+EXECUTABLES = ("excitation", "simulator", "monitor")  # the launch file's nodes
+INSTALLED = (*EXECUTABLES, "replay")
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,7 @@ def test_executables_resolve_as_ros2_run_does(colcon_prefix):
     assert out.returncode == 0, out.stderr
     prefix, share = out.stdout.split()
     assert Path(prefix) == colcon_prefix
-    for name in EXECUTABLES:
+    for name in INSTALLED:
         exe = Path(prefix) / "lib" / "building_vibration" / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
     for name in ("package.xml", "config/building.yaml", "config/excitation.yaml",
@@ -110,3 +111,136 @@ def test_launch_file_names_only_installed_executables_and_files():
         assert f'"{executable} = building_vibration.nodes.{executable}_node:main"' in setup
         assert files == [f"{executable}.yaml"]
         assert (REPO / "config" / files[0]).is_file()
+
+
+class _Launch:
+    """Just enough of launch / launch_ros to evaluate the launch file's substitutions."""
+
+    class LaunchDescription(list):
+        pass
+
+    class DeclareLaunchArgument:
+        def __init__(self, name, default_value="", description=""):
+            self.name, self.default, self.description = name, default_value, description
+
+    class LaunchConfiguration:
+        def __init__(self, name):
+            self.name = name
+
+    class PythonExpression:
+        def __init__(self, parts):
+            self.parts = parts
+
+    class Node:
+        def __init__(self, **kwargs):
+            self.kwargs = kwargs
+
+    class ParameterValue:
+        def __init__(self, value, value_type=None):
+            self.value, self.value_type = value, value_type
+
+
+def _perform(value, args):
+    """Evaluate a substitution as launch does: configurations as text, then Python."""
+    if isinstance(value, _Launch.LaunchConfiguration):
+        return args[value.name]
+    if isinstance(value, _Launch.PythonExpression):
+        return str(eval("".join(str(_perform(p, args)) for p in value.parts)))
+    if isinstance(value, _Launch.ParameterValue):
+        text = _perform(value.value, args)
+        # launch_ros parses the text as YAML, then checks/converts to value_type
+        import yaml
+        parsed = yaml.safe_load(text) if isinstance(text, str) else text
+        if value.value_type is float and isinstance(parsed, int) and \
+                not isinstance(parsed, bool):
+            parsed = float(parsed)
+        assert isinstance(parsed, value.value_type), (text, value.value_type)
+        return parsed
+    if isinstance(value, dict):
+        return {k: _perform(v, args) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_perform(v, args) for v in value]
+    return value
+
+
+def _run_launch(monkeypatch, **given):
+    import importlib.util
+    import sys
+    import types
+    modules = {"launch": {"LaunchDescription": _Launch.LaunchDescription},
+               "launch.actions": {"DeclareLaunchArgument": _Launch.DeclareLaunchArgument},
+               "launch.substitutions": {"LaunchConfiguration": _Launch.LaunchConfiguration,
+                                        "PythonExpression": _Launch.PythonExpression},
+               "launch_ros": {}, "launch_ros.actions": {"Node": _Launch.Node},
+               "launch_ros.parameter_descriptions": {
+                   "ParameterValue": _Launch.ParameterValue}}
+    for name, attrs in modules.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attrs)
+        monkeypatch.setitem(sys.modules, name, module)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", sys.prefix)
+    spec = importlib.util.spec_from_file_location("bringup", REPO / "launch" /
+                                                  "bringup.launch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    args = {a.name: a.default for a in description
+            if isinstance(a, _Launch.DeclareLaunchArgument)}
+    args.update(given)
+    nodes = {}
+    for node in description:
+        if isinstance(node, _Launch.Node):
+            params = {}
+            for p in node.kwargs["parameters"]:
+                if isinstance(p, dict):
+                    params.update(_perform(p, args))
+            nodes[node.kwargs["executable"]] = (params, _perform(node.kwargs["namespace"],
+                                                                 args))
+    return nodes
+
+
+@pytest.mark.parametrize("given, sim_time", [
+    ({}, False), ({"real_time_factor": "10"}, True), ({"real_time_factor": "1.00"}, False),
+    ({"real_time_factor": "1"}, False), ({"real_time_factor": "0.5"}, True),
+    ({"use_sim_time": "true"}, True), ({"real_time_factor": "10", "use_sim_time": "false"},
+                                       False),
+])
+def test_launch_arguments_give_numbers_and_a_numeric_sim_time_decision(monkeypatch, given,
+                                                                       sim_time):
+    nodes = _run_launch(monkeypatch, **given)
+    rtf = nodes["excitation"][0]["real_time_factor"]
+    assert isinstance(rtf, float) and rtf == float(given.get("real_time_factor", "1.0"))
+    for name in ("simulator", "monitor"):
+        assert nodes[name][0]["use_sim_time"] is sim_time
+    assert "use_sim_time" not in nodes["excitation"][0]  # the clock source runs on wall time
+
+
+def test_launch_passes_the_namespace_and_building_config_to_every_node(monkeypatch):
+    nodes = _run_launch(monkeypatch, namespace="bldg", building_config="/tmp/b.yaml")
+    for params, namespace in nodes.values():
+        assert namespace == "bldg" and params["building_config"] == "/tmp/b.yaml"
+
+
+def test_the_one_private_rclpy_hook_the_executor_overrides_still_exists():
+    """TolerantExecutor overrides Executor._take_subscription(sub); fail if rclpy changes it."""
+    import inspect
+
+    from rclpy.executors import Executor, SingleThreadedExecutor
+
+    from building_vibration.nodes.common import TolerantExecutor
+    hook = getattr(Executor, "_take_subscription", None)
+    assert hook is not None, "rclpy no longer has Executor._take_subscription"
+    assert list(inspect.signature(hook).parameters) == ["self", "sub"]
+    assert issubclass(TolerantExecutor, SingleThreadedExecutor)
+    import rclpy.executors
+    calls = inspect.getsource(rclpy.executors).count("self._take_subscription")
+    assert calls >= 1, "rclpy's executor no longer takes messages through the hook"
+
+
+def test_node_code_leaves_the_discovery_range_to_the_user():
+    for path in (REPO / "building_vibration" / "nodes").glob("*.py"):
+        assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in path.read_text().split('"""', 2)[-1], \
+            path.name
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in (REPO / "launch" /
+                                                   "bringup.launch.py").read_text().split(
+        '"""', 2)[-1]

@@ -137,6 +137,16 @@ def test_metadata_record_and_yaml_agree_with_the_file(live_run):
     assert (qos["/excitation"].reliability, qos["/excitation"].depth) == ("reliable", 2000)
     assert qos["/state"].reliability == "best_effort"
     assert qos["/modal"].durability == "transient_local"
+    # Every array layout obeys the stride rule (dim[0].stride = size0 x size1 = len(data),
+    # dim[1].stride = size1), and a PSD row is plottable against the frequency row.
+    for name in ("/psd", "/psd_exact", "/statistics"):
+        dims, data = cdr.decode_float64_multi_array(contents.by_topic(name)[-1].data)
+        (label0, size0, stride0), (label1, size1, stride1) = dims
+        assert stride0 == size0 * size1 == len(data) and stride1 == size1, name
+        assert size0 == len(label0.split("|"))
+    dims, data = cdr.decode_float64_multi_array(contents.by_topic("/psd")[-1].data)
+    table = data.reshape(dims[0][1], dims[1][1])
+    assert dims[1][0] == "bin" and table[0, 0] == 0.0 and np.all(np.diff(table[0]) > 0)
     for name in ("/state", "/roof/imu", "/diagnostics"):
         schema = contents.schemas[contents.topics[name].type]
         assert "MSG: std_msgs/Header" in schema and "MSG: builtin_interfaces/Time" in schema

@@ -2,7 +2,7 @@
 Analytic response (spectra) against the time domain (excite -> simulate).
 
 The tolerance on a mean square estimated from a Gaussian record of length T is
-sd = sqrt(int G^2 dn / T) (PHYSICS.md); the test allows 4.5 sd (a false-failure
+sd = sqrt(int G^2 dn / T) (docs/verification.md); the test allows 4.5 sd (a false-failure
 probability below 1e-5 per DOF) plus a stated allowance for discretisation: the
 first-order hold of the sampled inputs and the FIR truncation of the wind field.
 """

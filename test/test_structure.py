@@ -25,7 +25,7 @@ def test_input_matrix_pattern(model, params):
 
 
 def _lagrange_matrices():
-    """Derive M, R, K, B symbolically from T, U and the Rayleigh function (MODEL.md)."""
+    """Derive M, R, K, B symbolically from T, U and the Rayleigh function (docs/model.md)."""
     t = sp.symbols("t")
     m1, j1, m2, j2, b, c = sp.symbols("m1 J1 m2 J2 b c", positive=True)
     kev, keh, kek, kv, kh = sp.symbols("k_EV k_EH k_EK k_V k_H", positive=True)
@@ -37,7 +37,7 @@ def _lagrange_matrices():
     d = sp.diff
 
     def kinematics(s):
-        """Connection-point coordinates of MODEL.md, for positions (s=0) or velocities."""
+        """Connection-point coordinates of docs/model.md, for positions (s=0) or velocities."""
         z1_, y1_, p1_, z2_, y2_, p2_ = [d(x, t, s) if s else x for x in q]
         return dict(zC=z2_ + b / 2 * p2_, zD=z2_ - b / 2 * p2_, yC=y2_ - c / 2 * p2_,
                     yD=y2_ - c / 2 * p2_, zE=z1_ + b / 2 * p1_, zF=z1_ - b / 2 * p1_,

@@ -1,5 +1,9 @@
 """
-What the nodes share: environment defaults, parameters, QoS, diagnostics, main.
+What the nodes share: parameters, QoS, diagnostics, main.
+
+Node code leaves the DDS environment (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_DOMAIN_ID) to
+the user; the Makefile, the runner, the benchmarks and the tests set the loopback
+default these machines need.
 
 The QoS profiles are built from the ROS-free descriptions of
 :mod:`building_vibration.topics` (one source, also written into recorded files):
@@ -16,28 +20,27 @@ The QoS profiles are built from the ROS-free descriptions of
 from __future__ import annotations
 
 import json
-import os
+import math
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # before rclpy loads
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-import rclpy  # noqa: E402
-from builtin_interfaces.msg import Time  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,  # noqa: E402
-                                ParameterDescriptor, SetParametersResult)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,  # noqa: E402
-                       ReliabilityPolicy)
-
-from building_vibration.config import ConfigError, load_config  # noqa: E402
-from building_vibration.excitation import build_scenario  # noqa: E402
-from building_vibration.msgdefs import QosProfile  # noqa: E402
-from building_vibration.parameters import resolve  # noqa: E402
-from building_vibration import topics  # noqa: E402
+from building_vibration import topics
+from building_vibration.config import ConfigError, load_config
+from building_vibration.excitation import build_scenario
+from building_vibration.msgdefs import QosProfile
+from building_vibration.parameters import resolve
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError",
            "rclpy_qos", "qos_description",
@@ -87,32 +90,101 @@ class NodeStartError(Exception):
     """A node cannot start; the message is logged as one line and the node exits 2."""
 
 
+def _describe(default) -> str:
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, float):
+        return "double (an integer is accepted)"
+    if isinstance(default, int):
+        return "integer"
+    if isinstance(default, str):
+        return "string"
+    if isinstance(default, list) and default and isinstance(default[0], float):
+        return "list of doubles"
+    return "list of strings"
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _checked(name: str, value, default, low, high):
+    """
+    The value of a parameter converted to its default's type, or an error message.
+
+    Doubles accept integers (``-p rate:=100``, launch's ``rate:=100``): every parameter
+    is declared with dynamic typing and checked here, so the value a user gives is in
+    the message.
+    """
+    allowed = f" (allowed: {low} to {high})" if low is not None else ""
+    wrong = (f"parameter {name}: wrong type ({type(value).__name__} {value!r}); expected "
+             f"{_describe(default)}{allowed}")
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            return None, wrong
+    elif isinstance(default, float):
+        if not _number(value):
+            return None, wrong
+        value = float(value)
+        if not math.isfinite(value):
+            return None, f"parameter {name} = {value}: not a finite number{allowed}"
+    elif isinstance(default, int):
+        if not isinstance(value, int) or isinstance(value, bool):
+            return None, wrong
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            return None, wrong
+    elif isinstance(default, list):
+        floats = bool(default) and isinstance(default[0], float)
+        items = list(value) if isinstance(value, (list, tuple)) else None
+        if items is None or not all(_number(v) if floats else isinstance(v, str)
+                                    for v in items):
+            return None, wrong
+        value = [float(v) for v in items] if floats else items
+    if low is not None and not (low <= value <= high):
+        return None, f"parameter {name} = {value}: out of range{allowed}"
+    return value, None
+
+
+_SPECS = "_building_vibration_parameter_specs"
+
+
 def declare(node: Node, name: str, default, description: str, *, read_only: bool = False,
             low: float | None = None, high: float | None = None):
     """
-    Declare a parameter with a descriptor (description with units, range, read_only).
+    Declare a parameter with a descriptor (description with units and range, read_only).
 
-    Returns the parameter's value.  Raises :class:`NodeStartError` for a value of the
-    wrong type or out of range, naming the parameter and what is allowed.
+    Returns the value, converted to the default's type (an integer for a double is
+    accepted).  Raises :class:`NodeStartError` naming the parameter, the value given and
+    what is allowed.  A parameter that may change at run time is checked the same way
+    when it is set (the set is refused with that reason).
     """
-    if node.has_parameter(name):  # declared already (e.g. a second configuration load)
+    if node.has_parameter(name):  # declared already
         return node.get_parameter(name).value
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if low is not None and isinstance(default, float):
-        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-    elif low is not None and isinstance(default, int) and not isinstance(default, bool):
-        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                 step=1)]
-    allowed = (f" (allowed: {low} to {high})" if low is not None else "")
-    try:
-        return node.declare_parameter(name, default, descriptor).value
-    except rclpy.exceptions.InvalidParameterTypeException as exc:
-        raise NodeStartError(f"parameter {name}: wrong type ({exc}); expected "
-                             f"{type(default).__name__}{allowed}") from None
-    except rclpy.exceptions.InvalidParameterValueException:
-        given = getattr(node, "_parameter_overrides", {}).get(name)
-        shown = "?" if given is None else given.value
-        raise NodeStartError(f"parameter {name} = {shown}: out of range{allowed}") from None
+    allowed = f" (allowed: {low} to {high})" if low is not None else ""
+    descriptor = ParameterDescriptor(description=description + allowed, read_only=read_only,
+                                     dynamic_typing=True)
+    value = node.declare_parameter(name, default, descriptor).value
+    checked, error = _checked(name, value, default, low, high)
+    if error:
+        raise NodeStartError(error)
+    if not read_only:
+        specs = getattr(node, _SPECS, None)
+        if specs is None:
+            specs = {}
+            setattr(node, _SPECS, specs)
+            node.add_on_set_parameters_callback(lambda params: _check_sets(specs, params))
+        specs[name] = (default, low, high)
+    return checked
+
+
+def _check_sets(specs: dict, params) -> SetParametersResult:
+    for p in params:
+        if p.name in specs:
+            _, error = _checked(p.name, p.value, *specs[p.name])
+            if error:
+                return SetParametersResult(successful=False, reason=error)
+    return SetParametersResult(successful=True)
 
 
 def load_model_config(node: Node, extra_overrides: Sequence[str] = ()):
@@ -202,6 +274,10 @@ class TolerantExecutor(SingleThreadedExecutor):
     and the node.  This executor drops that one message instead and counts it in
     :attr:`take_failures` (reported on /diagnostics); the stream's own gap detection
     then sees the missing sample.
+
+    It is the package's only use of a private rclpy API (``Executor._take_subscription``,
+    the executor's hook that takes one message); ``test_layout.py`` fails when that hook
+    disappears or changes its signature in a new rclpy.
     """
 
     take_failures = 0
@@ -218,21 +294,26 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              until: Callable[[Node], bool] | None = None) -> int:
     """
     Initialise rclpy, build the node, spin until SIGINT/SIGTERM (or ``until(node)``),
-    shut down cleanly.
+    then stop the node's threads (``node.close()``) while the context is still valid,
+    destroy the node and shut down.
+
+    rclpy's own signal handlers are not installed: they would invalidate the context
+    (and every publisher a worker thread is still using) before the node could stop its
+    threads.  SIGINT and SIGTERM set a flag the spin loop checks every 0.1 s.
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
         executor = TolerantExecutor()
         executor.add_node(node)
-        if until is None:
-            executor.spin()
-        else:
-            while rclpy.ok() and not until(node):
-                executor.spin_once(timeout_sec=0.1)
+        while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
+            executor.spin_once(timeout_sec=0.1)
     except NodeStartError as exc:
         rclpy.logging.get_logger("building_vibration").error(str(exc))
         return 2
@@ -245,4 +326,6 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
                 closer()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0

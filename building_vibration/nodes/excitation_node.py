@@ -111,6 +111,7 @@ class ExcitationNode(Node):
         self._pending_quake: bool | None = None
         self._pending_wind: float | None = None
         self.add_on_set_parameters_callback(self._on_parameters)
+        self.add_post_set_parameters_callback(self._after_parameters)
 
         self.pub = self.create_publisher(JointState, "excitation", STREAM_QOS)
         self.clock_pub = (self.create_publisher(Clock, "/clock", SENSOR_QOS)
@@ -138,21 +139,28 @@ class ExcitationNode(Node):
 
     # -- live changes ---------------------------------------------------------------------
     def _on_parameters(self, params) -> SetParametersResult:
+        """Validate a live set (types and ranges are checked by ``declare``'s callback)."""
         for p in params:
             if p.name == "earthquake":
-                if p.value and self.replay is None and not self.excitation.has_ground_motion:
-                    return SetParametersResult(successful=False, reason="no ground motion "
-                                               "is configured")
                 if self.replay is not None:
                     return SetParametersResult(successful=False, reason="replaying "
                                                "input_csv: the excitation is fixed")
-                self._pending_quake = bool(p.value)
+                if p.value is True and not self.excitation.has_ground_motion:
+                    return SetParametersResult(successful=False, reason="no ground motion "
+                                               "is configured")
             elif p.name == "mean_wind_speed":
                 if self.replay is not None or self.scenario.wind is None:
                     return SetParametersResult(successful=False, reason="the wind is off or "
                                                "an input_csv is replayed")
-                self._pending_wind = float(p.value)
         return SetParametersResult(successful=True)
+
+    def _after_parameters(self, params) -> None:
+        """Apply a set that every check accepted."""
+        for p in params:
+            if p.name == "earthquake":
+                self._pending_quake = bool(p.value)
+            elif p.name == "mean_wind_speed":
+                self._pending_wind = float(p.value)
 
     def _on_set_earthquake(self, request, response):
         result = self.set_parameters([Parameter("earthquake", value=bool(request.data))])[0]

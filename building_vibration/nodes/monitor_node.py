@@ -35,7 +35,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
-from building_vibration.monitor import ResponseMonitor
+from building_vibration.monitor import ResponseMonitor, array_layout
 from building_vibration.msgdefs import MessageDefinitionError
 from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, declare,
                                              diagnostic_array, load_model_config,
@@ -53,14 +53,13 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
-def multi_array(rows: list[str], columns: list[str], data: np.ndarray) -> Float64MultiArray:
-    """A Float64MultiArray whose labels name its rows and columns ('|'-separated)."""
+def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:
+    """A Float64MultiArray of a (rows, columns) table with a stride-rule layout."""
+    data = np.ascontiguousarray(data, dtype=float)
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label="|".join(rows), size=len(rows),
-                                          stride=data.size),
-                      MultiArrayDimension(label="|".join(columns), size=len(columns),
-                                          stride=len(columns))]
-    msg.data = np.ascontiguousarray(data, dtype=float).ravel().tolist()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
+                      for label, size, stride in array_layout(rows, column_label, data.shape)]
+    msg.data = data.ravel().tolist()
     return msg
 
 
@@ -243,10 +242,10 @@ class MonitorNode(Node):
         s = mon.statistics()
         f = s["frequency_hz"]
         rows = ["frequency_hz", *DOF_NAMES]
-        self.psd_pub.publish(multi_array(rows, ["bin"], np.vstack([f, s["psd"].T])))
-        self.exact_pub.publish(multi_array(rows, ["bin"], np.vstack([f, mon.exact.T])))
+        self.psd_pub.publish(multi_array(rows, "bin", np.vstack([f, s["psd"].T])))
+        self.exact_pub.publish(multi_array(rows, "bin", np.vstack([f, mon.exact.T])))
         labels, table = mon.statistics_table(s)
-        self.stats_pub.publish(multi_array(labels, list(DOF_NAMES), table))
+        self.stats_pub.publish(multi_array(labels, "|".join(DOF_NAMES), table))
         level = OK if mon.lost == 0 and mon.repeated == 0 else WARN
         message = "monitoring"
         values = {"samples_received": mon.received, "samples_missing": mon.lost,
