@@ -1,3 +1,17 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Install building_vibration: an ament_python package that also installs with pip."""
 
 from glob import glob
@@ -31,7 +45,7 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         # rosbags and mcap-ros2-support are independent readers of the logs in the tests;
         # test_msgs provides the types of rosbag2's own test files.
-        "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10",
+        "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10", "ruff>=0.5",
                  "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
         "bench": ["openseespy>=3.5"],
     },

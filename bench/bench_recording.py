@@ -1,3 +1,17 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 Recording benchmarks (run by hand; not part of the test suite).
 
@@ -116,7 +130,8 @@ def live(tmp: Path, seconds: float) -> None:
         short = {t: published - c for t, c in counts.items()
                  if t in ("/excitation", "/state", "/roof/imu", "/foundation/imu")}
         print(f"   {rate:>5} Hz: published {published} samples; missing in the file per "
-              f"topic {short}; other topics {({t: c for t, c in counts.items() if t not in short})}")
+              f"topic {short}; other topics "
+              f"{({t: c for t, c in counts.items() if t not in short})}")
 
 
 def main() -> None:

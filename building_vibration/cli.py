@@ -1,3 +1,17 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 The offline command line, ``building-vibration`` (also ``python -m building_vibration``).
 
@@ -393,7 +407,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from building_vibration.nodes.replay_node import main as replay_main
     if not (np.isfinite(args.rate) and 0.01 <= args.rate <= 1000):
         raise CliError(f"--rate {args.rate}: allowed 0.01 to 1000")
-    ros = ["building-vibration-replay", "--ros-args", "-p", f"file:={args.input}", "-p", f"rate:={float(args.rate)}",
+    ros = ["building-vibration-replay", "--ros-args", "-p", f"file:={args.input}",
+           "-p", f"rate:={float(args.rate)}",
            "-p", f"loop:={str(args.loop).lower()}", "-p", f"clock:={float(args.clock)}"]
     if args.topics:
         ros += ["-p", "topics:=[" + ",".join(json.dumps(t) for t in args.topics) + "]"]
@@ -501,7 +516,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"config": _cmd_config, "model": _cmd_model, "simulate": _cmd_simulate, "excite": _cmd_excite,
+COMMANDS = {"config": _cmd_config, "model": _cmd_model, "simulate": _cmd_simulate,
+            "excite": _cmd_excite,
             "spectra": _cmd_spectra, "run": _cmd_run, "recover": _cmd_recover,
             "report": _cmd_report, "replay": _cmd_replay}
 

@@ -1,3 +1,17 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 Monitor node: running PSDs, RMS, peaks and identified frequencies; records the run.
 
@@ -36,7 +50,6 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor, array_layout
-from building_vibration.msgdefs import MessageDefinitionError
 from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, declare,
                                              diagnostic_array, load_model_config,
                                              qos_description, rclpy_qos, run_node,

@@ -1,0 +1,46 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Lint: ruff with ament_flake8's pycodestyle and pyflakes rules (ruff.toml), and headers."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SOURCES = ["building_vibration", "test", "bench", "launch", "setup.py"]
+
+
+def test_ruff_finds_no_pycodestyle_or_pyflakes_problem():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
+    if not Path(ruff).exists():
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    proc = subprocess.run([ruff, "check", "--output-format", "concise", *SOURCES], cwd=REPO,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_every_source_file_carries_the_license_header():
+    missing = []
+    for folder in ("building_vibration", "test", "bench", "launch"):
+        for path in sorted((REPO / folder).rglob("*.py")):
+            head = path.read_text(encoding="utf-8")[:400]
+            if "Licensed under the Apache License, Version 2.0" not in head or \
+                    "Copyright" not in head:
+                missing.append(str(path.relative_to(REPO)))
+    assert not missing, f"no Apache-2.0 header: {missing}"
+    assert "Apache License" in (REPO / "LICENSE").read_text()[:200]
