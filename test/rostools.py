@@ -32,7 +32,12 @@ DOMAIN_ID = random.Random(os.getpid()).randint(1, 100)
 os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-import rclpy  # noqa: E402
+import pytest  # noqa: E402
+
+# Topic-level tests need rclpy (the ROS 2 wheels, or a ROS install); on a plain Python
+# install every module importing this one is skipped, with this reason.
+rclpy = pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skipped "
+                            "(pip install '.[ros]' or source a ROS 2 install)")
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 

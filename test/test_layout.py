@@ -27,6 +27,10 @@ EXECUTABLES = ("excitation", "simulator", "monitor")  # the launch file's nodes
 INSTALLED = (*EXECUTABLES, "replay")
 
 
+def _needs_rclpy():
+    pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skipped")
+
+
 @pytest.fixture(scope="module")
 def colcon_prefix(tmp_path_factory):
     """setup.py install the way colcon's ament_python build does it."""
@@ -62,6 +66,7 @@ def test_executables_resolve_as_ros2_run_does(colcon_prefix):
 
 
 def test_an_installed_executable_runs(colcon_prefix, tmp_path):
+    _needs_rclpy()
     site = next(colcon_prefix.glob("lib/python3*/site-packages"))
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_prefix), PYTHONPATH=str(site),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="87")
@@ -83,6 +88,7 @@ def test_an_installed_executable_runs(colcon_prefix, tmp_path):
 
 
 def test_an_installed_node_runs_and_stops_cleanly(colcon_prefix, tmp_path):
+    _needs_rclpy()
     import signal
     import time
     site = next(colcon_prefix.glob("lib/python3*/site-packages"))
@@ -237,6 +243,7 @@ def test_launch_passes_the_namespace_and_building_config_to_every_node(monkeypat
 
 def test_the_one_private_rclpy_hook_the_executor_overrides_still_exists():
     """TolerantExecutor overrides Executor._take_subscription(sub); fail if rclpy changes it."""
+    _needs_rclpy()
     import inspect
 
     from rclpy.executors import Executor, SingleThreadedExecutor
@@ -258,3 +265,22 @@ def test_node_code_leaves_the_discovery_range_to_the_user():
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in (REPO / "launch" /
                                                    "bringup.launch.py").read_text().split(
         '"""', 2)[-1]
+
+
+def test_package_xml_depends_on_every_ros_package_the_code_imports():
+    import re
+    import xml.etree.ElementTree as ET
+    root = ET.parse(REPO / "package.xml").getroot()
+    depends = {e.text for e in root if e.tag in ("exec_depend", "depend")}
+    imported = set()
+    for path in list((REPO / "building_vibration").rglob("*.py")) + [
+            REPO / "launch" / "bringup.launch.py"]:
+        for match in re.finditer(r"^\s*(?:from|import) ([a-z_]+)", path.read_text(), re.M):
+            name = match.group(1)
+            if name.endswith(("_msgs", "_srvs", "_interfaces")) or name in (
+                    "rclpy", "launch", "launch_ros", "ament_index_python"):
+                imported.add(name)
+    assert imported <= depends, f"not in package.xml: {sorted(imported - depends)}"
+    assert "python3-mcap-pip" not in depends  # no such rosdep key
+    tests = {e.text for e in root if e.tag == "test_depend"}
+    assert {"ament_copyright", "ament_flake8", "ament_pep257", "python3-pytest"} <= tests
