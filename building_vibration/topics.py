@@ -23,9 +23,12 @@ QoS (see the README's topic table):
 
 - ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM`): the simulator
   integrates every sample.
-- ``state``, the IMUs and /clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200 (:data:`SENSOR`):
-  a slow reader loses samples (the monitor counts them) but never holds up the
-  simulator.
+- ``state`` and the IMUs: RELIABLE, VOLATILE, KEEP_LAST 200 (:data:`OUTPUT`): what a
+  default (reliable) subscriber matches (REP 2003: sensor publishers offer reliable,
+  consumers choose); a reader may subscribe best-effort (sensor-data QoS).  With
+  keep-last history a slow reliable reader loses the oldest samples it has not taken
+  and never holds up the simulator (tested).
+- /clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200 (:data:`SENSOR`).
 - ``modal``: RELIABLE, TRANSIENT_LOCAL, depth 1 (:data:`STATIC`), for late joiners.
 - the monitor's outputs and /diagnostics: RELIABLE, VOLATILE, depth 10 (:data:`DEFAULT`).
 """
@@ -37,11 +40,12 @@ from typing import NamedTuple
 from building_vibration.msgdefs import QosProfile
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES
 
-__all__ = ["STREAM", "SENSOR", "STATIC", "DEFAULT", "Topic", "TOPICS", "EXCITATION_CHANNELS",
-           "IMU_FRAMES", "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
+__all__ = ["STREAM", "SENSOR", "OUTPUT", "STATIC", "DEFAULT", "Topic", "TOPICS",
+           "EXCITATION_CHANNELS", "IMU_FRAMES", "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
 
 STREAM = QosProfile(depth=2000, reliability="reliable", durability="volatile")
 SENSOR = QosProfile(depth=200, reliability="best_effort", durability="volatile")
+OUTPUT = QosProfile(depth=200, reliability="reliable", durability="volatile")
 STATIC = QosProfile(depth=1, reliability="reliable", durability="transient_local")
 DEFAULT = QosProfile(depth=10, reliability="reliable", durability="volatile")
 
@@ -64,9 +68,9 @@ class Topic(NamedTuple):
 
 TOPICS = {t.name: t for t in [
     Topic("excitation", "sensor_msgs/msg/JointState", STREAM),
-    Topic("state", "sensor_msgs/msg/JointState", SENSOR),
-    Topic("roof/imu", "sensor_msgs/msg/Imu", SENSOR),
-    Topic("foundation/imu", "sensor_msgs/msg/Imu", SENSOR),
+    Topic("state", "sensor_msgs/msg/JointState", OUTPUT),
+    Topic("roof/imu", "sensor_msgs/msg/Imu", OUTPUT),
+    Topic("foundation/imu", "sensor_msgs/msg/Imu", OUTPUT),
     Topic("modal", "std_msgs/msg/String", STATIC),
     Topic("psd", "std_msgs/msg/Float64MultiArray", DEFAULT),
     Topic("psd_exact", "std_msgs/msg/Float64MultiArray", DEFAULT),

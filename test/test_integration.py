@@ -343,6 +343,62 @@ def test_sigint_during_free_vibration_and_before_any_subscriber_is_clean(start):
         assert "Traceback" not in log and "context is invalid" not in log, log
 
 
+def test_a_default_qos_subscriber_receives_every_topic(probe, start, tmp_path):
+    from rclpy.qos import QoSProfile
+    default = QoSProfile(depth=10)  # what create_subscription(T, name, cb, 10) gets
+    boxes = {name: probe.collect(kind, name, default) for name, kind in [
+        ("state", JointState), ("roof/imu", Imu), ("foundation/imu", Imu),
+        ("excitation", JointState), ("modal", String), ("psd", Float64MultiArray),
+        ("statistics", Float64MultiArray), ("/diagnostics", DiagnosticArray)]}
+    sim = start("simulator", [("rate", 100.0)])
+    mon = start("monitor", [("rate", 100.0), ("publish_period", 0.5), ("record", "false")])
+    assert probe.wait_for_publisher("state") and probe.wait_for_publisher("statistics")
+    exc = start("excitation", [("rate", 100.0), ("duration", 4.0), ("wait_for_subscribers", 3),
+                               ("summary_file", tmp_path / "exc.json")])
+    assert wait_for(lambda: (tmp_path / "exc.json").exists(), 60), exc.log()
+    time.sleep(1.0)
+    stop_all(exc, sim, mon)
+    empty = [name for name, box in boxes.items() if not box]
+    assert not empty, f"a default subscriber received nothing on {empty}"
+    # reliable, but a keep-last-10 reader in a busy process may drop its oldest samples
+    assert len(boxes["state"]) >= 360 and len(boxes["roof/imu"]) >= 360
+
+
+def test_a_slow_reliable_reader_costs_the_simulator_no_sample_and_no_rate(start, tmp_path):
+    from rclpy.qos import QoSProfile
+    slow, fast = Probe("slow"), Probe("fast")
+    try:
+        slow.node.create_subscription(JointState, "state", lambda m: time.sleep(0.05),
+                                      QoSProfile(depth=10))  # reliable, 20 messages/s
+        box = fast.collect(JointState, "state")  # best effort: the achieved rate
+        sim = start("simulator", [("rate", 200.0), ("summary_file", tmp_path / "sim.json")])
+        assert fast.wait_for_publisher("state"), sim.log()
+        exc = start("excitation", [("rate", 200.0), ("duration", 8.0), ("wait_for_subscribers",
+                                                                         1),
+                                   ("summary_file", tmp_path / "exc.json")])
+        assert wait_for(lambda: (tmp_path / "exc.json").exists(), 60), exc.log()
+        time.sleep(1.0)
+        stop_all(exc, sim)
+    finally:
+        slow.close()
+        fast.close()
+    summary = json.loads((tmp_path / "sim.json").read_text())
+    assert summary["steps"] == 1600 and summary["gap_samples_filled"] == 0
+    check_stream(box, 200.0, 1600, 1.0)
+
+
+def test_publisher_qos_is_overridable_by_parameter(probe, start):
+    from rclpy.qos import ReliabilityPolicy
+    sim = start("simulator", [("qos_overrides./state.publisher.reliability", "best_effort"),
+                              ("qos_overrides./state.publisher.depth", 50)])
+    assert probe.wait_for_publisher("state"), sim.log()
+    (info,) = probe.node.get_publishers_info_by_topic("/state")
+    assert info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    (imu,) = probe.node.get_publishers_info_by_topic("/roof/imu")
+    assert imu.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    stop_all(sim)
+
+
 def test_free_vibration_and_reset(probe, start):
     rate = 200.0
     x0 = [0.0] * 12

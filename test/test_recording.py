@@ -108,7 +108,9 @@ def test_a_live_recording_holds_everything_published_and_independent_readers_agr
     counts = {t: i.message_count for t, i in contents.topics.items()}
     assert counts["/excitation"] == published
     assert counts["/state"] == counts["/roof/imu"] == counts["/foundation/imu"] == published
-    assert counts["/modal"] == 1 and counts["/diagnostics"] > 3 and counts["/psd"] >= 3
+    assert counts["/diagnostics"] > 3 and counts["/psd"] >= 3
+    # modal: the transient-local sample, and again on each new subscriber match
+    assert counts["/modal"] >= 1 and len({m.data for m in contents.by_topic("/modal")}) == 1
     assert "/clock" not in counts  # real time: nobody publishes /clock
     assert s["mon"]["recording"]["error"] is None
     for source in (path, path / "live_0.mcap"):
@@ -148,7 +150,7 @@ def test_metadata_record_and_yaml_agree_with_the_file(live_run):
     qos = {name: parse_qos_yaml(t.offered_qos_profiles)[0] for name, t in
            contents.topics.items()}
     assert (qos["/excitation"].reliability, qos["/excitation"].depth) == ("reliable", 2000)
-    assert qos["/state"].reliability == "best_effort"
+    assert (qos["/state"].reliability, qos["/state"].depth) == ("reliable", 200)
     assert qos["/modal"].durability == "transient_local"
     # Every array layout obeys the stride rule (dim[0].stride = size0 x size1 = len(data),
     # dim[1].stride = size1), and a PSD row is plottable against the frequency row.

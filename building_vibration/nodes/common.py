@@ -56,7 +56,8 @@ from building_vibration.excitation import build_scenario
 from building_vibration.msgdefs import QosProfile
 from building_vibration.parameters import resolve
 
-__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "NodeStartError",
+__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
+           "NodeStartError",
            "rclpy_qos", "qos_description",
            "declare", "load_model_config", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
@@ -97,6 +98,7 @@ def qos_description(qos) -> QosProfile:
 STREAM_QOS = rclpy_qos(topics.STREAM)
 SENSOR_QOS = rclpy_qos(topics.SENSOR)
 STATIC_QOS = rclpy_qos(topics.STATIC)
+OUTPUT_QOS = rclpy_qos(topics.OUTPUT)
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 

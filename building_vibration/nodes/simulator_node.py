@@ -25,24 +25,27 @@ sample's time.  With ``free_vibration`` it integrates free vibration from
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from building_vibration.integrate import Stepper, discretise
 from building_vibration.modal import modal_analysis
-from building_vibration.nodes.common import (ERROR, OK, SENSOR_QOS, STATIC_QOS, STREAM_QOS, WARN,
+from building_vibration.nodes.common import (ERROR, OK, STATIC_QOS, STREAM_QOS, WARN,
                                              NodeStartError, RateMeter, declare,
                                              diagnostic_array, load_model_config, run_node,
-                                             stamp_ns, to_time, write_summary)
+                                             rclpy_qos, stamp_ns, to_time, write_summary)
+from building_vibration.runlog import modal_json
+from building_vibration.topics import OUTPUT
 from building_vibration.sensors import sensor_readings
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble
 from building_vibration.synchronise import Rejected, Synchroniser
@@ -79,21 +82,28 @@ class SimulatorNode(Node):
         self.stepper = Stepper(discretise(model, 1.0 / self.rate), self.x0)
         self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=6)
 
-        self.state_pub = self.create_publisher(JointState, "state", SENSOR_QOS)
-        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", SENSOR_QOS)
+        # Reliable (REP 2003), keep-last: a slow reader never holds the simulator up.
+        # qos_overriding_options lets users set reliability, depth, history by parameter
+        # (qos_overrides./state.publisher.reliability, ...).
+        # (A fresh profile per publisher: rclpy applies the overrides to the object.)
+        overrides = QoSOverridingOptions.with_default_policies()
+        self.state_pub = self.create_publisher(JointState, "state", rclpy_qos(OUTPUT),
+                                               qos_overriding_options=overrides)
+        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", rclpy_qos(OUTPUT),
+                                                    qos_overriding_options=overrides)
                         for name in FRAMES}
-        modal_pub = self.create_publisher(String, "modal", STATIC_QOS)
+        # Transient local for late joiners, and published again whenever a subscriber
+        # matches, so a default (volatile) subscriber receives it too.
+        self._modal_msg = String()
+        modal_pub = self.create_publisher(
+            String, "modal", STATIC_QOS, event_callbacks=PublisherEventCallbacks(
+                matched=lambda info: self._republish_modal(info, modal_pub)))
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(period, self._publish_diagnostics)
         modal = modal_analysis(model)
-        modal_pub.publish(String(data=json.dumps({
-            "dof": list(DOF_NAMES), "frequencies_hz": modal.frequencies_hz.tolist(),
-            "damping_ratios": modal.damping_ratios.tolist(),
-            "mode_shapes": modal.shapes.tolist(),
-            "complex_frequencies_hz": modal.complex.frequencies_hz.tolist(),
-            "complex_damping_ratios": modal.complex.damping_ratios.tolist(),
-            "damping_nonproportionality": modal.nonproportionality})))
+        self._modal_msg.data = modal_json(modal)
+        modal_pub.publish(self._modal_msg)
 
         self.steps = 0
         self.meter = RateMeter()
@@ -115,6 +125,10 @@ class SimulatorNode(Node):
             self.create_subscription(JointState, "excitation", self._on_excitation, STREAM_QOS)
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
                                f"{modal.frequencies_hz[0]:.4f} Hz")
+
+    def _republish_modal(self, info, publisher) -> None:
+        if info.current_count_change > 0 and self._modal_msg.data:
+            publisher.publish(self._modal_msg)
 
     # -- stepping -------------------------------------------------------------------------
     def _on_excitation(self, msg: JointState) -> None:
