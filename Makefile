@@ -13,7 +13,7 @@ RUN_ARGS ?=
 
 .PHONY: install run test bench bench-latency bench-recording clean
 
-$(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py building_vibration/*/*.py config/*.yaml config/records/* launch/*.py)
+$(STAMP): setup.py setup.cfg package.xml $(wildcard building_vibration/*.py building_vibration/*/*.py config/*.yaml config/scenarios/*.yaml config/records/* launch/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet '.[ros,test]'
 	touch $@

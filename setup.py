@@ -34,6 +34,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/records", sorted(glob("config/records/*"))),
+        (f"share/{PACKAGE}/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.py"))),
     ],
     # mcap writes and reads the logs (zstandard, lz4: its chunk compressions); matplotlib
@@ -51,6 +52,8 @@ setup(
     },
     zip_safe=False,
     entry_points={
+        # pytest fixtures for users' topic-level tests (building_vibration/testing.py)
+        "pytest11": ["building_vibration = building_vibration.testing"],
         "console_scripts": [
             "building-vibration = building_vibration.cli:main",
             "excitation = building_vibration.nodes.excitation_node:main",

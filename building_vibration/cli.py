@@ -40,7 +40,8 @@ from building_vibration.excitation import Excitation, build_scenario, input_spec
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
-from building_vibration.records import INPUT_COLUMNS, RecordError, read_input_csv, write_csv
+from building_vibration.records import (ACCELERATION_COLUMNS, INPUT_COLUMNS, RecordError,
+                                        read_input_csv, write_csv)
 from building_vibration.spectra import (frequency_grid, frf, frf_modal, mean_square,
                                         response_psd)
 from building_vibration.structure import DOF_NAMES, DOF_UNITS, INPUT_NAMES, assemble
@@ -49,6 +50,7 @@ __all__ = ["main", "build_parser"]
 
 EXIT_BAD_INPUT = 2
 SUSTAINED_SAMPLES_PER_S = 2000  # measured: 200 Hz x 10 without loss, 200 Hz x 20 with loss
+RECORD_TAIL_S = 30.0  # s of free decay after a recorded motion (excite's default duration)
 RECORDED_SAMPLES_PER_S = 1000  # measured: recorded without loss at 1 kHz, not at 2,000/s
 
 
@@ -114,8 +116,10 @@ def build_parser() -> argparse.ArgumentParser:
                          " also --set) and write t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
                          "N m), the columns simulate --input reads.")
     _add_config_options(exc)
-    exc.add_argument("--duration", type=float, required=True, metavar="S",
-                     help="record length [s]")
+    exc.add_argument("--duration", type=float, metavar="S",
+                     help="record length [s] (required, except with a recorded ground "
+                     f"motion: then the record's length plus a {RECORD_TAIL_S:g} s tail, "
+                     "for the response to decay)")
     exc.add_argument("--rate", type=float, metavar="HZ",
                      help="sample rate [Hz] (default: excitation.rate of the config)")
     exc.add_argument("--seed", type=int, default=0, metavar="N",
@@ -354,6 +358,14 @@ def _cmd_excite(args: argparse.Namespace) -> None:
     rate = scenario.rate if args.rate is None else args.rate
     if not (np.isfinite(rate) and rate > 0):
         raise CliError(f"--rate {rate}: must be a positive number of Hz")
+    if args.duration is None:
+        if scenario.record is None:
+            raise CliError("--duration S is required (a record length in seconds), except "
+                           "with a recorded ground motion")
+        from building_vibration.accelerogram import read_record
+        rec = read_record(scenario.record)
+        args.duration = scenario.envelope.start + rec.dt * (len(rec.acceleration) - 1) + \
+            RECORD_TAIL_S
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     n = int(round(args.duration * rate)) + 1
@@ -361,7 +373,9 @@ def _cmd_excite(args: argparse.Namespace) -> None:
     u = excitation.next_block(n)
     with _atomic_output(args.output) as tmp:
         if not _is_mcap(args.output):
-            write_csv(tmp, INPUT_COLUMNS, np.column_stack([np.arange(n) / rate, u]))
+            write_csv(tmp, INPUT_COLUMNS + ACCELERATION_COLUMNS,
+                      np.column_stack([np.arange(n) / rate, u,
+                                       excitation.last_ground_acceleration]))
             return
         from building_vibration.runlog import write_run
         channels = np.column_stack([u, excitation.last_ground_acceleration])

@@ -453,7 +453,15 @@ def load_config(path: str | os.PathLike | None = None, overrides: Iterable[str] 
     ConfigError
         For any problem with the file, the overrides or the values.
     """
-    raw = read_yaml(default_config_path() if path is None else path)
+    source = Path(default_config_path() if path is None else path)
+    raw = read_yaml(source)
+    # A record named in a file is found relative to that file (a scenario shipped in
+    # config/scenarios/ names ../records/...); one given by --set, relative to the
+    # working directory.
+    motion = raw.get("ground_motion")
+    if isinstance(motion, dict) and isinstance(motion.get("record"), str) and \
+            motion["record"].strip() and not Path(motion["record"]).is_absolute():
+        motion["record"] = str((source.parent / motion["record"]).resolve())
     for text in overrides:
         section, key, value = parse_override(text)
         current = raw.get(section)

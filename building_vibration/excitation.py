@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.accelerogram import RecordedMotion, read_record
-from building_vibration.config import Config, ConfigError
+from building_vibration.config import SCHEMA, Config, ConfigError
 from building_vibration.ground import (SOIL_PRESETS, Envelope, FilterParameters,
                                        GroundMotionFilter, KT_HIGHPASS_DAMPING,
                                        KT_HIGHPASS_RATIO, output_psd,
@@ -159,6 +159,16 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
     horizontal = vertical = None
     envelope = _envelope(gm)
     record = None
+    if gm["record"] is not None and not exc["earthquake"]:
+        raise ConfigError(f"ground_motion.record = {gm['record']} is set but "
+                          f"excitation.earthquake is false, so nothing would be streamed: "
+                          f"set excitation.earthquake=true (or remove the record)")
+    default_ratio = SCHEMA["ground_motion"]["vertical_ratio"].default
+    if gm["record"] is not None and gm["vertical_ratio"] != default_ratio:
+        raise ConfigError(f"ground_motion.vertical_ratio = {gm['vertical_ratio']} applies to "
+                          f"the stochastic motion only; a record drives one component "
+                          f"(ground_motion.record_component = {gm['record_component']}): "
+                          f"remove vertical_ratio, or drop the record")
     if exc["earthquake"]:
         if gm["record"] is not None:
             record = str(Path(gm["record"]).expanduser())

@@ -34,9 +34,12 @@ from numpy.typing import NDArray
 
 from building_vibration.structure import INPUT_NAMES
 
-__all__ = ["RecordError", "read_input_csv", "write_csv", "INPUT_COLUMNS"]
+__all__ = ["RecordError", "read_input_csv", "write_csv", "INPUT_COLUMNS",
+           "ACCELERATION_COLUMNS"]
 
 INPUT_COLUMNS = ("t",) + INPUT_NAMES
+#: columns ``excite`` also writes: the ground accelerations [m/s^2] (read and ignored)
+ACCELERATION_COLUMNS = ("ddUz", "ddUy")
 _UNIFORM_TOLERANCE = 1e-6  # relative deviation of a time step from the mean step
 
 
@@ -94,10 +97,10 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
         raise RecordError(f"{path}: empty file; expected a header line "
                           f"{','.join(INPUT_COLUMNS)}")
     header = [h.strip() for h in next(csv.reader([lines[0]]))]
-    unknown = [h for h in header if h not in INPUT_COLUMNS]
+    unknown = [h for h in header if h not in INPUT_COLUMNS + ACCELERATION_COLUMNS]
     if unknown:
         raise RecordError(f"{path}:1: unknown column {unknown[0]!r} (allowed: "
-                          f"{', '.join(INPUT_COLUMNS)})")
+                          f"{', '.join(INPUT_COLUMNS + ACCELERATION_COLUMNS)})")
     if "t" not in header:
         raise RecordError(f"{path}:1: the time column 't' is missing")
     if len(set(header)) != len(header):

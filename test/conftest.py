@@ -15,6 +15,7 @@
 """Shared fixtures: the reference building and its model."""
 
 import os
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,11 @@ def _rosbag2_files() -> Path:
 
 #: MCAP files written by rosbag2 itself (tests using them skip when absent)
 ROSBAG2_FILES = _rosbag2_files()
+
+# The package's pytest plugin (its fixtures are used by the integration tests): loaded
+# by its pytest11 entry point once installed, from the source tree otherwise.
+if not any(ep.value == "building_vibration.testing" for ep in entry_points(group="pytest11")):
+    pytest_plugins = ["building_vibration.testing"]
 
 
 @pytest.fixture(scope="session")

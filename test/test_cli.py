@@ -17,6 +17,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -132,3 +133,59 @@ def test_config_prints_a_resolved_configuration_that_loads_back_to_the_same_mode
         assert again[key] == direct[key], key
     second = run_cli("config", "--config", path)
     assert second.stdout.splitlines()[1:] == proc.stdout.splitlines()[1:]
+
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+
+
+@pytest.mark.parametrize("name", ["wind_storm", "stochastic_earthquake", "recorded_earthquake",
+                                  "wind_and_earthquake"])
+def test_shipped_scenarios_are_current_complete_and_load(name):
+    from building_vibration.config import SCHEMA, load_config
+    from building_vibration.excitation import build_scenario
+    from building_vibration.parameters import resolve
+    from building_vibration.scenarios import scenario_text
+    path = SCENARIO_DIR / f"{name}.yaml"
+    assert path.read_text() == scenario_text(name), "run python -m building_vibration.scenarios"
+    text = path.read_text()
+    for section in ("excitation", "wind", "ground_motion"):
+        for key in SCHEMA[section]:
+            assert f"\n  {key}:" in text, (section, key)  # every key shown
+    config = load_config(path)
+    scenario = build_scenario(config, resolve(config))
+    assert (scenario.wind is not None) == config["excitation"]["wind"]
+    if name == "recorded_earthquake":
+        assert Path(scenario.record).is_file()  # found relative to the scenario file
+
+
+def test_a_record_driven_excite_defaults_its_duration_and_writes_the_accelerations(tmp_path):
+    out = tmp_path / "rec.csv"
+    proc = run_cli("excite", "--config", SCENARIO_DIR / "recorded_earthquake.yaml", "--rate",
+                   "50", "--output", out)
+    assert proc.returncode == 0, proc.stderr
+    header = out.read_text().splitlines()[0]
+    assert header == "t,Uz,dUz,Uy,dUy,W,Mw,ddUz,ddUy"
+    from building_vibration.accelerogram import read_record
+    rec = read_record(SCENARIO_DIR.parent / "records" / "synthetic_pulse.AT2")
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert data[-1, 0] == pytest.approx(rec.dt * (len(rec.acceleration) - 1) + 30.0,
+                                        abs=0.02)
+    assert np.abs(data[:, 8]).max() > 0  # the horizontal ground acceleration is there
+    sim = run_cli("simulate", "--input", out, "--output", tmp_path / "resp.csv")
+    assert sim.returncode == 0, sim.stderr  # simulate accepts and ignores ddUz, ddUy
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["excitation.earthquake=false"], "excitation.earthquake is false, so nothing would be "
+                                      "streamed"),
+    (["ground_motion.vertical_ratio=0.5"], "applies to the stochastic motion only"),
+])
+def test_a_record_with_contradicting_settings_is_refused(overrides, message, tmp_path):
+    args = ["excite", "--config", SCENARIO_DIR / "recorded_earthquake.yaml", "--duration", "5",
+            "--output", tmp_path / "never.csv"]
+    for o in overrides:
+        args += ["--set", o]
+    proc = run_cli(*args)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "never.csv").exists()

@@ -131,15 +131,14 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
         assert not clock_box
 
 
-def test_zero_excitation_keeps_the_state_exactly_at_rest(probe, start):
-    state_box = probe.collect(JointState, "state")
-    sim = start("simulator", [])
-    assert probe.wait_for_publisher("state"), sim.log()
-    exc = start("excitation", [("wind", "false"), ("earthquake", "false"),
-                                     ("duration", 3.0)])
-    assert wait_for(lambda: len(state_box) >= 600, timeout=60), exc.log()
-    stop_all(exc, sim)
-    for _, m in state_box:
+def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
+    # Through the package's own pytest fixture (building_vibration.testing).
+    run = building_pipeline(params={"excitation": {"wind": False, "earthquake": False,
+                                                   "duration": 3.0}})
+    states = run.wait_for_states(600)
+    codes = run.stop()
+    assert codes == {"simulator": 0, "excitation": 0}, codes
+    for m in states:
         assert list(m.position) == [0.0] * 6 and list(m.velocity) == [0.0] * 6
         assert list(m.effort) == [0.0] * 6
 
