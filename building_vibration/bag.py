@@ -522,6 +522,16 @@ def _check_magic(path: Path) -> None:
                        f"bytes)")
 
 
+def _summary(fh) -> tuple:
+    """(summary, metadata records) of an open file, or (None, []) when it has none."""
+    try:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        return summary, (list(reader.iter_metadata()) if summary is not None else [])
+    except _READ_ERRORS:
+        return None, []
+
+
 def _chunk_records(fh, index, path: Path, contents: BagContents) -> list:
     """The records of one chunk (CRC checked); a damaged chunk is skipped and counted."""
     fh.seek(index.chunk_start_offset)
@@ -550,12 +560,7 @@ def _records(path: Path, contents: BagContents) -> Iterator:
     """Records of a file: chunk by chunk when it has a summary, else streamed to the end."""
     _check_magic(path)
     with open(path, "rb") as fh:
-        try:
-            reader = make_reader(fh)
-            summary = reader.get_summary()
-            metadata = list(reader.iter_metadata()) if summary is not None else []
-        except _READ_ERRORS:
-            summary = None
+        summary, metadata = _summary(fh)
         if summary is not None and summary.chunk_indexes:
             yield from summary.schemas.values()
             yield from summary.channels.values()
@@ -577,6 +582,23 @@ def _records(path: Path, contents: BagContents) -> Iterator:
         except _READ_ERRORS as exc:
             contents.problems.append(f"{path.name}: stopped at a damaged or unfinished "
                                      f"record ({type(exc).__name__}: {exc})")
+
+
+def _topic_info(channel: Channel, type_name: str) -> TopicInfo:
+    """A topic as a channel record describes it (its count starts at 0)."""
+    return TopicInfo(channel.topic, type_name,
+                     channel.metadata.get("offered_qos_profiles", ""),
+                     channel.metadata.get("topic_type_hash", ""), channel.message_encoding)
+
+
+def _take_metadata(record: Metadata, contents: BagContents, file: Path) -> None:
+    """Keep the bag information of a ``rosbag2`` metadata record (the last one wins)."""
+    if record.name != "rosbag2":
+        return
+    try:
+        contents.metadata = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+    except yaml.YAMLError:
+        contents.problems.append(f"{file.name}: unreadable rosbag2 metadata")
 
 
 def iter_bag(path: str | os.PathLike, contents: BagContents | None = None,
@@ -603,18 +625,9 @@ def iter_bag(path: str | os.PathLike, contents: BagContents | None = None,
                 schema = schemas.get(record.schema_id)
                 type_name = schema.name if schema is not None else ""
                 if record.topic not in contents.topics:
-                    contents.topics[record.topic] = TopicInfo(
-                        record.topic, type_name,
-                        record.metadata.get("offered_qos_profiles", ""),
-                        record.metadata.get("topic_type_hash", ""),
-                        record.message_encoding)
+                    contents.topics[record.topic] = _topic_info(record, type_name)
             elif isinstance(record, Metadata):
-                if record.name == "rosbag2":
-                    try:
-                        contents.metadata = yaml.safe_load(
-                            record.metadata.get("serialized_metadata", ""))
-                    except yaml.YAMLError:
-                        contents.problems.append(f"{file.name}: unreadable rosbag2 metadata")
+                _take_metadata(record, contents, file)
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
                 if channel is None:
@@ -637,14 +650,8 @@ def scan_bag(path: str | os.PathLike) -> BagContents:
     contents = BagContents()
     for file in bag_files(path):
         _check_magic(file)
-        summary = None
         with open(file, "rb") as fh:
-            try:
-                reader = make_reader(fh)
-                summary = reader.get_summary()
-                metadata = list(reader.iter_metadata()) if summary is not None else []
-            except _READ_ERRORS:
-                summary = None
+            summary, metadata = _summary(fh)
         if summary is None or summary.statistics is None:
             for _ in iter_bag(file, contents):
                 pass
@@ -654,18 +661,11 @@ def scan_bag(path: str | os.PathLike) -> BagContents:
             contents.schemas.setdefault(schema.name, schema.data.decode("utf-8", "replace"))
         for channel in summary.channels.values():
             schema = summary.schemas.get(channel.schema_id)
-            info = contents.topics.setdefault(channel.topic, TopicInfo(
-                channel.topic, schema.name if schema else "",
-                channel.metadata.get("offered_qos_profiles", ""),
-                channel.metadata.get("topic_type_hash", ""), channel.message_encoding))
+            info = contents.topics.setdefault(
+                channel.topic, _topic_info(channel, schema.name if schema else ""))
             info.message_count += counts.get(channel.id, 0)
         for meta in metadata:
-            if meta.name == "rosbag2":
-                try:
-                    contents.metadata = yaml.safe_load(
-                        meta.metadata.get("serialized_metadata", ""))
-                except yaml.YAMLError:
-                    contents.problems.append(f"{file.name}: unreadable rosbag2 metadata")
+            _take_metadata(meta, contents, file)
     return contents
 
 

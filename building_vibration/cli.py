@@ -68,6 +68,11 @@ def _add_config_options(parser: argparse.ArgumentParser) -> None:
                         "is written; repeatable")
 
 
+def _add_compression(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                        help="MCAP chunk compression of an MCAP output (default zstd)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``building-vibration`` command."""
     parser = argparse.ArgumentParser(
@@ -108,13 +113,14 @@ def build_parser() -> argparse.ArgumentParser:
                      ".mcap or a run directory")
     sim.add_argument("--output", required=True, metavar="OUT", help="file to write: "
                      "OUT.csv, OUT.mcap, or a new run directory")
-    sim.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
-                     help="MCAP chunk compression (default zstd)")
+    _add_compression(sim)
     exc = sub.add_parser("excite", help="generate an excitation record (CSV for simulate)",
                          description="Generate the stochastic wind force/moment and ground "
                          "motion of the configuration (excitation.wind / excitation.earthquake,"
-                         " also --set) and write t,Uz,dUz,Uy,dUy,W,Mw (s, m, m/s, m, m/s, N, "
-                         "N m), the columns simulate --input reads.")
+                         " also --set) and write t,Uz,dUz,Uy,dUy,W,Mw,ddUz,ddUy (s, m, m/s, m, "
+                         "m/s, N, N m, m/s^2, m/s^2) - the columns simulate --input reads "
+                         "(it ignores the accelerations) - as CSV, or the /excitation topic "
+                         "of a live run as rosbag2 MCAP.")
     _add_config_options(exc)
     exc.add_argument("--duration", type=float, metavar="S",
                      help="record length [s] (required, except with a recorded ground "
@@ -127,8 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     exc.add_argument("--output", required=True, metavar="EXC", help="file to write: "
                      "EXC.csv, EXC.mcap (the /excitation topic as a live run records it, "
                      "with the ground accelerations ddUz, ddUy) or a new run directory")
-    exc.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
-                     help="MCAP chunk compression (default zstd)")
+    _add_compression(exc)
 
     rec = sub.add_parser("recover", help="rewrite a killed or damaged MCAP log into a "
                          "complete one", description="Read every record of an MCAP file (or "
@@ -139,8 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("input", metavar="IN", help="the damaged .mcap file or run directory")
     rec.add_argument("output", nargs="?", metavar="OUT", help="new run directory (default: "
                      "IN without .mcap, plus _recovered)")
-    rec.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
-                     help="chunk compression of the output (default zstd)")
+    _add_compression(rec)
 
     rep = sub.add_parser("report", help="plots and a response summary of a recorded run",
                          description="Read a run (run directory or .mcap) and write PNG "

@@ -48,7 +48,7 @@ from typing import Callable, Sequence
 
 import pytest
 
-__all__ = ["Pipeline", "building_pipeline", "session_domain_id"]
+__all__ = ["Pipeline", "building_pipeline", "session_domain_id", "wait_until"]
 
 _DOMAIN: int | None = None
 
@@ -69,7 +69,8 @@ def _environment(domain: int) -> dict[str, str]:
     return env
 
 
-def _wait(predicate: Callable[[], bool], timeout: float, step: float = 0.05) -> bool:
+def wait_until(predicate: Callable[[], bool], timeout: float, step: float = 0.05) -> bool:
+    """Poll ``predicate`` every ``step`` s until it is true or ``timeout`` s passed."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if predicate():
@@ -105,7 +106,7 @@ class Pipeline:
 
     def wait_for_states(self, count: int, timeout: float = 60.0) -> list:
         """Wait until ``count`` state messages arrived; return them (JointState)."""
-        if not _wait(lambda: len(self.states) >= count, timeout):
+        if not wait_until(lambda: len(self.states) >= count, timeout):
             raise AssertionError(f"{len(self.states)} of {count} states in {timeout} s; "
                                  f"logs in {self.directory}")
         return [m for _, m in self.states[:count]]
@@ -128,7 +129,7 @@ class Pipeline:
         from building_vibration.nodes.common import STREAM_QOS, to_time
         from building_vibration.structure import INPUT_NAMES
         pub = self.node.create_publisher(JointState, self.topics["excitation"], STREAM_QOS)
-        _wait(lambda: pub.get_subscription_count() >= 1, 30)
+        wait_until(lambda: pub.get_subscription_count() >= 1, 30)
         time.sleep(0.3)
         dt_ns = round(1e9 / rate)
         msg = JointState(name=list(INPUT_NAMES))
@@ -266,7 +267,7 @@ def building_pipeline():
             p.update(extra.get(name, {}))
             _start(pipeline, name, p)
             if name == "simulator":
-                if not _wait(lambda: pipeline.node.count_publishers(
+                if not wait_until(lambda: pipeline.node.count_publishers(
                         pipeline.topics["state"]) >= 1, 30):
                     raise AssertionError(f"simulator did not come up:\n{pipeline.log(name)}")
         if wait and ("excitation" in nodes or "replay" in nodes):

@@ -42,6 +42,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from building_vibration.runner import node_command  # noqa: E402
+from building_vibration.testing import wait_until  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -129,12 +130,7 @@ class Probe:
 
 def wait_for(predicate, timeout, step=0.05):
     """Poll until predicate() is true; return whether it became true."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
+    return wait_until(predicate, timeout, step)
 
 
 def stamp_ns(msg):
