@@ -57,6 +57,7 @@ from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, de
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.structure import DOF_NAMES, assemble
+from building_vibration import topics
 from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS, absolute
 
 
@@ -222,9 +223,13 @@ class MonitorNode(Node):
             except (ImportError, AttributeError):
                 raise NodeStartError(f"topic {name}: message type {topic.type} is not "
                                      f"installed") from None
+            # A consumer chooses (REP 2003): the sensor streams best-effort, which costs
+            # no acknowledgements - at 1,000 samples/s with every topic recorded the
+            # reliable subscriptions lost state samples here.
+            qos = topics.SENSOR if topic.qos == topics.OUTPUT else topic.qos
             self.create_subscription(
                 msg_type, name, self._callback(full, topic.type, handler, record),
-                rclpy_qos(topic.qos), raw=True)
+                rclpy_qos(qos), raw=True)
 
     def _callback(self, topic: str, type_name: str, handler, record: bool):
         recorder = self.recorder
