@@ -116,6 +116,19 @@ class Probe:
                                       qos or SENSOR_QOS)
         return box
 
+    def collect_raw(self, msg_type, topic, qos=None):
+        """
+        Like :meth:`collect`, but the payloads stay CDR bytes (decoded by the test with
+        building_vibration.cdr): no Python message conversion, so a busy test process
+        keeps up with faster streams.
+        """
+        from building_vibration.nodes.common import SENSOR_QOS
+        box = []
+        self.node.create_subscription(msg_type, topic,
+                                      lambda m: box.append((time.monotonic(), m)),
+                                      qos or SENSOR_QOS, raw=True)
+        return box
+
     def wait_for_publisher(self, topic, count=1, timeout=30.0):
         """Wait until ``count`` publishers of ``topic`` are discovered, then settle."""
         ok = wait_for(lambda: self.node.count_publishers(topic) >= count, timeout)

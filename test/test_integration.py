@@ -34,6 +34,7 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
+from building_vibration import cdr  # noqa: E402
 from building_vibration.config import load_config  # noqa: E402
 from building_vibration.integrate import discretise, simulate  # noqa: E402
 from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS  # noqa: E402
@@ -87,9 +88,13 @@ def channel_scale(reference):
     return scale
 
 
+def _stamp(message):
+    return cdr.decode_stamp(message) if isinstance(message, bytes) else stamp_ns(message)
+
+
 def check_stream(box, rate, count, rtf):
     """Every sample once, in order, on the grid; the rate within 2 %."""
-    stamps = np.array([stamp_ns(m) for _, m in box])
+    stamps = np.array([_stamp(m) for _, m in box])
     arrivals = np.array([t for t, _ in box])
     assert len(stamps) == count, f"received {len(stamps)} of {count}"
     assert np.all(np.diff(stamps) == round(1e9 / rate)), "a sample was lost or repeated"
@@ -101,10 +106,10 @@ def check_stream(box, rate, count, rtf):
                                                                          "rtf5"])
 def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     rate = 200.0
-    exc_box = probe.collect(JointState, "excitation")
-    state_box = probe.collect(JointState, "state")
-    # The probe is one Python process: at 10x it follows two streams and the clock.
-    roof_box = probe.collect(Imu, "roof/imu") if rtf == 1 else None
+    # Raw payloads: the probe is one Python process following two streams and the clock.
+    exc_box = probe.collect_raw(JointState, "excitation")
+    state_box = probe.collect_raw(JointState, "state")
+    roof_box = probe.collect_raw(Imu, "roof/imu") if rtf == 1 else None
     clock_box = probe.collect(Clock, "/clock")
     sim_params = [("rate", rate)] + ([("use_sim_time", "true")] if rtf != 1 else [])
     sim = start("simulator", sim_params)
@@ -120,13 +125,13 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     check_stream(state_box, rate, n, rtf)
     if roof_box is not None:
         check_stream(roof_box, rate, n, rtf)
-        assert roof_box[0][1].header.frame_id == "building_roof"
-    states = np.array([list(m.position) + list(m.velocity) + list(m.effort)
-                       for _, m in state_box])
+        assert cdr.decode_imu(roof_box[0][1]).frame_id == "building_roof"
+    decoded = [cdr.decode_joint_state(m) for _, m in state_box]
+    states = np.array([np.concatenate([d.position, d.velocity, d.effort]) for d in decoded])
     assert np.all(np.isfinite(states)) and np.abs(states[:, 4]).max() > 0
-    assert [m.name for _, m in state_box[:1]] == [["z1", "y1", "phi1", "z2", "y2", "phi2"]]
+    assert decoded[0].names == ["z1", "y1", "phi1", "z2", "y2", "phi2"]
     if rtf != 1:
-        assert len(clock_box) > 0 and stamp_ns(exc_box[0][1]) == 0
+        assert len(clock_box) > 0 and _stamp(exc_box[0][1]) == 0
     else:
         assert not clock_box
 
