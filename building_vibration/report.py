@@ -59,6 +59,7 @@ __all__ = ["iso6897_limit", "response_summary", "report_figures", "write_report"
            "format_report"]
 
 CONFIDENCE = 0.99
+BAND_FACTOR = 2.0  # peaks and the band check up to this times the highest eigenfrequency
 _MAX_POINTS = 20000  # points per plotted time history
 
 
@@ -74,7 +75,8 @@ def _segment(n: int, requested: int | None) -> int:
             raise BagError(f"--segment-length {requested} is longer than the record "
                            f"({n} samples)")
         return requested
-    return int(max(16, min(4096, 2 ** math.floor(math.log2(max(n // 16, 16))))))
+    # about five segments at least (ten with the 50 % overlap), at most 4096 samples
+    return int(max(16, min(4096, 2 ** math.floor(math.log2(max(n // 5, 16))))))
 
 
 def response_summary(record: RunRecord, config: Config, segment_length: int | None = None
@@ -107,11 +109,14 @@ def response_summary(record: RunRecord, config: Config, segment_length: int | No
     dof = welch.degrees_of_freedom
     lo = scipy.stats.chi2.ppf((1 - CONFIDENCE) / 2, dof) / dof
     hi = scipy.stats.chi2.ppf((1 + CONFIDENCE) / 2, dof) / dof
-    peaks = [identify_peaks(f, estimate[:, i], count=3, f_min=f[1]).tolist()
+    # The band of the modes: up to twice the highest eigenfrequency.  Above it the
+    # response PSD falls by many decades and its small wiggles would pass for peaks.
+    top = min(len(f) - 1, int(np.searchsorted(f, BAND_FACTOR * modal.frequencies_hz.max())))
+    peaks = [identify_peaks(f[:top + 1], estimate[:top + 1, i], count=3, f_min=f[1]).tolist()
              for i in range(6)]
     inside = []
     for i in range(6):
-        e, g = expected[3:-1, i], estimate[3:-1, i]
+        e, g = expected[3:top, i], estimate[3:top, i]
         ok = e > 0
         inside.append(float(np.mean((g[ok] >= lo * e[ok]) & (g[ok] <= hi * e[ok])))
                       if ok.any() else math.nan)
@@ -133,7 +138,8 @@ def response_summary(record: RunRecord, config: Config, segment_length: int | No
         "eigenfrequencies_hz": modal.frequencies_hz.tolist(),
         "damping_ratios": modal.damping_ratios.tolist(),
         "welch": {"segment_length": welch.segment_length, "segments": welch.segments,
-                  "degrees_of_freedom": dof, "band": [lo, hi]},
+                  "degrees_of_freedom": dof, "band": [lo, hi],
+                  "checked_up_to_hz": float(f[top])},
         "problems": record.problems,
         "_arrays": {"f": f, "estimate": estimate, "expected": expected, "roof": roof},
     }
@@ -234,7 +240,8 @@ def format_report(summary: dict, out_dir: str) -> str:
     """The printed table of a report."""
     lines = [f"report of {summary['samples']} samples ({summary['duration_s']:g} s at "
              f"{summary['rate_hz']:g} Hz) in {out_dir}",
-             "DOF   unit   RMS          peak         peak factor  in 99% band  PSD peaks [Hz]"]
+             f"DOF   unit   RMS          peak         peak factor  in 99% band  PSD peaks [Hz] "
+             f"(bins up to {summary['welch']['checked_up_to_hz']:.3g} Hz)"]
     for name, d in summary["dof"].items():
         peaks = ", ".join(f"{p:.3f}" for p in d["identified_hz"]) or "-"
         lines.append(f"{name:<5} {d['unit']:<5} {d['rms']:12.4e} {d['peak']:12.4e} "
