@@ -444,14 +444,14 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
 
     from rostools import env
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
-                           "20", "--real-time-factor", "5", "--log-dir", str(tmp_path),
+                           "20", "--real-time-factor", "4", "--log-dir", str(tmp_path),
                            "--record-dir", str(tmp_path / "runs")],
                           env=env(), capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     for name in ("excitation", "simulator", "monitor"):
         assert f"{name} exited with status 0" in out
-    assert "samples streamed: 4000" in out and "samples simulated: 4000" in out
+    assert "samples streamed: 4000" in out and "samples simulated: 4000" in out  # 800 /s
     assert "dropped: 0" in out and "mode 1:" in out
     assert os.path.exists(tmp_path / "monitor.log")
     # The run was recorded and reported, and the summary says where.
