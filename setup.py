@@ -52,8 +52,8 @@ setup(
     },
     zip_safe=False,
     entry_points={
-        # pytest fixtures for users' topic-level tests (building_vibration/testing.py)
-        "pytest11": ["building_vibration = building_vibration.testing"],
+        # pytest fixtures for users' topic-level tests (building_vibration/nodes/testing.py)
+        "pytest11": ["building_vibration = building_vibration.nodes.testing"],
         "console_scripts": [
             "building-vibration = building_vibration.cli:main",
             "excitation = building_vibration.nodes.excitation_node:main",

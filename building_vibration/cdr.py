@@ -72,9 +72,6 @@ class _Writer:
         pad = (-(len(self.buf) - _HEADER)) % size
         self.buf += b"\x00" * pad
 
-    def offset(self) -> int:
-        return len(self.buf)
-
     def u32(self, value: int) -> None:
         self.align(4)
         self.buf += struct.pack("<I", value)

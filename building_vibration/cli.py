@@ -330,12 +330,11 @@ def _progress(total: int, what: str):
 
 def _read_input(path: str):
     """(t, u, recorded excitation payloads or None) of a CSV or MCAP input."""
-    if path.endswith(".csv") or (Path(path).is_file() and not path.endswith(".mcap")
-                                 and Path(path).suffix):
-        t, u = read_input_csv(path)
-        return t, u, None
-    from building_vibration.runlog import read_excitation
-    return read_excitation(path)
+    if path.endswith(".mcap") or Path(path).is_dir():
+        from building_vibration.runlog import read_excitation
+        return read_excitation(path)
+    t, u = read_input_csv(path)
+    return t, u, None
 
 
 def _cmd_simulate(args: argparse.Namespace) -> None:

@@ -148,7 +148,7 @@ class Recorder:
 
     def _stop(self, exc: Exception) -> None:
         self.error = str(exc)
-        if isinstance(exc, BagWriteError) or isinstance(exc, OSError):
+        if isinstance(exc, (BagWriteError, OSError)):
             try:
                 self.writer.write_metadata_yaml()
             except OSError:

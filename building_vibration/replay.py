@@ -24,7 +24,6 @@ replay node publishes what it yields; no ROS import here.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, NamedTuple
@@ -159,9 +158,3 @@ class Playback:
             if not self.settings.loop or first_log is None or stop():
                 return
 
-
-def describe(path: str | os.PathLike) -> str:
-    """One line per topic of a log: name, type, count (``ros2 bag info`` style)."""
-    contents = scan_bag(path)
-    return "\n".join(f"{t.name}  {t.type}  {t.message_count}"
-                     for t in contents.topics.values())

@@ -43,8 +43,9 @@ ROSBAG2_FILES = _rosbag2_files()
 
 # The package's pytest plugin (its fixtures are used by the integration tests): loaded
 # by its pytest11 entry point once installed, from the source tree otherwise.
-if not any(ep.value == "building_vibration.testing" for ep in entry_points(group="pytest11")):
-    pytest_plugins = ["building_vibration.testing"]
+PLUGIN = "building_vibration.nodes.testing"
+if not any(ep.value == PLUGIN for ep in entry_points(group="pytest11")):
+    pytest_plugins = [PLUGIN]
 
 
 @pytest.fixture(scope="session")

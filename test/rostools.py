@@ -42,7 +42,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from building_vibration.runner import node_command  # noqa: E402
-from building_vibration.testing import wait_until  # noqa: E402
+from building_vibration.nodes.testing import wait_until  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -137,7 +137,7 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
 
 
 def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
-    # Through the package's own pytest fixture (building_vibration.testing).
+    # Through the package's own pytest fixture (building_vibration.nodes.testing).
     run = building_pipeline(params={"excitation": {"wind": False, "earthquake": False,
                                                    "duration": 3.0}})
     states = run.wait_for_states(600)

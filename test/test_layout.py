@@ -260,6 +260,8 @@ def test_the_one_private_rclpy_hook_the_executor_overrides_still_exists():
 
 def test_node_code_leaves_the_discovery_range_to_the_user():
     for path in (REPO / "building_vibration" / "nodes").glob("*.py"):
+        if path.name == "testing.py":  # the test fixture sets it for the processes it starts
+            continue
         assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in path.read_text().split('"""', 2)[-1], \
             path.name
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in (REPO / "launch" /

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The pytest plugin (building_vibration.testing) used from a test outside this tree."""
+"""The pytest plugin (building_vibration.nodes.testing) used from a test outside this tree."""
 
 import json
 import os
@@ -51,9 +51,9 @@ USER_TEST = textwrap.dedent("""
 
 def test_the_fixture_works_outside_the_tree_and_leaves_nothing_behind(tmp_path):
     (tmp_path / "test_user.py").write_text(USER_TEST)
-    registered = any(ep.value == "building_vibration.testing"
+    registered = any(ep.value == "building_vibration.nodes.testing"
                      for ep in entry_points(group="pytest11"))
-    plugin = [] if registered else ["-p", "building_vibration.testing"]
+    plugin = [] if registered else ["-p", "building_vibration.nodes.testing"]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(os.path.dirname(__file__)),
                                          env.get("PYTHONPATH", "")])

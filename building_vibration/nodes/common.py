@@ -33,6 +33,7 @@ The QoS profiles are built from the ROS-free descriptions of
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import signal
@@ -58,7 +59,7 @@ from building_vibration.parameters import resolve
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
            "NodeStartError",
-           "rclpy_qos", "qos_description",
+           "rclpy_qos", "qos_description", "message_class",
            "declare", "load_model_config", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
@@ -82,6 +83,12 @@ def rclpy_qos(profile: QosProfile) -> QoSProfile:
                                                    ReliabilityPolicy.RELIABLE),
                       durability=_DURABILITY.get(profile.durability,
                                                  DurabilityPolicy.VOLATILE))
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not needed)."""
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def qos_description(qos) -> QosProfile:

@@ -39,7 +39,6 @@ recording (what was written stays readable) and is reported as an ERROR on
 from __future__ import annotations
 
 import dataclasses
-import importlib
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -52,19 +51,13 @@ from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor, array_layout
 from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, declare,
                                              diagnostic_array, load_model_config,
-                                             qos_description, rclpy_qos, run_node,
-                                             write_summary)
+                                             message_class, qos_description, rclpy_qos,
+                                             run_node, write_summary)
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration import topics
 from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS, absolute
-
-
-def message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not needed)."""
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:

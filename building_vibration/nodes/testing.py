@@ -16,7 +16,8 @@
 pytest fixtures for topic-level tests against the real pipeline (a pytest plugin).
 
 Installed with the package and registered as the ``pytest11`` entry point
-``building_vibration``, so any test can ask for the ``building_pipeline`` fixture::
+``building_vibration``, so any test can ask for the ``building_pipeline`` fixture (it
+lives with the nodes because it drives ROS; the numerical core stays ROS-free)::
 
     def test_my_estimator_sees_the_fundamental(building_pipeline):
         run = building_pipeline(nodes=("simulator", "excitation"), rate=100.0, seed=3)
