@@ -44,8 +44,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from rostools import NodeProcess, Probe, stamp_ns, wait_for  # noqa: E402  (sets the domain)
 from sensor_msgs.msg import JointState  # noqa: E402
+
+from rostools import NodeProcess, Probe, stamp_ns, wait_for  # noqa: E402  (sets the domain)
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 

@@ -54,8 +54,13 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from building_vibration.msgdefs import (MessageDefinitionError, QosProfile, qos_yaml,
-                                        schema_text, type_hash)
+from building_vibration.msgdefs import (
+    MessageDefinitionError,
+    QosProfile,
+    qos_yaml,
+    schema_text,
+    type_hash,
+)
 
 __all__ = ["BagError", "BagWriteError", "BagWriter", "TopicInfo", "BagMessage", "BagContents",
            "read_bag", "iter_bag", "scan_bag", "recover", "bag_files", "COMPRESSION", "ROS_DISTRO",
@@ -368,8 +373,10 @@ class BagWriter:
     def write_interleaved(self, streams: list[tuple[str, list[bytes]]], log_times: list[int]
                           ) -> None:
         """
-        The offline fast path: sample k of every stream at ``log_times[k]`` (also the
-        publish time), topic after topic, straight into the mcap writer.  Only for a
+        Write the offline fast path, straight into the mcap writer.
+
+        Sample k of every stream at ``log_times[k]`` (also the publish time), topic
+        after topic.  Only for a
         writer without splitting or a flush interval.
         """
         if self.split_size or self.split_duration_ns or self.flush_interval:
@@ -644,8 +651,10 @@ def iter_bag(path: str | os.PathLike, contents: BagContents | None = None,
 
 def scan_bag(path: str | os.PathLike) -> BagContents:
     """
-    Topics (with message counts), schemas and metadata of a log without reading its
-    messages where the files have a summary; a file without one is streamed.
+    Topics (with message counts), schemas and metadata of a log.
+
+    The messages are not read where the files have a summary; a file without one is
+    streamed.
     """
     contents = BagContents()
     for file in bag_files(path):

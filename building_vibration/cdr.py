@@ -28,9 +28,11 @@ Two ways in:
 
 - :func:`encode_joint_state`, :func:`encode_imu`, :func:`encode_string`,
   :func:`encode_float64_multi_array`, :func:`encode_clock` build one payload;
-- :class:`JointStateBatch` and :class:`ImuBatch` build many payloads of one fixed layout
-  at once (a numpy structured template, for the offline writer: an hour at 200 Hz is
-  2.88 million messages).
+- :func:`encode_vector_pair` builds geometry_msgs/AccelStamped and WrenchStamped (the
+  same layout: a header and two Vector3);
+- :class:`JointStateBatch`, :class:`ImuBatch` and :class:`VectorPairBatch` build many
+  payloads of one fixed layout at once (a numpy structured template, for the offline
+  writer: an hour at 200 Hz is 2.88 million messages).
 
 Decoders (:func:`decode_joint_state`, :func:`decode_imu`, :func:`decode_string`,
 :func:`decode_float64_multi_array`, :func:`decode_clock`) raise :class:`CdrError` for a
@@ -48,7 +50,8 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["CdrError", "ENCAPSULATION", "encode_joint_state", "encode_imu", "encode_string",
            "encode_float64_multi_array", "encode_clock", "JointStateBatch", "ImuBatch",
            "JointStateData", "ImuData", "decode_joint_state", "decode_imu", "decode_string",
-           "decode_float64_multi_array", "decode_clock", "decode_stamp"]
+           "decode_float64_multi_array", "decode_clock", "decode_stamp",
+           "encode_vector_pair", "decode_vector_pair", "VectorPairBatch"]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 _HEADER = len(ENCAPSULATION)
@@ -252,6 +255,20 @@ def encode_imu(stamp_ns: int, frame_id: str, orientation: ArrayLike,
     return w.payload()
 
 
+def encode_vector_pair(stamp_ns: int, frame_id: str, first: ArrayLike, second: ArrayLike
+                       ) -> bytes:
+    """
+    geometry_msgs/msg/AccelStamped (linear, angular) or WrenchStamped (force, torque).
+
+    Both are a std_msgs/Header followed by two geometry_msgs/Vector3 (3 float64 each).
+    """
+    w = _Writer()
+    w.header(stamp_ns, frame_id)
+    w.doubles(np.asarray(first, float).reshape(3), sequence=False)
+    w.doubles(np.asarray(second, float).reshape(3), sequence=False)
+    return w.payload()
+
+
 def encode_string(text: str) -> bytes:
     """std_msgs/msg/String."""
     w = _Writer()
@@ -356,8 +373,9 @@ class JointStateBatch:
 
     def decode(self, payloads: list[bytes]) -> tuple[NDArray[np.int64], dict[str, NDArray]]:
         """
-        Stamps (n,) [ns] and arrays {"position": (n, width), ...} of payloads of this
-        layout; raises :class:`CdrError` for one that differs (length or names).
+        Stamps (n,) [ns] and arrays {"position": (n, width), ...} of these payloads.
+
+        Raises :class:`CdrError` for one that differs (length or names).
         """
         return _decode_batch(self, payloads, ("position", "velocity", "effort"))
 
@@ -414,6 +432,32 @@ class ImuBatch:
                                               "linear_acceleration"))
 
 
+class VectorPairBatch:
+    """Many AccelStamped or WrenchStamped payloads of one frame (:func:`encode_vector_pair`)."""
+
+    def __init__(self, frame_id: str) -> None:
+        w = _Writer()
+        stamp = w.header(0, frame_id)
+        first = w.doubles(np.zeros(3), sequence=False)
+        second = w.doubles(np.zeros(3), sequence=False)
+        fields = {"sec": (stamp, "<i4"), "nsec": (stamp + 4, "<u4"),
+                  "first": (first, ("<f8", (3,))), "second": (second, ("<f8", (3,)))}
+        self.template, self.dtype = _template(w.payload(), fields)
+        self.size = len(self.template)
+
+    def encode(self, stamps_ns: ArrayLike, first: ArrayLike, second: ArrayLike) -> list[bytes]:
+        """Payloads for stamps (n,) [ns] and the two vectors (n, 3) each."""
+        sec, nsec = _stamps(stamps_ns)
+        rec = _fill(self.template, self.dtype, len(sec))
+        rec["sec"], rec["nsec"] = sec, nsec
+        rec["first"], rec["second"] = first, second
+        return _split(rec, self.size)
+
+    def decode(self, payloads: list[bytes]) -> tuple[NDArray[np.int64], dict[str, NDArray]]:
+        """Stamps (n,) [ns] and {"first": (n, 3), "second": (n, 3)}."""
+        return _decode_batch(self, payloads, ("first", "second"))
+
+
 # -- decoding ---------------------------------------------------------------------------------
 class JointStateData(NamedTuple):
     """A decoded JointState: stamp [ns], names and the three arrays."""
@@ -463,6 +507,17 @@ def decode_imu(data: bytes) -> ImuData:
     r.doubles(9)
     r.end()
     return ImuData(stamp, frame, q, gyro, acc)
+
+
+def decode_vector_pair(data: bytes, type_name: str = "geometry_msgs/msg/AccelStamped"
+                       ) -> tuple[int, str, NDArray[np.float64], NDArray[np.float64]]:
+    """Decode AccelStamped or WrenchStamped: (stamp [ns], frame, first (3,), second (3,))."""
+    r = _Reader(data, type_name)
+    stamp = r.stamp()
+    frame = r.string()
+    first, second = r.doubles(3), r.doubles(3)
+    r.end()
+    return stamp, frame, first, second
 
 
 def decode_string(data: bytes) -> str:

@@ -40,11 +40,21 @@ from building_vibration.excitation import Excitation, build_scenario, input_spec
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
-from building_vibration.records import (ACCELERATION_COLUMNS, INPUT_COLUMNS, RecordError,
-                                        read_input_csv, write_csv)
-from building_vibration.spectra import (frequency_grid, frf, frf_modal, mean_square,
-                                        response_psd)
-from building_vibration.structure import DOF_NAMES, DOF_UNITS, INPUT_NAMES, assemble
+from building_vibration.records import (
+    ACCELERATION_COLUMNS,
+    INPUT_COLUMNS,
+    RecordError,
+    read_input_csv,
+    write_csv,
+)
+from building_vibration.spectra import frequency_grid, frf, frf_modal, mean_square, response_psd
+from building_vibration.structure import (
+    DOF_NAMES,
+    DOF_UNITS,
+    INPUT_NAMES,
+    assemble,
+    reaction_model,
+)
 
 __all__ = ["main", "build_parser"]
 
@@ -299,8 +309,10 @@ def _is_mcap(path: str) -> bool:
 @contextlib.contextmanager
 def _atomic_output(path: str, inputs: Sequence[str] = ()) -> Iterator[str]:
     """
-    Yield a temporary sibling of ``path``; move it into place only when the block ends
-    without an error (never a half-written output), and refuse to write over an input.
+    Yield a temporary sibling of ``path``, moved into place on success.
+
+    It replaces ``path`` only when the block ends without an error (never a
+    half-written output); an output that is one of the inputs is refused.
     """
     target = Path(path)
     for given in inputs:
@@ -348,9 +360,11 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
             write_csv(tmp, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
             return
         from building_vibration.runlog import write_run
-        with _progress(5 * len(t), "writing MCAP") as bar:
+        with _progress(7 * len(t), "writing MCAP") as bar:
+            effort = reaction_model(params).forces(y[:, :6], y[:, 6:12], u)
             write_run(tmp, 1.0 / dt, excitation=u if payloads is None else None,
-                      excitation_payloads=payloads, response=y, tower_height=params.c,
+                      excitation_payloads=payloads, response=y, effort=effort,
+                      tower_height=params.c,
                       modal=modal_analysis(model), compression=args.compression,
                       progress=bar.update, file_name=Path(args.output).name
                       if args.output.endswith(".mcap") else None)

@@ -36,8 +36,8 @@ import yaml
 
 from building_vibration.ground import ENVELOPES, SOIL_PRESETS
 from building_vibration.ground import MODELS as GROUND_MODELS
-from building_vibration.wind import SPECTRA as WIND_SPECTRA
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
+from building_vibration.wind import SPECTRA as WIND_SPECTRA
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
            "default_config_path", "validate", "read_yaml", "Config"]

@@ -34,10 +34,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.accelerogram import RecordedMotion, read_record
 from building_vibration.config import SCHEMA, Config, ConfigError
-from building_vibration.ground import (SOIL_PRESETS, Envelope, FilterParameters,
-                                       GroundMotionFilter, KT_HIGHPASS_DAMPING,
-                                       KT_HIGHPASS_RATIO, output_psd,
-                                       unit_acceleration_variance)
+from building_vibration.ground import (
+    KT_HIGHPASS_DAMPING,
+    KT_HIGHPASS_RATIO,
+    SOIL_PRESETS,
+    Envelope,
+    FilterParameters,
+    GroundMotionFilter,
+    output_psd,
+    unit_acceleration_variance,
+)
 from building_vibration.parameters import PhysicalParameters
 from building_vibration.wind import WindLoad, WindParameters, force_spectra
 
@@ -249,9 +255,7 @@ class Excitation:
                 self._ground[name] = self._recorded() if active else None
 
     def ground_block(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """
-        The next n ground samples: ([Uz, Uz', Uy, Uy'] (n, 4), [Uz'', Uy''] (n, 2)).
-        """
+        """The next n ground samples: ([Uz, Uz', Uy, Uy'] (n, 4), [Uz'', Uy''] (n, 2))."""
         u = np.zeros((n, 4))
         acc = np.zeros((n, 2))
         for name, col in (("vertical", 0), ("horizontal", 2)):

@@ -143,9 +143,7 @@ class Envelope:
 
 def state_matrices(f: FilterParameters) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                   NDArray[np.float64]]:
-    """
-    (A, G, C) of x' = A x + G e w, [U, U', U''] = C x.
-    """
+    """(A, G, C) of x' = A x + G e w, [U, U', U''] = C x."""
     wg, zg, wf, zf = f.omega_g, f.zeta_g, f.omega_f, f.zeta_f
     a = np.zeros((4, 4))
     a[0, 1] = 1.0

@@ -115,7 +115,7 @@ class Discretisation:
 
     def shifted_state(self, x: NDArray[np.float64], u: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
-        """xi = x - Gamma_2 u: the stepper's internal state for true state x and input u."""
+        """Xi = x - Gamma_2 u: the stepper's internal state for true state x and input u."""
         return x - self.gamma2 @ u
 
 

@@ -41,11 +41,12 @@ __all__ = ["ResponseMonitor", "exact_response_psd", "array_layout"]
 def array_layout(row_labels: list[str], column_label: str, shape: tuple[int, int]
                  ) -> list[tuple[str, int, int]]:
     """
-    The std_msgs/MultiArrayLayout dims (label, size, stride) of a row-major (rows,
-    columns) table, by the stride rule: dim[0].stride = rows x columns (the whole
-    array), dim[1].stride = columns; element [i, j] is data[i * dim[1].stride + j].
-    Row labels are joined with '|'; the column label names the columns ('bin', or the
-    DOF names joined with '|').
+    Return the std_msgs/MultiArrayLayout dims (label, size, stride) of a table.
+
+    The table is row-major (rows, columns); by the stride rule dim[0].stride = rows x
+    columns (the whole array), dim[1].stride = columns; element [i, j] is data[i *
+    dim[1].stride + j]. Row labels are joined with '|'; the column label names the
+    columns ('bin', or the DOF names joined with '|').
     """
     rows, columns = shape
     if len(row_labels) != rows:
@@ -109,7 +110,9 @@ class ResponseMonitor:
 
     def add_state(self, stamp_ns: int, position: NDArray[np.float64]) -> bool:
         """
-        One state sample (stamp [ns], six displacements).  Returns False for a sample
+        Add one state sample (stamp [ns], six displacements).
+
+        Returns False for a sample
         whose stamp does not advance (counted in :attr:`repeated`); a gap in the stamps
         is counted in :attr:`lost`.
         """

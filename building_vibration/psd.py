@@ -106,9 +106,7 @@ class RunningWelch:
         return self._segments
 
     def add(self, samples: NDArray[np.float64]) -> int:
-        """
-        Add samples (n, channels); returns the number of segments completed.
-        """
+        """Add samples (n, channels); returns the number of segments completed."""
         samples = np.asarray(samples, float).reshape(-1, self.channels)
         data = np.concatenate([self._pending, samples])
         done = 0

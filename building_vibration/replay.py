@@ -28,8 +28,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, NamedTuple
 
-from building_vibration.bag import (BagContents, BagError, TopicInfo, bag_files, iter_bag,
-                                    scan_bag)
+from building_vibration.bag import BagContents, BagError, TopicInfo, bag_files, iter_bag, scan_bag
 from building_vibration.msgdefs import QosProfile, parse_qos_yaml
 
 __all__ = ["ReplaySettings", "Playback", "Due", "parse_remaps", "playback_qos"]
@@ -50,8 +49,10 @@ def parse_remaps(items: list[str]) -> dict[str, str]:
 
 def playback_qos(info: TopicInfo) -> QosProfile:
     """
-    The QoS to publish a recorded topic with: the recorded publisher's (transient local
-    kept), or reliable, volatile, keep_last 10 when none is recorded (rosbag2's rule).
+    The QoS to publish a recorded topic with.
+
+    That is the recorded publisher's (transient local kept), or reliable, volatile,
+    keep_last 10 when none is recorded (rosbag2's rule).
     """
     try:
         offered = parse_qos_yaml(info.offered_qos_profiles)

@@ -272,6 +272,7 @@ def write_report(source: str | os.PathLike, out_dir: str | os.PathLike, config: 
     if out.exists() and any(out.iterdir()):
         raise BagError(f"report directory {out} is not empty; give a new --output")
     from tqdm import tqdm
+
     from building_vibration.bag import scan_bag
     total = sum(t.message_count for t in scan_bag(source).topics.values())
     with tqdm(total=total, desc="reading log", unit=" msg", disable=None, leave=False) as bar:

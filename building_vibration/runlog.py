@@ -15,11 +15,12 @@
 """
 Runs as MCAP logs: the offline writer and the readers of recorded runs.
 
-:func:`write_run` writes what a live run records - ``/excitation``, ``/state``, the two
-IMUs and ``/modal`` - with the same types, channel metadata and payload bytes as the
-nodes (:mod:`building_vibration.cdr` templates), at batch speed.  Header stamps are
-simulated time from 0 (as a faster-than-real-time live run under /clock); log and
-publish times are ``start_ns`` plus the sample time, so a replay keeps the timing.
+:func:`write_run` writes what a live run records by default - ``/excitation``,
+``/state``, the two bodies' accelerations, the two IMUs and ``/modal`` - with the same
+types, channel metadata and payload bytes as the nodes (:mod:`building_vibration.cdr`
+templates), at batch speed.  Header stamps are simulated time from 0 (as a
+faster-than-real-time live run under /clock); log and publish times are ``start_ns``
+plus the sample time, so a replay keeps the timing.
 
 :func:`read_excitation` and :func:`read_run` decode a recorded run (from this package's
 nodes, its offline writer, or any writer of the same message layouts) into arrays.
@@ -37,11 +38,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from building_vibration.bag import BagError, BagWriter, read_bag
-from building_vibration.cdr import (CdrError, ImuBatch, JointStateBatch, decode_joint_state,
-                                    decode_string, encode_string)
-from building_vibration.sensors import sensor_records
-from building_vibration.topics import (EXCITATION_CHANNELS, IMU_FRAMES, STATE_NAMES, TOPICS,
-                                       absolute)
+from building_vibration.cdr import (
+    CdrError,
+    ImuBatch,
+    JointStateBatch,
+    VectorPairBatch,
+    decode_joint_state,
+    decode_string,
+    encode_string,
+)
+from building_vibration.sensors import BODIES, body_accelerations, sensor_records
+from building_vibration.topics import (
+    ACCEL_FRAMES,
+    EXCITATION_CHANNELS,
+    IMU_FRAMES,
+    STATE_NAMES,
+    TOPICS,
+    absolute,
+)
 
 __all__ = ["write_run", "RunRecord", "read_excitation", "read_run", "modal_json",
            "default_run_dir"]
@@ -73,7 +87,8 @@ def _add(writer: BagWriter, name: str) -> str:
 
 def write_run(directory: str | os.PathLike, rate: float, *,
               excitation: NDArray[np.float64] | None = None,
-              response: NDArray[np.float64] | None = None, tower_height: float = 0.0,
+              response: NDArray[np.float64] | None = None,
+              effort: NDArray[np.float64] | None = None, tower_height: float = 0.0,
               modal=None, excitation_payloads: list[bytes] | None = None,
               start_ns: int | None = None, compression: str = "zstd",
               custom_data: dict | None = None, progress=None,
@@ -90,7 +105,12 @@ def write_run(directory: str | os.PathLike, rate: float, *,
     excitation : (N, 6) or (N, 8) ndarray, optional
         Input samples (the excitation channels, :data:`EXCITATION_CHANNELS`, SI).
     response : (N, 18) ndarray, optional
-        [q, q', q''] per sample; writes ``state`` and the IMUs (needs ``tower_height``).
+        [q, q', q''] per sample; writes ``state`` (position, velocity, and ``effort``),
+        the two bodies' ``<body>/accel`` and the IMUs (needs ``tower_height``).
+    effort : (N, 6) ndarray, optional
+        The state's effort: soil reactions and connection forces [N, N m]
+        (:meth:`building_vibration.structure.ReactionModel.forces`); required with
+        ``response``.
     tower_height : float
         c [m], the roof IMU's lever.
     modal : ModalAnalysis, optional
@@ -132,9 +152,15 @@ def write_run(directory: str | os.PathLike, rate: float, *,
             batch = JointStateBatch(names, (len(names), 0, 0))
             streams.append((_add(writer, "excitation"), batch.encode(stamps, excitation)))
         if response is not None:
+            if effort is None:
+                raise ValueError("write_run: response needs its effort (N, 6)")
             batch = JointStateBatch(STATE_NAMES, (6, 6, 6))
             streams.append((_add(writer, "state"), batch.encode(
-                stamps, response[:, :6], response[:, 6:12], response[:, 12:18])))
+                stamps, response[:, :6], response[:, 6:12], effort)))
+            for body, frame in ACCEL_FRAMES.items():
+                linear, angular = body_accelerations(response, body)
+                streams.append((_add(writer, f"{body}/accel"), VectorPairBatch(frame).encode(
+                    stamps, linear, angular)))
             for sensor, frame in IMU_FRAMES.items():
                 accel, gyro, quat = sensor_records(response, tower_height, sensor)
                 streams.append((_add(writer, f"{sensor}/imu"), ImuBatch(frame).encode(
@@ -159,8 +185,9 @@ class RunRecord(NamedTuple):
     t: NDArray[np.float64]
     excitation: NDArray[np.float64] | None   # (N, channels)
     excitation_names: list[str]
-    state: NDArray[np.float64] | None        # (N, 18) [q, q', q'']
+    state: NDArray[np.float64] | None        # (N, 18) [q, q', q''] (q'' from <body>/accel)
     state_t: NDArray[np.float64] | None
+    effort: NDArray[np.float64] | None       # (N, 6) soil reactions, connection forces
     imu: dict[str, dict[str, NDArray[np.float64]]]
     modal: dict | None
     counts: dict[str, int]
@@ -221,6 +248,32 @@ def read_excitation(path: str | os.PathLike, topic: str = "/excitation"
     return t, values[:, :6], payloads
 
 
+def _accelerations(groups: dict[str, list[bytes]], stamps: NDArray[np.int64],
+                   state: NDArray[np.float64], problems: list[str]) -> None:
+    """Fill state[:, 12:18] from /foundation/accel and /tower/accel, matched by stamp."""
+    for body, frame in ACCEL_FRAMES.items():
+        topic = f"/{body}/accel"
+        payloads = groups.get(topic)
+        if not payloads:
+            problems.append(f"{topic}: not recorded (its accelerations are NaN)")
+            continue
+        try:
+            acc_stamps, arrays = VectorPairBatch(frame).decode(payloads)
+        except CdrError as exc:
+            problems.append(f"{topic}: {exc}")
+            continue
+        where = np.searchsorted(stamps, acc_stamps)
+        ok = (where < len(stamps)) & (stamps[np.minimum(where, len(stamps) - 1)] == acc_stamps)
+        k = 3 * BODIES[body]
+        rows = where[ok]
+        state[rows, 12 + k] = arrays["first"][ok, 2]
+        state[rows, 12 + k + 1] = arrays["first"][ok, 1]
+        state[rows, 12 + k + 2] = -arrays["second"][ok, 0]
+        if len(rows) < len(stamps):
+            problems.append(f"{topic}: {len(stamps) - len(rows)} of {len(stamps)} states "
+                            f"without an acceleration (NaN)")
+
+
 def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
     """Decode every run topic found (excitation, state, IMUs, modal) of a log."""
     contents = read_bag(path, progress)
@@ -229,7 +282,7 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
     for m in contents.messages:
         groups.setdefault(m.topic, []).append(m.data)
     problems = list(contents.problems)
-    exc = exc_names = state = state_t = None
+    exc = exc_names = state = state_t = effort = None
     rate = 0.0
     t = np.zeros(0)
     if groups.get("/excitation"):
@@ -237,8 +290,12 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
         t = (stamps - stamps[0]) / 1e9
         rate = _rate(stamps, "/excitation") if len(stamps) > 1 else 0.0
     if groups.get("/state"):
-        stamps, _, state = _joint_states(groups["/state"], "/state")
+        stamps, _, values = _joint_states(groups["/state"], "/state")
         state_t = (stamps - stamps[0]) / 1e9
+        effort = values[:, 12:18] if values.shape[1] >= 18 else None
+        state = np.full((len(values), 18), np.nan)
+        state[:, :12] = values[:, :12]
+        _accelerations(groups, stamps, state, problems)
         if len(stamps) > 1:
             steps = np.diff(stamps)
             rate = rate or 1e9 / float(np.median(steps))
@@ -261,5 +318,5 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
             modal = json.loads(decode_string(groups["/modal"][-1]))
         except (CdrError, ValueError) as exc_:
             problems.append(f"/modal: {exc_}")
-    return RunRecord(rate, t, exc, list(exc_names or []), state, state_t, imu, modal, counts,
-                     problems)
+    return RunRecord(rate, t, exc, list(exc_names or []), state, state_t, effort, imu, modal,
+                     counts, problems)

@@ -118,9 +118,7 @@ def _arguments(name: str, opts: RunOptions, summary: Path) -> list[str]:
 
 
 def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict, dict]:
-    """
-    Run the three nodes until the stream ends; return (exit codes, summaries).
-    """
+    """Run the three nodes until the stream ends; return (exit codes, summaries)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)

@@ -45,11 +45,14 @@ from numpy.typing import NDArray
 
 from building_vibration.units import STANDARD_GRAVITY
 
-__all__ = ["SENSORS", "sensor_readings", "sensor_records", "orientation_quaternion"]
+__all__ = ["SENSORS", "BODIES", "sensor_readings", "sensor_records", "orientation_quaternion",
+           "body_accelerations", "wind_wrench"]
 
 #: name -> (body index 0/1 for foundation/tower, height of the point above its
 #: centre of gravity in units of c: 0 for s1, 1/2 for the roof)
 SENSORS = {"foundation": (0, 0.0), "roof": (1, 0.5)}
+#: body name -> index 0/1 (foundation with its co-vibrating soil, tower)
+BODIES = {"foundation": 0, "tower": 1}
 
 
 def sensor_readings(y: NDArray[np.float64], c: float, sensor: str
@@ -105,3 +108,49 @@ def orientation_quaternion(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     q[:, 0] = -np.sin(angle / 2)
     q[:, 3] = np.cos(angle / 2)
     return q
+
+
+def body_accelerations(y: NDArray[np.float64], body: str
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    Acceleration of a body's centre of gravity in ground axes (``<body>/accel``).
+
+    Parameters
+    ----------
+    y : (N, 18) ndarray
+        [q, q', q''] per sample (SI).
+    body : str
+        "foundation" (s1) or "tower" (s2).
+
+    Returns
+    -------
+    linear : (N, 3) ndarray
+        (0, y'', z'') [m/s^2].
+    angular : (N, 3) ndarray
+        (-phi'', 0, 0) [rad/s^2]: right-handed about x (phi > 0 tips the top to +y).
+    """
+    k = 3 * BODIES[body]
+    y = np.asarray(y, dtype=float)
+    linear = np.zeros((len(y), 3))
+    linear[:, 1] = y[:, 12 + k + 1]
+    linear[:, 2] = y[:, 12 + k]
+    angular = np.zeros((len(y), 3))
+    angular[:, 0] = -y[:, 12 + k + 2]
+    return linear, angular
+
+
+def wind_wrench(force: NDArray[np.float64], moment: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    The wind load W [N], M_W [N m] (N,) as a wrench about s2 in ground axes (``wind/load``).
+
+    Returns force (N, 3) = (0, W, 0) and torque (N, 3) = (-M_W, 0, 0): M_W > 0 tips the
+    tower towards +y, a negative moment about x in the right-handed frame.
+    """
+    force = np.atleast_1d(np.asarray(force, dtype=float))
+    moment = np.atleast_1d(np.asarray(moment, dtype=float))
+    f = np.zeros((len(force), 3))
+    f[:, 1] = force
+    m = np.zeros((len(moment), 3))
+    m[:, 0] = -moment
+    return f, m

@@ -86,9 +86,7 @@ def frf_modal(model: StructuralModel, modal: ModalAnalysis, frequency_hz: ArrayL
 
 
 def derivative_factor(frequency_hz: ArrayLike, order: int) -> NDArray[np.complex128]:
-    """
-    (i Omega)^order: multiply a displacement FRF by it for velocity (1) or acceleration (2).
-    """
+    """(i Omega)^order: multiply a displacement FRF by it for velocity (1) or acceleration (2)."""
     return (2j * np.pi * np.asarray(frequency_hz, dtype=float)) ** order
 
 

@@ -29,13 +29,23 @@ from numpy.typing import NDArray
 
 from building_vibration.parameters import PhysicalParameters
 
-__all__ = ["DOF_NAMES", "DOF_UNITS", "INPUT_NAMES", "INPUT_UNITS", "StructuralModel",
-           "assemble", "coupling_matrix"]
+__all__ = ["DOF_NAMES", "DOF_UNITS", "INPUT_NAMES", "INPUT_UNITS", "EFFORT_NAMES",
+           "EFFORT_UNITS", "StructuralModel", "ReactionModel", "assemble", "coupling_matrix",
+           "reaction_model"]
 
 DOF_NAMES = ("z1", "y1", "phi1", "z2", "y2", "phi2")
 DOF_UNITS = ("m", "m", "rad", "m", "m", "rad")
 INPUT_NAMES = ("Uz", "dUz", "Uy", "dUy", "W", "Mw")
 INPUT_UNITS = ("m", "m/s", "m", "m/s", "N", "N m")
+#: what ``state``'s effort holds per DOF: the soil's reactions on the foundation and the
+#: connection's forces on the tower (docs/model.md, "Forces in the springs")
+EFFORT_NAMES = ("soil vertical force on the foundation",
+                "soil horizontal force on the foundation",
+                "soil moment on the foundation",
+                "connection vertical force on the tower",
+                "base shear (connection horizontal force) on the tower",
+                "connection moment on the tower about s2")
+EFFORT_UNITS = ("N", "N", "N m", "N", "N", "N m")
 
 
 @dataclass(frozen=True)
@@ -75,9 +85,7 @@ class StructuralModel:
         return np.concatenate([v, acc])
 
     def state_space(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """
-        Return (A, Bc) of x' = A x + Bc u with x = [q, q'] (12 states).
-        """
+        """Return (A, Bc) of x' = A x + Bc u with x = [q, q'] (12 states)."""
         minv = np.linalg.inv(self.M)
         a = np.zeros((12, 12))
         a[:6, 6:] = np.eye(6)
@@ -142,3 +150,37 @@ def assemble(p: PhysicalParameters) -> StructuralModel:
     inputs[4, 4] = 1.0
     inputs[5, 5] = 1.0
     return StructuralModel(M=mass, R=damping, K=stiffness, B=inputs)
+
+
+@dataclass(frozen=True)
+class ReactionModel:
+    """
+    The spring and dashpot forces that act on each body: F = -(Ke q + Re q') + Be u.
+
+    Rows z1, y1, phi1 hold the soil's springs and dashpots alone (the soil reactions,
+    driven by the ground motion); rows z2, y2, phi2 the connection's (the only springs
+    on the tower: vertical force, base shear and moment about s2).  Newton per body:
+    m2 z2'' = F_z2, m2 y2'' = F_y2 + W, J2 phi2'' = F_phi2 + M_W; the foundation
+    carries its soil reaction and the opposite of the connection's forces.
+    """
+
+    Ke: NDArray[np.float64]
+    Re: NDArray[np.float64]
+    Be: NDArray[np.float64]
+
+    def forces(self, q: NDArray[np.float64], v: NDArray[np.float64],
+               u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """F (..., 6) [N, N, N m, N, N, N m] for q, v (..., 6) and inputs u (..., 6)."""
+        return -(q @ self.Ke.T + v @ self.Re.T) + u @ self.Be.T
+
+
+def reaction_model(p: PhysicalParameters) -> ReactionModel:
+    """The soil reactions and connection forces of :class:`ReactionModel`."""
+    full = assemble(p)
+    soil_k = np.diag([p.k_EV, p.k_EH, p.k_EK, 0.0, 0.0, 0.0])
+    soil_r = np.diag([p.r_EV, p.r_EH, p.r_EK, 0.0, 0.0, 0.0])
+    ke, re = full.K.copy(), full.R.copy()
+    ke[:3], re[:3] = soil_k[:3], soil_r[:3]
+    be = full.B.copy()
+    be[4:] = 0.0  # the wind is an applied load, not a spring force
+    return ReactionModel(Ke=ke, Re=re, Be=be)

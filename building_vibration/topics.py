@@ -23,11 +23,11 @@ QoS (see the README's topic table):
 
 - ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM`): the simulator
   integrates every sample.
-- ``state`` and the IMUs: RELIABLE, VOLATILE, KEEP_LAST 200 (:data:`OUTPUT`): what a
-  default (reliable) subscriber matches (REP 2003: sensor publishers offer reliable,
-  consumers choose); a reader may subscribe best-effort (sensor-data QoS).  With
-  keep-last history a slow reliable reader loses the oldest samples it has not taken
-  and never holds up the simulator (tested).
+- ``state``, the IMUs, the bodies' accelerations and the wind load: RELIABLE,
+  VOLATILE, KEEP_LAST 200 (:data:`OUTPUT`): what a default (reliable) subscriber matches
+  (REP 2003: sensor publishers offer reliable, consumers choose); a reader may subscribe
+  best-effort (sensor-data QoS).  With keep-last history a slow reliable reader loses
+  the oldest samples it has not taken and never holds up the simulator (tested).
 - /clock: BEST_EFFORT, VOLATILE, KEEP_LAST 200 (:data:`SENSOR`).
 - ``modal``: RELIABLE, TRANSIENT_LOCAL, depth 1 (:data:`STATIC`), for late joiners.
 - the monitor's outputs and /diagnostics: RELIABLE, VOLATILE, depth 10 (:data:`DEFAULT`).
@@ -41,7 +41,8 @@ from building_vibration.msgdefs import QosProfile
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES
 
 __all__ = ["STREAM", "SENSOR", "OUTPUT", "STATIC", "DEFAULT", "Topic", "TOPICS",
-           "EXCITATION_CHANNELS", "IMU_FRAMES", "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
+           "EXCITATION_CHANNELS", "IMU_FRAMES", "ACCEL_FRAMES", "WIND_LOAD_FRAME",
+           "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
 
 STREAM = QosProfile(depth=2000, reliability="reliable", durability="volatile")
 SENSOR = QosProfile(depth=200, reliability="best_effort", durability="volatile")
@@ -52,10 +53,17 @@ DEFAULT = QosProfile(depth=10, reliability="reliable", durability="volatile")
 #: the excitation stream's joint names: the six inputs [m, m/s, m, m/s, N, N m] and the
 #: ground accelerations [m/s^2]
 EXCITATION_CHANNELS = (*INPUT_NAMES, "ddUz", "ddUy")
-#: the state's joint names (position [m, rad], velocity, effort = acceleration)
+#: the state's joint names (position [m, rad], velocity [m/s, rad/s], effort = the
+#: springs' and dashpots' force on each DOF [N, N m], structure.EFFORT_NAMES)
 STATE_NAMES = tuple(DOF_NAMES)
 #: virtual IMU name -> frame id (axes x across the wind, y along it, z up at rest)
 IMU_FRAMES = {"roof": "building_roof", "foundation": "building_foundation"}
+#: body -> frame id of its ``<body>/accel`` (AccelStamped of the centre of gravity):
+#: origin at the body's centre of gravity at rest, axes of the ground (not rotating)
+ACCEL_FRAMES = {"foundation": "building_foundation_cg", "tower": "building_tower_cg"}
+#: frame of ``wind/load`` (WrenchStamped): the wind force and moment about the tower's
+#: centre of gravity s2, ground axes
+WIND_LOAD_FRAME = ACCEL_FRAMES["tower"]
 
 
 class Topic(NamedTuple):
@@ -71,6 +79,9 @@ TOPICS = {t.name: t for t in [
     Topic("state", "sensor_msgs/msg/JointState", OUTPUT),
     Topic("roof/imu", "sensor_msgs/msg/Imu", OUTPUT),
     Topic("foundation/imu", "sensor_msgs/msg/Imu", OUTPUT),
+    Topic("foundation/accel", "geometry_msgs/msg/AccelStamped", OUTPUT),
+    Topic("tower/accel", "geometry_msgs/msg/AccelStamped", OUTPUT),
+    Topic("wind/load", "geometry_msgs/msg/WrenchStamped", OUTPUT),
     Topic("modal", "std_msgs/msg/String", STATIC),
     Topic("psd", "std_msgs/msg/Float64MultiArray", DEFAULT),
     Topic("psd_exact", "std_msgs/msg/Float64MultiArray", DEFAULT),
@@ -79,7 +90,8 @@ TOPICS = {t.name: t for t in [
     Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR),
 ]}
 
-RECORDED_BY_DEFAULT = tuple(TOPICS)
+#: everything but ``wind/load``, which repeats the excitation's W and M_W
+RECORDED_BY_DEFAULT = tuple(name for name in TOPICS if name != "wind/load")
 
 
 def absolute(name: str, namespace: str = "/") -> str:

@@ -341,7 +341,7 @@ class WindField:
 
     # -- streaming --------------------------------------------------------------------
     def _coherence_block(self, n: int) -> NDArray[np.float64]:
-        """n samples (a multiple of the stage-1 block) of the coherent unit field."""
+        """N samples (a multiple of the stage-1 block) of the coherent unit field."""
         parts = [self._stage1.process(self._rng.standard_normal((self._k1, self.params.heights)))
                  for _ in range(n // self._k1)]
         return np.concatenate(parts, axis=0)
@@ -351,9 +351,7 @@ class WindField:
         self._buffer = np.concatenate([self._buffer, block], axis=0)
 
     def next_block(self, n: int) -> NDArray[np.float64]:
-        """
-        Return the next n samples of U' at the N heights, shape (n, N) [m/s].
-        """
+        """Return the next n samples of U' at the N heights, shape (n, N) [m/s]."""
         n = int(n)
         if n < 0:
             raise ValueError(f"block size must be >= 0, got {n}")

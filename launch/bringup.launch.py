@@ -13,14 +13,14 @@
 # limitations under the License.
 
 """
-Bring up building_vibration on a ROS 2 Jazzy install: ``ros2 launch building_vibration
-bringup.launch.py``.
+Bring up building_vibration on a ROS 2 Jazzy install.
+
+``ros2 launch building_vibration bringup.launch.py``.
 
 The three nodes with their config files from the package's share directory, the same
 bring-up as ``building-vibration run`` on machines without the launch package.
 
 Arguments:
-
 - ``real_time_factor`` (default 1.0): simulated seconds per wall second; any other
   value makes the excitation node publish /clock and the other nodes use sim time
   (``real_time_factor:=10`` and ``:=10.0`` are the same: the value is a number);
@@ -35,11 +35,12 @@ DDS discovery is left to the environment (ROS_AUTOMATIC_DISCOVERY_RANGE).
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
+
+from launch import LaunchDescription
 
 
 def generate_launch_description():

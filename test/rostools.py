@@ -41,8 +41,8 @@ rclpy = pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 test
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-from building_vibration.runner import node_command  # noqa: E402
 from building_vibration.nodes.testing import wait_until  # noqa: E402
+from building_vibration.runner import node_command  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -106,8 +106,9 @@ class Probe:
 
     def collect(self, msg_type, topic, qos=None):
         """
-        Subscribe (best effort by default); returns a list that fills with (arrival
-        time [s], message).
+        Subscribe (best effort by default).
+
+        Returns a list that fills with (arrival time [s], message).
         """
         from building_vibration.nodes.common import SENSOR_QOS
         box = []
@@ -118,9 +119,10 @@ class Probe:
 
     def collect_raw(self, msg_type, topic, qos=None):
         """
-        Like :meth:`collect`, but the payloads stay CDR bytes (decoded by the test with
-        building_vibration.cdr): no Python message conversion, so a busy test process
-        keeps up with faster streams.
+        Like :meth:`collect`, but the payloads stay CDR bytes.
+
+        They are decoded by the test with building_vibration.cdr: no Python message
+        conversion, so a busy test process keeps up with faster streams.
         """
         from building_vibration.nodes.common import SENSOR_QOS
         box = []

@@ -19,8 +19,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from building_vibration.accelerogram import (Accelerogram, RecordedMotion, RecordFormatError,
-                                             integrate_record, read_at2, read_record)
+from building_vibration.accelerogram import (
+    Accelerogram,
+    RecordedMotion,
+    RecordFormatError,
+    integrate_record,
+    read_at2,
+    read_record,
+)
 
 SHIPPED = Path(__file__).resolve().parents[1] / "config" / "records" / "synthetic_pulse.AT2"
 D, T, F0 = 0.05, 20.0, 1.0  # see test/data/make_synthetic_record.py

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import ROSBAG2_FILES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -32,12 +33,16 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from conftest import ROSBAG2_FILES
-
 from building_vibration import cdr
 from building_vibration.bag import BagError, BagWriteError, BagWriter, read_bag, recover
-from building_vibration.msgdefs import (SEPARATOR, QosProfile, parse_qos_yaml, qos_yaml,
-                                        schema_text, type_hash)
+from building_vibration.msgdefs import (
+    SEPARATOR,
+    QosProfile,
+    parse_qos_yaml,
+    qos_yaml,
+    schema_text,
+    type_hash,
+)
 from building_vibration.recorder import Recorder, RecorderSettings
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

@@ -21,9 +21,16 @@ import scipy.linalg
 
 from building_vibration.config import ConfigError, load_config
 from building_vibration.excitation import build_scenario
-from building_vibration.ground import (Envelope, FilterParameters, GroundMotionFilter,
-                                       output_psd, state_matrices, stationary_covariance,
-                                       unit_acceleration_variance)
+from building_vibration.ground import (
+    Envelope,
+    FilterParameters,
+    GroundMotionFilter,
+    output_psd,
+    state_matrices,
+    stationary_covariance,
+    unit_acceleration_variance,
+)
+
 from statchecks import assert_psd_matches, bins_in_band, mean_square_sd, welch
 
 FS = 50.0

@@ -13,8 +13,10 @@
 # limitations under the License.
 
 """
-Topic-level integration tests: the real node executables as processes, real DDS on
-loopback, a private ROS_DOMAIN_ID, a test node subscribing.
+Topic-level integration tests.
+
+The real node executables as processes, real DDS on loopback, a private ROS_DOMAIN_ID,
+a test node subscribing.
 """
 
 import json
@@ -23,9 +25,12 @@ import time
 import numpy as np
 import pytest
 
-from rostools import NodeProcess, Probe, stamp_ns, wait_for  # sets the domain first
+from rostools import NodeProcess, Probe, stamp_ns, wait_for  # first: skips without rclpy
+
+# isort: split
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import AccelStamped, WrenchStamped  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
@@ -39,7 +44,7 @@ from building_vibration.config import load_config  # noqa: E402
 from building_vibration.integrate import discretise, simulate  # noqa: E402
 from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
-from building_vibration.structure import INPUT_NAMES, assemble  # noqa: E402
+from building_vibration.structure import INPUT_NAMES, assemble, reaction_model  # noqa: E402
 
 
 @pytest.fixture
@@ -160,16 +165,37 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng):
     np.savetxt(path, np.column_stack([t, u]), delimiter=",", comments="",
                header="t," + ",".join(INPUT_NAMES), fmt="%.17g")
     state_box = probe.collect(JointState, "state")
+    accel_box = {body: probe.collect(AccelStamped, f"{body}/accel")
+                 for body in ("foundation", "tower")}
+    load_box = probe.collect(WrenchStamped, "wind/load")
     sim = start("simulator", [("rate", rate)])
     assert probe.wait_for_publisher("state"), sim.log()
     exc = start("excitation", [("rate", rate), ("input_csv", path)])
-    assert wait_for(lambda: len(state_box) >= n, timeout=60), exc.log()
+    assert wait_for(lambda: len(state_box) >= n and len(load_box) >= n
+                    and all(len(b) >= n for b in accel_box.values()), timeout=60), exc.log()
     stop_all(exc, sim)
-    streamed = np.array([list(m.position) + list(m.velocity) + list(m.effort)
-                         for _, m in state_box])
-    offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate), u)
-    scale = channel_scale(offline)
-    np.testing.assert_allclose(streamed / scale, offline / scale, rtol=0, atol=1e-9)
+    streamed = np.array([list(m.position) + list(m.velocity) for _, m in state_box])
+    params = resolve(load_config())
+    offline = simulate(discretise(assemble(params), 1 / rate), u)
+    scale = channel_scale(offline[:, :12])
+    np.testing.assert_allclose(streamed / scale, offline[:, :12] / scale, rtol=0, atol=1e-9)
+    # effort: soil reactions and connection forces [N, N m]
+    effort = np.array([list(m.effort) for _, m in state_box])
+    expected = reaction_model(params).forces(offline[:, :6], offline[:, 6:12], u)
+    force_scale = channel_scale(expected)
+    np.testing.assert_allclose(effort / force_scale, expected / force_scale, rtol=0,
+                               atol=1e-9)
+    # each body's acceleration at its centre of gravity, right-handed rotation about x
+    for body, k in (("foundation", 0), ("tower", 3)):
+        got = np.array([[m.accel.linear.z, m.accel.linear.y, -m.accel.angular.x]
+                        for _, m in accel_box[body]])
+        ref = offline[:, 12 + k:15 + k]
+        np.testing.assert_allclose(got / channel_scale(ref), ref / channel_scale(ref),
+                                   rtol=0, atol=1e-9)
+        assert accel_box[body][0][1].header.frame_id == f"building_{body}_cg"
+    # the wind load as a wrench about s2: force.y = W, torque.x = -M_W
+    load = np.array([[m.wrench.force.y, -m.wrench.torque.x] for _, m in load_box])
+    np.testing.assert_array_equal(load, u[:, 4:6])
 
 
 def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):

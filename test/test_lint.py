@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Lint: ruff with ament_flake8's pycodestyle and pyflakes rules (ruff.toml), and headers."""
+"""Lint: ruff with the rules of ament_flake8 and ament_pep257 (ruff.toml), and headers."""
 
 import shutil
 import subprocess
@@ -25,13 +25,30 @@ REPO = Path(__file__).resolve().parents[1]
 SOURCES = ["building_vibration", "test", "bench", "launch", "setup.py"]
 
 
-def test_ruff_finds_no_pycodestyle_or_pyflakes_problem():
-    ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
-    if not Path(ruff).exists():
+def ruff():
+    path = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
+    if not Path(path).exists():
         pytest.skip("ruff is not installed (pip install '.[test]')")
-    proc = subprocess.run([ruff, "check", "--output-format", "concise", *SOURCES], cwd=REPO,
-                          capture_output=True, text=True)
+    return path
+
+
+def test_ruff_finds_no_flake8_import_order_or_pep257_problem():
+    proc = subprocess.run([ruff(), "check", "--output-format", "concise", *SOURCES],
+                          cwd=REPO, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_lint_configuration_checks_what_the_ament_linters_check(tmp_path):
+    """A file breaking each family of rules is flagged with the repository's ruff.toml."""
+    bad = tmp_path / "bad.py"
+    bad.write_text('import sys\nimport os\n\n\ndef f():\n    """\n    Two lines of\n'
+                   '    summary.\n    """\n    return os.sep + sys.platform  \n')
+    proc = subprocess.run([ruff(), "check", "--config", str(REPO / "ruff.toml"),
+                           "--output-format", "concise", str(bad)],
+                          capture_output=True, text=True)
+    codes = {word for line in proc.stdout.splitlines() for word in line.split()
+             if word[:1] in "EWFID" and word[1:].isdigit()}
+    assert {"I001", "D205", "W291"} <= codes, proc.stdout
 
 
 def test_every_source_file_carries_the_license_header():

@@ -13,8 +13,9 @@
 # limitations under the License.
 
 """
-Offline MCAP from the CLI (excite, simulate), the report, playback scheduling, and the
-refusal of malformed logs by every command that reads one.
+Offline MCAP from the CLI (excite, simulate), the report and playback scheduling.
+
+Also the refusal of malformed logs by every command that reads one.
 """
 
 import hashlib
@@ -26,9 +27,8 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
-
 from conftest import ROSBAG2_FILES
+from rosbags.highlevel import AnyReader
 
 from building_vibration import cdr
 from building_vibration.bag import read_bag
@@ -41,7 +41,6 @@ from building_vibration.report import iso6897_limit, report_figures, response_su
 from building_vibration.runlog import read_run
 from building_vibration.sensors import sensor_readings
 from building_vibration.topics import TOPICS
-
 
 
 def run_cli(*args, timeout=300):
@@ -99,7 +98,17 @@ def test_offline_run_mcap_states_equal_the_simulation_and_imus_equal_the_sensors
     assert run.rate == pytest.approx(50.0)
     np.testing.assert_array_equal(run.state, y)  # same bytes path: exact
     assert set(run.counts) == {"/excitation", "/state", "/roof/imu", "/foundation/imu",
-                               "/modal"}
+                               "/foundation/accel", "/tower/accel", "/modal"}
+    assert not run.problems
+    # effort: the connection's base shear on the tower, written out by hand
+    p = params
+    shear = -(2 * p.k_H * (y[:, 4] - y[:, 1] - p.c / 2 * y[:, 5])
+              + 2 * p.r_H * (y[:, 10] - y[:, 7] - p.c / 2 * y[:, 11]))
+    np.testing.assert_allclose(run.effort[:, 4], shear, rtol=1e-9,
+                               atol=1e-9 * np.abs(shear).max())
+    soil_z = -(p.k_EV * (y[:, 0] - u[:, 0]) + p.r_EV * (y[:, 6] - u[:, 1]))
+    np.testing.assert_allclose(run.effort[:, 0], soil_z, rtol=1e-9,
+                               atol=1e-9 * np.abs(soil_z).max())
     assert run.counts["/roof/imu"] == len(t) and run.counts["/modal"] == 1
     assert run.modal["frequencies_hz"][0] == pytest.approx(0.2863, abs=1e-4)
     k = 12345
@@ -115,8 +124,12 @@ def test_offline_run_mcap_states_equal_the_simulation_and_imus_equal_the_sensors
         counts = {c.topic: c.msgcount for c in reader.connections}
         roof = next(reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
                     if c.topic == "/roof/imu")
-    assert counts["/state"] == len(t)
+        tower = next(reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                     if c.topic == "/tower/accel")
+    assert counts["/state"] == len(t) == counts["/tower/accel"]
     assert roof.header.frame_id == "building_roof"
+    assert tower.header.frame_id == "building_tower_cg"
+    assert tower.accel.linear.y == y[0, 16] and tower.accel.angular.x == -y[0, 17]
 
 
 def test_report_plots_are_drawn_with_labelled_axes_and_the_summary_is_right(offline_run,

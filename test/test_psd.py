@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.integrate import discretise, simulate
+from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.sensors import sensor_readings, sensor_records
 from building_vibration.synchronise import Rejected, Synchroniser
 from building_vibration.units import STANDARD_GRAVITY

@@ -34,13 +34,14 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from rostools import NodeProcess, Probe, env, stamp_ns, wait_for  # sets the domain first
+from rostools import NodeProcess, Probe, env, stamp_ns, wait_for  # first: skips without rclpy
 
+# isort: split
+
+from conftest import ROSBAG2_FILES
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-
-from conftest import ROSBAG2_FILES
 
 from building_vibration import cdr  # noqa: E402
 from building_vibration.bag import read_bag, recover  # noqa: E402
@@ -49,7 +50,8 @@ from building_vibration.integrate import discretise, simulate  # noqa: E402
 from building_vibration.msgdefs import parse_qos_yaml, type_hash  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 from building_vibration.runlog import read_run  # noqa: E402
-from building_vibration.structure import assemble  # noqa: E402
+from building_vibration.sensors import body_accelerations  # noqa: E402
+from building_vibration.structure import assemble, reaction_model  # noqa: E402
 from building_vibration.topics import STATE_NAMES  # noqa: E402
 
 RATE = 200.0
@@ -174,8 +176,12 @@ def test_live_payloads_are_the_offline_encoders_bytes_and_states_the_simulation(
     run = read_run(path)
     stamps = [cdr.decode_joint_state(d).stamp_ns for d in state]
     again = cdr.JointStateBatch(STATE_NAMES, (6, 6, 6)).encode(
-        stamps, run.state[:, :6], run.state[:, 6:12], run.state[:, 12:])
+        stamps, run.state[:, :6], run.state[:, 6:12], run.effort)
     assert again == state  # exact wire bytes, zero padding
+    tower = [m.data for m in contents.by_topic("/tower/accel")]
+    linear, angular = body_accelerations(run.state, "tower")
+    assert cdr.VectorPairBatch("building_tower_cg").encode(
+        [cdr.decode_stamp(d) for d in tower], linear, angular) == tower
     roof = [m.data for m in contents.by_topic("/roof/imu")]
     r = run.imu["roof"]
     assert cdr.ImuBatch("building_roof").encode(
@@ -191,6 +197,12 @@ def test_live_payloads_are_the_offline_encoders_bytes_and_states_the_simulation(
                        run.excitation[:, :6])
     scale = channel_scale(offline)
     np.testing.assert_allclose(run.state / scale, offline / scale, rtol=0, atol=1e-9)
+    params = resolve(load_config())
+    effort = reaction_model(params).forces(offline[:, :6], offline[:, 6:12],
+                                           run.excitation[:, :6])
+    force_scale = channel_scale(effort)
+    np.testing.assert_allclose(run.effort / force_scale, effort / force_scale, rtol=0,
+                               atol=1e-9)
 
 
 def test_replay_drives_a_fresh_simulator_to_the_recorded_states(live_run, tmp_path):
@@ -218,8 +230,9 @@ def test_replay_drives_a_fresh_simulator_to_the_recorded_states(live_run, tmp_pa
                          for _, m in box])
     assert [stamp_ns(m) for _, m in box] == [cdr.decode_stamp(m.data) for m in
                                              read_bag(path).by_topic("/state")]
-    scale = channel_scale(run.state)
-    np.testing.assert_allclose(replayed / scale, run.state / scale, rtol=0, atol=1e-9)
+    recorded = np.hstack([run.state[:, :12], run.effort])
+    scale = channel_scale(recorded)
+    np.testing.assert_allclose(replayed / scale, recorded / scale, rtol=0, atol=1e-9)
     summary = json.loads((tmp_path / "replay.json").read_text())
     assert summary["published"] == len(run.state) and summary["finished"]
 
@@ -376,9 +389,10 @@ def test_an_unwritable_directory_is_reported_and_monitoring_goes_on(tmp_path):
 
 
 def test_replay_skips_unknown_types_publishes_clock_and_refuses_nothing_to_play(tmp_path):
-    from building_vibration.bag import BagWriter
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
+
+    from building_vibration.bag import BagWriter
     path = tmp_path / "mixed"
     writer = BagWriter(path)
     writer.add_topic("/text", "std_msgs/msg/String", [])

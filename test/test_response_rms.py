@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from building_vibration.cli import main
+
 from statchecks import mean_square_sd
 
 CASES = {

@@ -19,8 +19,7 @@ import pytest
 import scipy.linalg
 
 from building_vibration.modal import modal_analysis
-from building_vibration.spectra import (frequency_grid, frf, frf_modal, mean_square,
-                                        response_psd)
+from building_vibration.spectra import frequency_grid, frf, frf_modal, mean_square, response_psd
 from building_vibration.structure import StructuralModel
 
 W = 4  # input index of the wind force

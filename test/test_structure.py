@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from building_vibration.structure import assemble
+from building_vibration.structure import assemble, reaction_model
 
 
 def test_matrices_are_symmetric_and_definite(model):
@@ -123,3 +123,43 @@ def test_lagrange_stiffness_term_by_term(lagrange):
     assert sp.simplify(k[2, 5] + s["b"] ** 2 / 2 * s["k_V"]) == 0
     assert sp.simplify(k[5, 5] - (s["c"] ** 2 / 2 * s["k_H"] + s["b"] ** 2 / 2 * s["k_V"])) == 0
     assert sp.simplify(mat["R"][4, 5] + s["c"] * s["r_H"]) == 0
+
+
+def test_state_effort_is_the_spring_and_dashpot_force_on_each_body(params, model):
+    """
+    Effort: soil reactions on the foundation, connection forces on the tower.
+
+    With the accelerations of the equations of motion each body obeys Newton's second
+    law with these forces (written out from the free-body diagrams, not from K and R).
+    """
+    p = params
+    half = p.c / 2  # lever from s2 down to the connection [m]
+    rng = np.random.default_rng(3)
+    q, v = rng.normal(size=(50, 6)) * 1e-3, rng.normal(size=(50, 6)) * 1e-3
+    u = rng.normal(size=(50, 6)) * np.array([1e-2, 1e-2, 1e-2, 1e-2, 1e6, 1e8])
+    acc = np.linalg.solve(model.M, (u @ model.B.T - v @ model.R.T - q @ model.K.T).T).T
+    f = reaction_model(p).forces(q, v, u)
+    z1, y1, f1, z2, y2, f2 = q.T
+    dz1, dy1, df1, dz2, dy2, df2 = v.T
+    # the connection: two vertical springs at +-b/2, horizontal springs between the
+    # foundation's centre of gravity and the tower's base c/2 below s2
+    vertical = -2 * (p.k_V * (z2 - z1) + p.r_V * (dz2 - dz1))
+    shear = -2 * (p.k_H * (y2 - half * f2 - y1) + p.r_H * (dy2 - half * df2 - dy1))
+    rocking = -p.b ** 2 / 2 * (p.k_V * (f2 - f1) + p.r_V * (df2 - df1))
+    moment = rocking - half * shear  # the shear acts c/2 below s2
+    np.testing.assert_allclose(f[:, 3], vertical, rtol=1e-12)
+    np.testing.assert_allclose(f[:, 4], shear, rtol=1e-12)
+    np.testing.assert_allclose(f[:, 5], moment, rtol=1e-12)
+    np.testing.assert_allclose(p.m2 * acc[:, 3], f[:, 3], rtol=1e-9)
+    np.testing.assert_allclose(p.m2 * acc[:, 4], f[:, 4] + u[:, 4], rtol=1e-9)
+    np.testing.assert_allclose(p.J2 * acc[:, 5], f[:, 5] + u[:, 5], rtol=1e-9)
+    # the soil under the foundation, driven by the ground's displacement and velocity
+    np.testing.assert_allclose(f[:, 0], -(p.k_EV * (z1 - u[:, 0]) + p.r_EV * (dz1 - u[:, 1])),
+                               rtol=1e-12)
+    np.testing.assert_allclose(f[:, 1], -(p.k_EH * (y1 - u[:, 2]) + p.r_EH * (dy1 - u[:, 3])),
+                               rtol=1e-12)
+    np.testing.assert_allclose(f[:, 2], -(p.k_EK * f1 + p.r_EK * df1), rtol=1e-12)
+    # the foundation carries its soil reaction and the opposite of the connection's
+    np.testing.assert_allclose(p.m1 * acc[:, 0], f[:, 0] - f[:, 3], rtol=1e-9)
+    np.testing.assert_allclose(p.m1 * acc[:, 1], f[:, 1] - f[:, 4], rtol=1e-9)
+    np.testing.assert_allclose(p.J1 * acc[:, 2], f[:, 2] - rocking, rtol=1e-9)

@@ -25,9 +25,17 @@ import scipy.stats
 from building_vibration.config import ConfigError, load_config
 from building_vibration.excitation import build_scenario
 from building_vibration.parameters import resolve
-from building_vibration.wind import (WindField, WindLoad, WindParameters, admittances,
-                                     coherence, cross_spectral_matrix, force_spectra,
-                                     turbulence_psd)
+from building_vibration.wind import (
+    WindField,
+    WindLoad,
+    WindParameters,
+    admittances,
+    coherence,
+    cross_spectral_matrix,
+    force_spectra,
+    turbulence_psd,
+)
+
 from statchecks import assert_psd_matches, bins_in_band, welch
 
 FS = 10.0  # Hz: the turbulence and the loads are tested at a low rate to keep runs short

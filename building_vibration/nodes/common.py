@@ -73,7 +73,9 @@ _DURABILITY = {"volatile": DurabilityPolicy.VOLATILE,
 
 def rclpy_qos(profile: QosProfile) -> QoSProfile:
     """
-    The rclpy QoS of a recorded/catalogued profile.  Policies a file may hold but a
+    The rclpy QoS of a recorded/catalogued profile.
+
+    Policies a file may hold but a
     publisher cannot offer (unknown, system default; depth 0 from the graph) become
     keep_last 10, reliable, volatile - what rosbag2 plays with.
     """
@@ -316,9 +318,10 @@ class TolerantExecutor(SingleThreadedExecutor):
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              until: Callable[[Node], bool] | None = None) -> int:
     """
-    Initialise rclpy, build the node, spin until SIGINT/SIGTERM (or ``until(node)``),
-    then stop the node's threads (``node.close()``) while the context is still valid,
-    destroy the node and shut down.
+    Run a node: initialise rclpy, build it, spin, stop and shut down.
+
+    Spins until SIGINT/SIGTERM (or ``until(node)``), then stops the node's threads
+    (``node.close()``) while the context is still valid, destroys the node and shuts down.
 
     rclpy's own signal handlers are not installed: they would invalidate the context
     (and every publisher a worker thread is still using) before the node could stop its

@@ -36,22 +36,35 @@ import threading
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from building_vibration.excitation import Excitation
-from building_vibration.nodes.common import (OK, SENSOR_QOS, STREAM_QOS, WARN, NodeStartError,
-                                             RateMeter, SetParametersResult, declare,
-                                             diagnostic_array, load_model_config, run_node,
-                                             to_time, write_summary)
+from building_vibration.nodes.common import (
+    OK,
+    SENSOR_QOS,
+    STREAM_QOS,
+    WARN,
+    NodeStartError,
+    RateMeter,
+    SetParametersResult,
+    declare,
+    diagnostic_array,
+    load_model_config,
+    rclpy_qos,
+    run_node,
+    to_time,
+    write_summary,
+)
 from building_vibration.records import RecordError, read_input_csv
-from building_vibration.structure import INPUT_NAMES
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from building_vibration.topics import EXCITATION_CHANNELS, OUTPUT, WIND_LOAD_FRAME
 
-CHANNELS = list(INPUT_NAMES) + ["ddUz", "ddUy"]  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
+CHANNELS = list(EXCITATION_CHANNELS)  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
 WIND_CHUNK = 0.5  # s of wind generated per producer step
 CLOCK_HZ = 100.0  # most /clock messages per wall second
 
@@ -110,7 +123,7 @@ class ExcitationNode(Node):
                 raise NodeStartError(f"parameter input_csv: time step {dt:.9g} s does not "
                                      f"match rate = {self.rate} Hz (step {1 / self.rate:.9g} s)")
             self.replay = u
-            self.channels = list(INPUT_NAMES)
+            self.channels = CHANNELS[:6]
         else:
             self.channels = CHANNELS
             self.excitation = Excitation(scenario, np.random.default_rng(seed), rate=self.rate,
@@ -128,6 +141,11 @@ class ExcitationNode(Node):
         self.add_post_set_parameters_callback(self._after_parameters)
 
         self.pub = self.create_publisher(JointState, "excitation", STREAM_QOS)
+        # The wind load alone as a wrench about s2 (force.y = W, torque.x = -M_W), for
+        # tools that plot wrenches; the simulator reads the one named vector above.
+        self.load_pub = self.create_publisher(WrenchStamped, "wind/load", rclpy_qos(OUTPUT))
+        self._load = WrenchStamped()
+        self._load.header.frame_id = WIND_LOAD_FRAME
         self.clock_pub = (self.create_publisher(Clock, "/clock", SENSOR_QOS)
                           if self.rtf != 1.0 else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -284,8 +302,13 @@ class ExcitationNode(Node):
                     clock.clock = stamp
                     self.clock_pub.publish(clock)
                 msg.header.stamp = stamp
-                msg.position = row.tolist()
+                values_k = row.tolist()
+                msg.position = values_k
                 self.pub.publish(msg)
+                load = self._load
+                load.header.stamp = stamp
+                load.wrench.force.y, load.wrench.torque.x = values_k[4], -values_k[5]
+                self.load_pub.publish(load)
                 self.published += 1
                 self.meter.tick()
                 k += 1

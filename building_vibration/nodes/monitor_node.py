@@ -46,18 +46,28 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from building_vibration import topics
 from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor, array_layout
-from building_vibration.nodes.common import (ERROR, OK, WARN, NodeStartError, declare,
-                                             diagnostic_array, load_model_config,
-                                             message_class, qos_description, rclpy_qos,
-                                             run_node, write_summary)
+from building_vibration.nodes.common import (
+    ERROR,
+    OK,
+    WARN,
+    NodeStartError,
+    declare,
+    diagnostic_array,
+    load_model_config,
+    message_class,
+    qos_description,
+    rclpy_qos,
+    run_node,
+    write_summary,
+)
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.structure import DOF_NAMES, assemble
-from building_vibration import topics
-from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS, absolute
+from building_vibration.topics import TOPICS, absolute
 
 
 def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:
@@ -152,7 +162,8 @@ class MonitorNode(Node):
         name = declare(self, "record_name", defaults.name, "run directory name ('': "
                        "building_vibration_<date>-<time>)", read_only=True)
         topics = declare(self, "record_topics", list(defaults.topics), "topics to record "
-                         f"(allowed: {', '.join(RECORDED_BY_DEFAULT)})", read_only=True)
+                         f"(default: all but wind/load; allowed: {', '.join(TOPICS)})",
+                         read_only=True)
         compression = declare(self, "record_compression", defaults.compression, "chunk "
                               "compression: zstd, lz4 or none", read_only=True)
         chunk = declare(self, "record_chunk_size", defaults.chunk_size, "largest chunk "
@@ -169,7 +180,7 @@ class MonitorNode(Node):
         unknown = [t for t in topics if t not in TOPICS]
         if unknown:
             raise NodeStartError(f"parameter record_topics: unknown topic {unknown[0]!r} "
-                                 f"(allowed: {', '.join(RECORDED_BY_DEFAULT)})")
+                                 f"(allowed: {', '.join(TOPICS)})")
         settings = RecorderSettings(directory or ".", name, tuple(topics), compression, chunk,
                                     flush, int(split_mb * 1e6), split_s)
         try:
@@ -180,7 +191,9 @@ class MonitorNode(Node):
 
     def _offered_qos(self, topic: str) -> list:
         """
-        The publishers' QoS from the graph.  The graph reports history unknown and depth
+        The publishers' QoS from the graph.
+
+        The graph reports history unknown and depth
         0; for this package's own topics those two come from the topic catalogue.
         """
         own = TOPICS.get(topic.lstrip("/")) or TOPICS.get(topic)
@@ -198,9 +211,11 @@ class MonitorNode(Node):
 
     def _subscribe(self, recorded) -> None:
         """
-        Raw subscriptions: state and excitation (analysed) and every recorded topic, once
-        each.  The IMUs are read (for their peak) only when they are recorded: every
-        subscription costs rclpy's ~150 us per message.
+        Create the raw subscriptions, once per topic.
+
+        State and excitation are analysed, and every recorded topic recorded.  The IMUs
+        are read (for their peak) only when they are recorded: every subscription costs
+        rclpy's ~150 us per message.
         """
         analysed = {"state": self._on_state, "excitation": self._on_excitation,
                     "roof/imu": lambda d: self._on_imu("roof", d),

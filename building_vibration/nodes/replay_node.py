@@ -33,9 +33,16 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from building_vibration.bag import BagError
-from building_vibration.nodes.common import (SENSOR_QOS, NodeStartError, declare,
-                                             message_class, rclpy_qos, run_node, to_time,
-                                             write_summary)
+from building_vibration.nodes.common import (
+    SENSOR_QOS,
+    NodeStartError,
+    declare,
+    message_class,
+    rclpy_qos,
+    run_node,
+    to_time,
+    write_summary,
+)
 from building_vibration.replay import Playback, ReplaySettings, parse_remaps, playback_qos
 
 

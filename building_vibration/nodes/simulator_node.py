@@ -18,8 +18,9 @@ Simulator node: integrates the 6-DOF model, one exact step per excitation sample
 Samples are synchronised by stamp (:mod:`building_vibration.synchronise`): each is
 integrated once; a gap is counted and filled by linear interpolation; a sample with
 NaN/inf, a wrong length or a stamp that does not advance is rejected and counted.
-Per step it publishes the generalised state and two virtual IMUs, stamped with the
-sample's time.  With ``free_vibration`` it integrates free vibration from
+Per step it publishes the generalised state (effort: the soil reactions and connection
+forces), the two bodies' accelerations and two virtual IMUs, stamped with the sample's
+time.  With ``free_vibration`` it integrates free vibration from
 ``initial_state`` at ``rate`` without any excitation.
 """
 
@@ -31,6 +32,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -40,18 +42,29 @@ from std_srvs.srv import Trigger
 
 from building_vibration.integrate import Stepper, discretise
 from building_vibration.modal import modal_analysis
-from building_vibration.nodes.common import (ERROR, OK, STATIC_QOS, STREAM_QOS, WARN,
-                                             NodeStartError, RateMeter, declare,
-                                             diagnostic_array, load_model_config, run_node,
-                                             rclpy_qos, stamp_ns, to_time, write_summary)
+from building_vibration.nodes.common import (
+    ERROR,
+    OK,
+    STATIC_QOS,
+    STREAM_QOS,
+    WARN,
+    NodeStartError,
+    RateMeter,
+    declare,
+    diagnostic_array,
+    load_model_config,
+    rclpy_qos,
+    run_node,
+    stamp_ns,
+    to_time,
+    write_summary,
+)
 from building_vibration.runlog import modal_json
-from building_vibration.topics import OUTPUT
-from building_vibration.sensors import sensor_readings
-from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble
+from building_vibration.sensors import BODIES, sensor_readings
+from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble, reaction_model
 from building_vibration.synchronise import Rejected, Synchroniser
-
-#: frame ids of the virtual IMUs: axes x across the wind, y along it, z up at rest
-FRAMES = {"roof": "building_roof", "foundation": "building_foundation"}
+from building_vibration.topics import ACCEL_FRAMES, OUTPUT
+from building_vibration.topics import IMU_FRAMES as FRAMES
 
 
 class SimulatorNode(Node):
@@ -79,6 +92,7 @@ class SimulatorNode(Node):
         self.x0 = np.array(x0, dtype=float)
         self.c = params.c
         model = assemble(params)
+        self.reactions = reaction_model(params)
         self.stepper = Stepper(discretise(model, 1.0 / self.rate), self.x0)
         self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=6)
 
@@ -92,6 +106,9 @@ class SimulatorNode(Node):
         self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", rclpy_qos(OUTPUT),
                                                     qos_overriding_options=overrides)
                         for name in FRAMES}
+        self.accel_pub = {body: self.create_publisher(
+            AccelStamped, f"{body}/accel", rclpy_qos(OUTPUT), qos_overriding_options=overrides)
+            for body in ACCEL_FRAMES}
         # Transient local for late joiners, and published again whenever a subscriber
         # matches, so a default (volatile) subscriber receives it too.
         self._modal_msg = String()
@@ -116,6 +133,9 @@ class SimulatorNode(Node):
         self._imu = {name: Imu() for name in FRAMES}
         for name, msg in self._imu.items():
             msg.header.frame_id = FRAMES[name]
+        self._accel = {body: AccelStamped() for body in ACCEL_FRAMES}
+        for body, msg in self._accel.items():
+            msg.header.frame_id = ACCEL_FRAMES[body]
         self._stop = threading.Event()
         self._thread = None
         if self.free:
@@ -165,8 +185,16 @@ class SimulatorNode(Node):
         state.header.stamp = header_stamp
         state.position = y[:6].tolist()
         state.velocity = y[6:12].tolist()
-        state.effort = y[12:18].tolist()  # generalised accelerations [m/s^2, rad/s^2]
+        # soil reactions and connection forces [N, N m] (structure.ReactionModel)
+        state.effort = self.reactions.forces(y[:6], y[6:12], np.asarray(u, float)).tolist()
         self.state_pub.publish(state)
+        acc = y[12:18].tolist()
+        for body, msg in self._accel.items():
+            k = 3 * BODIES[body]
+            msg.header.stamp = header_stamp
+            msg.accel.linear.y, msg.accel.linear.z = acc[k + 1], acc[k]
+            msg.accel.angular.x = -acc[k + 2]  # right-handed about x (sensors.py)
+            self.accel_pub[body].publish(msg)
         for name, msg in self._imu.items():
             accel, gyro, quat = sensor_readings(y, self.c, name)
             msg.header.stamp = header_stamp

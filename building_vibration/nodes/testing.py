@@ -121,8 +121,10 @@ class Pipeline:
 
     def inject(self, inputs, rate: float, start_ns: int = 1_000_000_000) -> None:
         """
-        Publish an excitation sequence (N, 6) [Uz, Uz', Uy, Uy', W, M_W] (SI) at ``rate``
-        samples per second onto ``excitation`` (start the pipeline without the
+        Publish an excitation sequence onto ``excitation``.
+
+        The sequence is (N, 6) [Uz, Uz', Uy, Uy', W, M_W] (SI), at ``rate`` samples per
+        second (start the pipeline without the
         excitation node to drive the simulator yourself).
         """
         from sensor_msgs.msg import JointState
@@ -215,9 +217,10 @@ def _probe(pipeline: Pipeline) -> None:
 @pytest.fixture
 def building_pipeline():
     """
-    Factory fixture: ``building_pipeline(nodes=..., rate=..., seed=..., ...)`` starts a
-    pipeline and returns a :class:`Pipeline`; everything is stopped and removed after
-    the test.
+    Start a pipeline: a factory fixture, removed after the test.
+
+    ``building_pipeline(nodes=..., rate=..., seed=..., ...)`` starts a pipeline and
+    returns a :class:`Pipeline`; everything is stopped and removed after the test.
 
     Arguments: ``nodes`` (default simulator and excitation; add "monitor", or give
     "replay" with ``replay=path``), ``rate`` [Hz], ``seed``, ``real_time_factor``,
