@@ -285,4 +285,31 @@ def test_package_xml_depends_on_every_ros_package_the_code_imports():
     assert imported <= depends, f"not in package.xml: {sorted(imported - depends)}"
     assert "python3-mcap-pip" not in depends  # no such rosdep key
     tests = {e.text for e in root if e.tag == "test_depend"}
-    assert {"ament_copyright", "ament_flake8", "ament_pep257", "python3-pytest"} <= tests
+    assert {"ament_copyright", "ament_flake8", "ament_pep257", "python3-pytest",
+            "launch_testing"} <= tests
+
+
+def test_the_launch_testing_example_launches_the_installed_bringup_and_checks_real_topics():
+    """Static check of test/test_bringup_launch.py (launch_testing is not installed here)."""
+    from building_vibration.config import load_config
+    from building_vibration.topics import IMU_FRAMES, TOPICS
+    path = REPO / "test" / "test_bringup_launch.py"
+    tree = ast.parse(path.read_text())
+    functions = {n.name: n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    gen = functions["generate_test_description"]
+    assert any(ast.unparse(d) == "pytest.mark.launch_test" for d in gen.decorator_list)
+    strings = {n.value for n in ast.walk(gen) if isinstance(n, ast.Constant)}
+    assert {"building_vibration", "launch", "bringup.launch.py"} <= strings
+    assert (REPO / "launch" / "bringup.launch.py").exists()
+    assert "ReadyToTest" in ast.unparse(gen)
+    subscribed = [c.args[1].value for c in ast.walk(tree) if isinstance(c, ast.Call)
+                  and getattr(c.func, "attr", "") == "create_subscription"]
+    assert subscribed and set(subscribed) <= set(TOPICS)
+    consts = {n.targets[0].id: n.value.value for n in tree.body if isinstance(n, ast.Assign)
+              and isinstance(n.value, ast.Constant) and isinstance(n.targets[0], ast.Name)}
+    assert consts["RATE_HZ"] == load_config()["excitation"]["rate"]  # the nodes' default
+    assert IMU_FRAMES["roof"] in {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
+    classes = [n for n in tree.body if isinstance(n, ast.ClassDef)]
+    assert any("post_shutdown_test" in ast.unparse(d) for c in classes
+               for d in c.decorator_list)
+    assert "assertExitCodes" in path.read_text()
