@@ -36,17 +36,16 @@ import argparse
 import json
 import os
 import platform
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from sensor_msgs.msg import JointState
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from rostools import NodeProcess, Probe, stamp_ns, wait_for  # noqa: E402  (sets the domain)
+from building_vibration.nodes.common import stamp_ns
+from building_vibration.nodes.testing import NodeProcess, Probe
+from building_vibration.nodes.testing import wait_until as wait_for
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 

@@ -431,13 +431,24 @@ def _cmd_report(args: argparse.Namespace) -> None:
     print(write_report(source, out, config, segment_length=args.segment_length))
 
 
+def _require_ros(command: str) -> None:
+    """Refuse a command that needs ROS 2 where rclpy cannot be imported (plain Python)."""
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        raise CliError(f"{command} runs ROS 2 nodes and needs rclpy, which is not "
+                       "importable: pip install 'building_vibration[ros]' (the ROS 2 "
+                       "wheels) or source a ROS 2 Jazzy install") from None
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     # As the runner: DDS on loopback unless the user chose otherwise (node code itself
     # leaves the setting alone).
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from building_vibration.nodes.replay_node import main as replay_main
     if not (np.isfinite(args.rate) and 0.01 <= args.rate <= 1000):
         raise CliError(f"--rate {args.rate}: allowed 0.01 to 1000")
+    _require_ros("replay")
+    from building_vibration.nodes.replay_node import main as replay_main
     ros = ["building-vibration-replay", "--ros-args", "-p", f"file:={args.input}",
            "-p", f"rate:={float(args.rate)}",
            "-p", f"loop:={str(args.loop).lower()}", "-p", f"clock:={float(args.clock)}"]
@@ -501,6 +512,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
         raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
     _, _, scenario = _load(args)  # refuse a bad configuration before starting any process
+    _require_ros("run")
     throughput = (scenario.rate if args.rate is None else args.rate) * args.real_time_factor
     if not args.no_record and SUSTAINED_SAMPLES_PER_S >= throughput > RECORDED_SAMPLES_PER_S:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "

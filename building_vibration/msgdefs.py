@@ -26,11 +26,16 @@ Message definitions and QoS descriptions as rosbag2 (Jazzy) writes them into MCA
 
 The .msg files are looked up in the ament index (``share/<pkg>/msg``) of
 ``AMENT_PREFIX_PATH``, then of the running interpreter's prefix (the PyPI wheels
-install there).  No ROS import.
+install there).  Where neither holds a type (a plain Python install without ROS), the
+definitions shipped with the package are used: ``message_definitions.json``, a copy of
+the Jazzy .msg texts and hashes of every type the package writes (from ROS 2
+common_interfaces, Apache-2.0), kept equal to the installed ones by a test and
+regenerated with ``python -m building_vibration.msgdefs``.  No ROS import.
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
 import json
 import os
@@ -42,7 +47,7 @@ from pathlib import Path
 import yaml
 
 __all__ = ["MessageDefinitionError", "schema_text", "type_hash", "QosProfile", "qos_yaml",
-           "parse_qos_yaml", "SEPARATOR", "INFINITE"]
+           "parse_qos_yaml", "snapshot", "SHIPPED", "SEPARATOR", "INFINITE"]
 
 SEPARATOR = "=" * 80
 #: rosbag2's "infinite" duration (RMW_DURATION_INFINITE as sec/nsec)
@@ -53,8 +58,20 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
 _FIELD = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_/]*)(?:<=\d+)?(?:\[[^\]]*\])?\s+[A-Za-z]")
 
 
+#: the definitions shipped with the package (used where no ROS install has the type)
+SHIPPED = Path(__file__).with_name("message_definitions.json")
+
+
 class MessageDefinitionError(LookupError):
     """A message type whose definition is not installed."""
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped() -> dict[str, dict[str, str]]:
+    try:
+        return json.loads(SHIPPED.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
 
 
 def _prefixes() -> list[Path]:
@@ -80,9 +97,31 @@ def _find(package: str, name: str, suffix: str) -> Path:
                                  f"share/{package}/msg of AMENT_PREFIX_PATH or {sys.prefix}")
 
 
+def _installed_text(package: str, name: str) -> str:
+    return _find(package, name, ".msg").read_text(encoding="utf-8")
+
+
+def _installed_hash(package: str, name: str) -> str:
+    try:
+        data = json.loads(_find(package, name, ".json").read_text(encoding="utf-8"))
+    except (MessageDefinitionError, ValueError):
+        return ""
+    full = f"{package}/msg/{name}"
+    for entry in data.get("type_hashes", []):
+        if entry.get("type_name") == full:
+            return str(entry.get("hash_string", ""))
+    return ""
+
+
 @functools.lru_cache(maxsize=None)
 def _msg_text(package: str, name: str) -> str:
-    return _find(package, name, ".msg").read_text(encoding="utf-8")
+    try:
+        return _installed_text(package, name)
+    except MessageDefinitionError:
+        shipped = _shipped().get(f"{package}/msg/{name}")
+        if shipped is None:
+            raise
+        return shipped["msg"]
 
 
 def _dependencies(package: str, text: str) -> list[str]:
@@ -131,17 +170,33 @@ def schema_text(type_name: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def type_hash(type_name: str) -> str:
-    """The RIHS01 type description hash of an installed message type ('' if unknown)."""
+    """The RIHS01 type description hash of a message type ('' if unknown)."""
     package, name = _split_name(type_name)
-    try:
-        data = json.loads(_find(package, name, ".json").read_text(encoding="utf-8"))
-    except (MessageDefinitionError, ValueError):
-        return ""
-    full = f"{package}/msg/{name}"
-    for entry in data.get("type_hashes", []):
-        if entry.get("type_name") == full:
-            return str(entry.get("hash_string", ""))
-    return ""
+    installed = _installed_hash(package, name)
+    if installed:
+        return installed
+    return _shipped().get(f"{package}/msg/{name}", {}).get("hash", "")
+
+
+def snapshot(type_names) -> dict[str, dict[str, str]]:
+    """
+    The installed .msg text and hash of each type and of its dependencies.
+
+    A mapping ``pkg/msg/Type`` -> {"msg": text, "hash": RIHS01 string}, sorted by name:
+    the content of :data:`SHIPPED`.  Raises :class:`MessageDefinitionError` when a type
+    is not installed.
+    """
+    out: dict[str, dict[str, str]] = {}
+    todo = [_split_name(t) for t in type_names]
+    while todo:
+        package, name = todo.pop()
+        key = f"{package}/msg/{name}"
+        if key in out:
+            continue
+        text = _installed_text(package, name)
+        out[key] = {"msg": text, "hash": _installed_hash(package, name)}
+        todo += [tuple(dep.split("/")) for dep in _dependencies(package, text)]
+    return dict(sorted(out.items()))
 
 
 @dataclass(frozen=True)
@@ -238,3 +293,29 @@ def parse_qos_yaml(text: str) -> list[QosProfile]:
             avoid_ros_namespace_conventions=bool(d.get("avoid_ros_namespace_conventions",
                                                        False))))
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write :data:`SHIPPED` (or ``--output``) from the installed definitions."""
+    from building_vibration.topics import TOPICS
+    parser = argparse.ArgumentParser(
+        prog="python -m building_vibration.msgdefs",
+        description="Regenerate the message definitions shipped with the package from the "
+                    "installed ROS 2 ones (every type in building_vibration.topics).")
+    parser.add_argument("--output", default=str(SHIPPED), help="file to write (JSON)")
+    args = parser.parse_args(argv)
+    try:
+        data = snapshot(sorted({t.type for t in TOPICS.values()}))
+    except MessageDefinitionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(data, indent=1, sort_keys=True) + "\n"
+    tmp = Path(args.output + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(args.output)
+    print(f"{len(data)} message definitions written to {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -21,55 +21,48 @@ a test node subscribing.
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rostools import NodeProcess, Probe, stamp_ns, wait_for  # first: skips without rclpy
+pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skipped "
+                    "(pip install '.[ros]' or source a ROS 2 install)")
 
 # isort: split
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import AccelStamped, WrenchStamped  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
-from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import SetBool, Trigger
 
-from building_vibration import cdr  # noqa: E402
-from building_vibration.config import load_config  # noqa: E402
-from building_vibration.integrate import discretise, simulate  # noqa: E402
-from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS  # noqa: E402
-from building_vibration.parameters import resolve  # noqa: E402
-from building_vibration.structure import INPUT_NAMES, assemble, reaction_model  # noqa: E402
+from building_vibration import cdr
+from building_vibration.config import load_config
+from building_vibration.integrate import discretise, simulate
+from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS, stamp_ns
+from building_vibration.nodes.testing import NodeProcess, Probe, node_environment
+from building_vibration.nodes.testing import wait_until as wait_for
+from building_vibration.parameters import resolve
+from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 
-
-@pytest.fixture
-def probe():
-    p = Probe()
-    yield p
-    p.close()
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
-def start(tmp_path):
-    """Start a node process; every process still running at teardown is stopped."""
-    started = []
+def probe(ros_probe):
+    """The plugin's test probe (building_vibration.nodes.testing)."""
+    return ros_probe
 
-    def _start(name, params=(), **kwargs):
-        if name == "monitor" and not any(k == "record_directory" for k, _ in params):
-            params = [*params, ("record_directory", tmp_path)]
-        node = NodeProcess(name, params, tmp_path, **kwargs)
-        started.append(node)
-        return node
 
-    yield _start
-    for node in started:
-        if node.proc.poll() is None:
-            node.stop()
+@pytest.fixture
+def start(ros_node):
+    """The plugin's node starter: processes still running at teardown are stopped."""
+    return ros_node
 
 
 def stop_all(*nodes):
@@ -349,7 +342,6 @@ def test_shipped_parameter_files_apply_under_a_namespace_and_integers_are_double
                                                                                     start):
     # monitor.yaml sets segment_length 2048 (the code's default is 1024); under a
     # namespace a file keyed "monitor:" would be ignored, "/**:" applies.
-    from rostools import REPO
     mon = start("monitor", [("rate", 100), ("record", "false")],
                 ros_args=["--params-file", str(REPO / "config" / "monitor.yaml"), "-r",
                           "__ns:=/bldg"])
@@ -468,11 +460,10 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
     import subprocess
     import sys
 
-    from rostools import env
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
                            "20", "--real-time-factor", "4", "--log-dir", str(tmp_path),
                            "--record-dir", str(tmp_path / "runs")],
-                          env=env(), capture_output=True, text=True, timeout=240)
+                          env=node_environment(), capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     for name in ("excitation", "simulator", "monitor"):

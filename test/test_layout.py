@@ -46,6 +46,8 @@ def colcon_prefix(tmp_path_factory):
 
 
 def test_executables_resolve_as_ros2_run_does(colcon_prefix):
+    pytest.importorskip("ament_index_python", reason="ament_index_python is not "
+                        "importable: ROS 2 tests skipped")
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_prefix))
     code = ("from ament_index_python.packages import get_package_prefix, "
             "get_package_share_directory\n"
@@ -193,7 +195,9 @@ def _run_launch(monkeypatch, **given):
                                         "PythonExpression": _Launch.PythonExpression},
                "launch_ros": {}, "launch_ros.actions": {"Node": _Launch.Node},
                "launch_ros.parameter_descriptions": {
-                   "ParameterValue": _Launch.ParameterValue}}
+                   "ParameterValue": _Launch.ParameterValue},
+               "ament_index_python": {}, "ament_index_python.packages": {
+                   "get_package_share_directory": lambda package: str(REPO)}}
     for name, attrs in modules.items():
         module = types.ModuleType(name)
         module.__dict__.update(attrs)

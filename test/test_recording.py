@@ -34,25 +34,29 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from rostools import NodeProcess, Probe, env, stamp_ns, wait_for  # first: skips without rclpy
+pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skipped "
+                    "(pip install '.[ros]' or source a ROS 2 install)")
 
 # isort: split
 
 from conftest import ROSBAG2_FILES
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
-from building_vibration import cdr  # noqa: E402
-from building_vibration.bag import read_bag, recover  # noqa: E402
-from building_vibration.config import load_config  # noqa: E402
-from building_vibration.integrate import discretise, simulate  # noqa: E402
-from building_vibration.msgdefs import parse_qos_yaml, type_hash  # noqa: E402
-from building_vibration.parameters import resolve  # noqa: E402
-from building_vibration.runlog import read_run  # noqa: E402
-from building_vibration.sensors import body_accelerations  # noqa: E402
-from building_vibration.structure import assemble, reaction_model  # noqa: E402
-from building_vibration.topics import STATE_NAMES  # noqa: E402
+from building_vibration import cdr
+from building_vibration.bag import read_bag, recover
+from building_vibration.config import load_config
+from building_vibration.integrate import discretise, simulate
+from building_vibration.msgdefs import parse_qos_yaml, type_hash
+from building_vibration.nodes.common import stamp_ns
+from building_vibration.nodes.testing import NodeProcess, Probe, node_environment
+from building_vibration.nodes.testing import wait_until as wait_for
+from building_vibration.parameters import resolve
+from building_vibration.runlog import read_run
+from building_vibration.sensors import body_accelerations
+from building_vibration.structure import assemble, reaction_model
+from building_vibration.topics import STATE_NAMES
 
 RATE = 200.0
 
@@ -63,7 +67,7 @@ def stop_all(*nodes, sig=signal.SIGINT):
         if n.proc.poll() is None:
             n.proc.send_signal(sig)
     for n in nodes:
-        codes[n.name] = n.stop()
+        codes[n.name] = n.wait()
         assert codes[n.name] == 0, f"{n.name} exited with {codes[n.name]}:\n{n.log()[-3000:]}"
     return codes
 
@@ -241,7 +245,7 @@ def record_with_runner(tmp_path, name):
     out = tmp_path / name
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
                            "20", "--real-time-factor", "4", "--seed", "5", "--record-dir",
-                           str(out), "--no-report"], env=env(), capture_output=True,
+                           str(out), "--no-report"], env=node_environment(), capture_output=True,
                           text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (run_dir,) = out.iterdir()

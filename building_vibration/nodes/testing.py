@@ -49,7 +49,8 @@ from typing import Callable, Sequence
 
 import pytest
 
-__all__ = ["Pipeline", "building_pipeline", "session_domain_id", "wait_until"]
+__all__ = ["Pipeline", "NodeProcess", "Probe", "building_pipeline", "ros_probe", "ros_node",
+           "node_environment", "session_domain_id", "wait_until"]
 
 _DOMAIN: int | None = None
 
@@ -63,9 +64,10 @@ def session_domain_id() -> int:
     return _DOMAIN
 
 
-def _environment(domain: int) -> dict[str, str]:
+def node_environment(domain_id: int | None = None) -> dict[str, str]:
+    """This process's environment on the private domain (default: the session's) and loopback."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_DOMAIN_ID"] = str(session_domain_id() if domain_id is None else domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env
 
@@ -80,10 +82,126 @@ def wait_until(predicate: Callable[[], bool], timeout: float, step: float = 0.05
     return predicate()
 
 
+class NodeProcess:
+    """
+    One node executable started as a process on a private domain, output in a log file.
+
+    ``params`` is a mapping or (name, value) pairs, given as ``-p name:=value`` (booleans
+    as ``true``/``false``); ``ros_args`` go before them.  :meth:`stop` sends SIGINT by
+    pid and returns the exit status (SIGKILL and ``None`` after the timeout).
+    """
+
+    def __init__(self, name: str, params=(), log_dir: str | Path | None = None, *,
+                 domain_id: int | None = None, ros_args: Sequence[str] = (),
+                 preexec_fn: Callable[[], None] | None = None) -> None:
+        from building_vibration.runner import node_command
+        self.name = name
+        items = params.items() if isinstance(params, dict) else params
+        args = ["--ros-args", *ros_args]
+        for key, value in items:
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            args += ["-p", f"{key}:={text}"]
+        domain = session_domain_id() if domain_id is None else domain_id
+        self.log_path = (Path(log_dir or tempfile.gettempdir())
+                         / f"{name}-{domain}-{time.monotonic_ns()}.log")
+        with open(self.log_path, "w") as log:
+            self.proc = subprocess.Popen(node_command(name) + args,
+                                         env=node_environment(domain), stdout=log,
+                                         stderr=subprocess.STDOUT, preexec_fn=preexec_fn)
+
+    @property
+    def pid(self) -> int:
+        """The process id."""
+        return self.proc.pid
+
+    def interrupt(self) -> None:
+        """Send SIGINT by pid (once; nothing if it has exited)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+
+    def stop(self, timeout: float = 20.0) -> int | None:
+        """SIGINT by pid; the exit status (``None`` if it had to be killed)."""
+        self.interrupt()
+        return self.wait(timeout)
+
+    def wait(self, timeout: float = 20.0) -> int | None:
+        """Wait for the exit status; SIGKILL and ``None`` after ``timeout`` s."""
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            return None
+
+    def log(self) -> str:
+        """Everything the process printed so far."""
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+
+class Probe:
+    """
+    A test-side node in its own rclpy Context on a private domain, spinning in a thread.
+
+    :meth:`collect` and :meth:`collect_raw` subscribe (sensor-data QoS unless given) and
+    return lists that fill with (arrival time [s], message); :meth:`close` shuts it down.
+    """
+
+    def __init__(self, name: str = "probe", domain_id: int | None = None) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = Context()
+        rclpy.init(context=self.context,
+                   domain_id=session_domain_id() if domain_id is None else domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # shutting down
+                break
+
+    def collect(self, msg_type, topic: str, qos=None, raw: bool = False) -> list:
+        """Subscribe; a list filling with (arrival time [s], message or CDR bytes)."""
+        from building_vibration.nodes.common import SENSOR_QOS
+        box: list = []
+        self.node.create_subscription(msg_type, topic,
+                                      lambda m: box.append((time.monotonic(), m)),
+                                      qos or SENSOR_QOS, raw=raw)
+        return box
+
+    def collect_raw(self, msg_type, topic: str, qos=None) -> list:
+        """
+        Like :meth:`collect`, but the payloads stay CDR bytes.
+
+        Decode them with :mod:`building_vibration.cdr`: no Python message conversion, so
+        a busy test process keeps up with fast streams.
+        """
+        return self.collect(msg_type, topic, qos, raw=True)
+
+    def wait_for_publisher(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
+        """Wait until ``count`` publishers of ``topic`` are discovered, then settle."""
+        ok = wait_until(lambda: self.node.count_publishers(topic) >= count, timeout)
+        time.sleep(0.5)
+        return ok
+
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2)
+
+
 @dataclass
 class Pipeline:
     """
-    A running pipeline: its processes, topic names and a subscribed test node.
+    A running pipeline: its processes, topic names and a subscribed test probe.
 
     ``states`` fills with (arrival time [s], sensor_msgs/JointState) of ``state``;
     ``diagnostics_log`` with the DiagnosticStatus messages on /diagnostics.
@@ -91,19 +209,21 @@ class Pipeline:
 
     directory: Path
     domain_id: int
-    processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+    processes: dict[str, NodeProcess] = field(default_factory=dict)
     topics: dict[str, str] = field(default_factory=dict)
     states: list = field(default_factory=list)
     diagnostics_log: list = field(default_factory=list)
-    node: object = None
-    _context: object = None
-    _executor: object = None
-    _thread: threading.Thread | None = None
+    probe: Probe | None = None
+
+    @property
+    def node(self):
+        """The test's rclpy node (publish or subscribe on it)."""
+        return self.probe.node if self.probe is not None else None
 
     def log(self, name: str) -> str:
         """The output of one node process."""
-        path = self.directory / f"{name}.log"
-        return path.read_text() if path.exists() else ""
+        proc = self.processes.get(name)
+        return proc.log() if proc is not None else ""
 
     def wait_for_states(self, count: int, timeout: float = 60.0) -> list:
         """Wait until ``count`` state messages arrived; return them (JointState)."""
@@ -144,74 +264,60 @@ class Pipeline:
 
     def stop(self, timeout: float = 20.0) -> dict[str, int | None]:
         """Stop every process (SIGINT by pid, SIGKILL after ``timeout``); exit statuses."""
-        codes: dict[str, int | None] = {}
         for proc in self.processes.values():
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for name, proc in self.processes.items():
-            try:
-                codes[name] = proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                codes[name] = proc.wait()
-        return codes
+            proc.interrupt()
+        return {name: proc.wait(timeout) for name, proc in self.processes.items()}
 
     def close(self) -> None:
-        """Stop the processes and the test node; remove the temporary directory."""
+        """Stop the processes and the test probe; remove the temporary directory."""
         self.stop()
-        if self.node is not None:
-            import rclpy
-            self.node.destroy_node()
-            rclpy.try_shutdown(context=self._context)
-            if self._thread is not None:
-                self._thread.join(timeout=2)
+        if self.probe is not None:
+            self.probe.close()
         shutil.rmtree(self.directory, ignore_errors=True)
 
 
-def _start(pipeline: Pipeline, name: str, params: dict) -> None:
-    from building_vibration.runner import node_command
-    args = ["--ros-args"]
-    for key, value in params.items():
-        text = str(value).lower() if isinstance(value, bool) else str(value)
-        args += ["-p", f"{key}:={text}"]
-    log = open(pipeline.directory / f"{name}.log", "w")
-    try:
-        pipeline.processes[name] = subprocess.Popen(
-            node_command(name) + args, env=_environment(pipeline.domain_id), stdout=log,
-            stderr=subprocess.STDOUT)
-    finally:
-        log.close()
-
-
 def _probe(pipeline: Pipeline) -> None:
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
+    probe = Probe("building_pipeline_test", pipeline.domain_id)
+    pipeline.probe = probe
+    pipeline.states = probe.collect(JointState, pipeline.topics["state"])
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics",
+                                   lambda m: pipeline.diagnostics_log.extend(m.status), 50)
 
-    from building_vibration.nodes.common import SENSOR_QOS
-    context = Context()
-    rclpy.init(context=context, domain_id=pipeline.domain_id)
-    node = rclpy.create_node("building_pipeline_test", context=context)
-    node.create_subscription(JointState, pipeline.topics["state"],
-                             lambda m: pipeline.states.append((time.monotonic(), m)),
-                             SENSOR_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: pipeline.diagnostics_log.extend(m.status), 50)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
 
-    def spin():
-        while context.ok():
-            try:
-                executor.spin_once(timeout_sec=0.05)
-            except Exception:  # shutting down
-                break
+@pytest.fixture
+def ros_probe():
+    """A :class:`Probe` on the session's private domain, closed after the test."""
+    pytest.importorskip("rclpy", reason="rclpy is not importable: the probe needs ROS 2")
+    probe = Probe()
+    yield probe
+    probe.close()
 
-    pipeline.node, pipeline._context, pipeline._executor = node, context, executor
-    pipeline._thread = threading.Thread(target=spin, daemon=True)
-    pipeline._thread.start()
+
+@pytest.fixture
+def ros_node(tmp_path):
+    """
+    Start single node processes: ``ros_node(name, params, **kwargs)`` -> :class:`NodeProcess`.
+
+    Logs go to the test's ``tmp_path`` and so do a monitor's recordings unless
+    ``record_directory`` is given; every process still running after the test is
+    stopped by its pid.
+    """
+    pytest.importorskip("rclpy", reason="rclpy is not importable: the nodes need ROS 2")
+    started: list[NodeProcess] = []
+
+    def start(name: str, params=(), **kwargs) -> NodeProcess:
+        items = list(params.items() if isinstance(params, dict) else params)
+        if name == "monitor" and not any(key == "record_directory" for key, _ in items):
+            items.append(("record_directory", tmp_path))
+        node = NodeProcess(name, items, kwargs.pop("log_dir", tmp_path), **kwargs)
+        started.append(node)
+        return node
+
+    yield start
+    for node in started:
+        node.stop()
 
 
 @pytest.fixture
@@ -269,7 +375,8 @@ def building_pipeline():
                     raise ValueError("nodes include 'replay': give replay=<log>")
                 p.update(file=str(replay), wait_for_subscribers=1)
             p.update(extra.get(name, {}))
-            _start(pipeline, name, p)
+            pipeline.processes[name] = NodeProcess(name, p, pipeline.directory,
+                                                   domain_id=pipeline.domain_id)
             if name == "simulator":
                 if not wait_until(lambda: pipeline.node.count_publishers(
                         pipeline.topics["state"]) >= 1, 30):
