@@ -36,13 +36,14 @@ import numpy as np
 import scipy.integrate
 from numpy.typing import NDArray
 
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["RecordFormatError", "Accelerogram", "read_at2", "read_csv_record", "read_record",
            "integrate_record", "RecordedMotion"]
 
 
-class RecordFormatError(ValueError):
+class RecordFormatError(BuildingVibrationError, ValueError):
     """A record file that cannot be read; the message names the line."""
 
 

@@ -54,6 +54,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.msgdefs import (
     MessageDefinitionError,
     QosProfile,
@@ -77,7 +78,7 @@ _READ_ERRORS = (McapError, ValueError, EOFError, KeyError, IndexError, OSError, 
                 RuntimeError, OverflowError, MemoryError, zstandard.ZstdError)
 
 
-class BagError(Exception):
+class BagError(BuildingVibrationError):
     """A log that cannot be read or written as asked; the message says why."""
 
 

@@ -47,6 +47,8 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from building_vibration.errors import BuildingVibrationError
+
 __all__ = ["CdrError", "ENCAPSULATION", "encode_joint_state", "encode_imu", "encode_string",
            "encode_float64_multi_array", "encode_clock", "JointStateBatch", "ImuBatch",
            "JointStateData", "ImuData", "decode_joint_state", "decode_imu", "decode_string",
@@ -57,7 +59,7 @@ ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 _HEADER = len(ENCAPSULATION)
 
 
-class CdrError(ValueError):
+class CdrError(BuildingVibrationError, ValueError):
     """A payload that is not a valid CDR encoding of the expected message type."""
 
 

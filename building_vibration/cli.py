@@ -33,9 +33,9 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from building_vibration.accelerogram import RecordFormatError
 from building_vibration.bag import BagError
-from building_vibration.config import ConfigError, load_config
+from building_vibration.config import config_yaml, load_config, with_values
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
@@ -43,7 +43,6 @@ from building_vibration.parameters import resolve
 from building_vibration.records import (
     ACCELERATION_COLUMNS,
     INPUT_COLUMNS,
-    RecordError,
     read_input_csv,
     write_csv,
 )
@@ -64,7 +63,7 @@ RECORD_TAIL_S = 30.0  # s of free decay after a recorded motion (excite's defaul
 RECORDED_SAMPLES_PER_S = 1000  # measured: recorded without loss at 1 kHz, not at 2,000/s
 
 
-class CliError(Exception):
+class CliError(BuildingVibrationError):
     """An error to report on one line and exit with status 2."""
 
 
@@ -281,15 +280,11 @@ def _print_model_table(report: dict) -> None:
 
 
 def _cmd_config(args: argparse.Namespace) -> None:
-    import yaml
     config = load_config(args.config, args.overrides)
-    record = config.get("ground_motion", {}).get("record")
-    if record:
-        config["ground_motion"]["record"] = str(Path(record).resolve())
-    print(f"# building_vibration configuration, resolved (SI units)"
-          f"{' from ' + str(args.config) if args.config else ''}"
-          f"{' with ' + ' '.join(args.overrides) if args.overrides else ''}")
-    sys.stdout.write(yaml.safe_dump(config, sort_keys=False))
+    sys.stdout.write(config_yaml(config, "building_vibration configuration, resolved (SI "
+                                 "units)" + (f" from {args.config}" if args.config else "")
+                                 + (f" with {' '.join(args.overrides)}" if args.overrides
+                                    else "")))
 
 
 def _cmd_model(args: argparse.Namespace) -> None:
@@ -511,9 +506,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
     if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
         raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
-    _, _, scenario = _load(args)  # refuse a bad configuration before starting any process
+    # The configuration is loaded once, here, and handed to every node as one resolved
+    # file: a bad one is refused before any process starts.
+    config = load_config(args.config, [*args.overrides, *(
+        ["excitation.earthquake=true"] if args.earthquake else [])])
+    if args.rate is not None:
+        config = with_values(config, {"excitation.rate": args.rate})
+    build_scenario(config, resolve(config))
     _require_ros("run")
-    throughput = (scenario.rate if args.rate is None else args.rate) * args.real_time_factor
+    throughput = config["excitation"]["rate"] * args.real_time_factor
     if not args.no_record and SUSTAINED_SAMPLES_PER_S >= throughput > RECORDED_SAMPLES_PER_S:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
               f"factor) is more than the {RECORDED_SAMPLES_PER_S} /s recorded without loss "
@@ -533,9 +534,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if (Path(record_dir) / record_name).exists():
             raise CliError(f"{Path(record_dir) / record_name} exists already")
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
-                      rate=args.rate, seed=args.seed, config=args.config,
-                      overrides=args.overrides, earthquake=True if args.earthquake else None,
-                      log_dir=args.log_dir, record_dir=record_dir, record_name=record_name)
+                      seed=args.seed, config=config, log_dir=args.log_dir,
+                      record_dir=record_dir, record_name=record_name)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     if record_dir is not None:
@@ -544,8 +544,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"{run_dir})")
         if not args.no_report and (run_dir / "metadata.yaml").exists():
             from building_vibration.report import write_report
-            config = load_config(args.config, [*args.overrides, *(
-                ["excitation.earthquake=true"] if args.earthquake else [])])
             try:
                 print(write_report(run_dir, run_dir / "report", config))
             except BagError as exc:
@@ -578,7 +576,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         code = COMMANDS[args.command](args)
-    except (ConfigError, RecordError, RecordFormatError, CliError, BagError) as exc:
+    except BuildingVibrationError as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

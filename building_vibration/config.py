@@ -34,18 +34,20 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.ground import ENVELOPES, SOIL_PRESETS
 from building_vibration.ground import MODELS as GROUND_MODELS
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
 from building_vibration.wind import SPECTRA as WIND_SPECTRA
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
-           "default_config_path", "validate", "read_yaml", "Config"]
+           "default_config_path", "validate", "read_yaml", "Config", "with_values",
+           "config_yaml"]
 
 Config = dict[str, dict[str, Any]]
 
 
-class ConfigError(ValueError):
+class ConfigError(BuildingVibrationError, ValueError):
     """A configuration that cannot be used; the message says which key and why."""
 
 
@@ -471,3 +473,46 @@ def load_config(path: str | os.PathLike | None = None, overrides: Iterable[str] 
             raise ConfigError(f"section {section!r} must be a mapping of keys")
         current[key] = value
     return validate(raw, schema)
+
+
+def with_values(config: Config, values: Mapping[str, Any],
+                schema: Mapping[str, Mapping[str, Field]] = SCHEMA) -> Config:
+    """
+    A copy of a validated configuration with some values replaced.
+
+    ``values`` maps ``"section.key"`` to a value given the way a file gives it (SI
+    number, ``"<number> <unit>"``, name, boolean); each is checked exactly as on load.
+    This is how a node applies its ROS parameters without reading any file again.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key or a disallowed value.
+    """
+    out = {section: dict(keys) for section, keys in config.items()}
+    for path, value in values.items():
+        section, _, key = path.partition(".")
+        field = schema.get(section, {}).get(key)
+        if field is None:
+            raise ConfigError(f"unknown key {path}")
+        if value is None:
+            if field.required:
+                raise ConfigError(f"missing key {path}: {field.description}")
+            out[section][key] = field.default
+        else:
+            out[section][key] = _validate_value(section, key, field, value)
+    return out
+
+
+def config_yaml(config: Config, comment: str = "") -> str:
+    """
+    A validated configuration as YAML (SI values) that loads back to the same values.
+
+    A record path is written absolute, so the file may be read from anywhere.
+    """
+    data = {section: dict(keys) for section, keys in config.items()}
+    record = data.get("ground_motion", {}).get("record")
+    if record:
+        data["ground_motion"]["record"] = str(Path(record).resolve())
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return head + yaml.safe_dump(data, sort_keys=False)

@@ -260,11 +260,6 @@ class GroundMotionFilter:
             self._x = np.zeros(4)
 
     @property
-    def active(self) -> bool:
-        """Whether noise is being fed in."""
-        return self._gain > 0
-
-    @property
     def transition(self) -> NDArray[np.float64]:
         """Phi = expm(A dt) (4 x 4)."""
         return self._phi

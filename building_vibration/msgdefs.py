@@ -46,6 +46,8 @@ from pathlib import Path
 
 import yaml
 
+from building_vibration.errors import BuildingVibrationError
+
 __all__ = ["MessageDefinitionError", "schema_text", "type_hash", "QosProfile", "qos_yaml",
            "parse_qos_yaml", "snapshot", "SHIPPED", "SEPARATOR", "INFINITE"]
 
@@ -62,7 +64,7 @@ _FIELD = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_/]*)(?:<=\d+)?(?:\[[^\]]*\])?\s+[A
 SHIPPED = Path(__file__).with_name("message_definitions.json")
 
 
-class MessageDefinitionError(LookupError):
+class MessageDefinitionError(BuildingVibrationError, LookupError):
     """A message type whose definition is not installed."""
 
 

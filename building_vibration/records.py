@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.structure import INPUT_NAMES
 
 __all__ = ["RecordError", "read_input_csv", "write_csv", "INPUT_COLUMNS",
@@ -43,7 +44,7 @@ ACCELERATION_COLUMNS = ("ddUz", "ddUy")
 _UNIFORM_TOLERANCE = 1e-6  # relative deviation of a time step from the mean step
 
 
-class RecordError(ValueError):
+class RecordError(BuildingVibrationError, ValueError):
     """A record file that cannot be used; the message names the line."""
 
 

@@ -34,9 +34,8 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
-from building_vibration.config import default_config_path
+from building_vibration.config import Config, config_yaml, default_config_path, load_config
 
 __all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary"]
 
@@ -69,38 +68,27 @@ def config_file(name: str) -> Path:
 
 @dataclass
 class RunOptions:
-    """What the demo runs: durations [s], rate [Hz], the building YAML and overrides."""
+    """
+    What the demo runs.
 
-    duration: float = 60.0
+    ``config`` is the resolved configuration (:func:`building_vibration.config.load_config`;
+    None: the reference building): the runner writes it to one file that every node
+    loads, so the three nodes and the command line work from the same values.
+    """
+
+    duration: float = 60.0  # simulated s
     real_time_factor: float = 1.0
-    rate: float | None = None
     seed: int = 0
-    config: str | None = None
-    overrides: Sequence[str] = ()
-    wind: bool | None = None
-    earthquake: bool | None = None
+    config: Config | None = None
     log_dir: str | None = None
     record_dir: str | None = None  # parent of the run directory; None: no recording
     record_name: str = ""
     grace: float = 30.0  # s beyond the expected wall time before giving up
 
 
-def _ros_list(values: Sequence[str]) -> str:
-    return "[" + ",".join(json.dumps(v) for v in values) + "]" if values else "['']"
-
-
-def _arguments(name: str, opts: RunOptions, summary: Path) -> list[str]:
+def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
     args = ["--ros-args", "--params-file", str(config_file(name)),
-            "-p", f"summary_file:={summary}",
-            "-p", f"overrides:={_ros_list(list(opts.overrides))}"]
-    if opts.config:
-        args += ["-p", f"building_config:={Path(opts.config).resolve()}"]
-    if opts.rate is not None:
-        args += ["-p", f"rate:={float(opts.rate)}"]
-    for key in ("wind", "earthquake"):
-        value = getattr(opts, key)
-        if value is not None and name in ("excitation", "monitor"):
-            args += ["-p", f"{key}:={str(value).lower()}"]
+            "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
     if name == "excitation":
         args += ["-p", f"duration:={float(opts.duration)}",
                  "-p", f"real_time_factor:={float(opts.real_time_factor)}",
@@ -127,11 +115,16 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict, dict]:
     logs.mkdir(parents=True, exist_ok=True)
     procs: dict[str, subprocess.Popen] = {}
     summaries = {name: workdir / f"{name}.json" for name in NODES}
+    building = workdir / "building.yaml"
+    building.write_text(config_yaml(load_config() if opts.config is None else opts.config,
+                                    "the resolved configuration of this run (SI units)"),
+                        encoding="utf-8")
     try:
         for name in NODES:
-            cmd = node_command(name) + _arguments(name, opts, summaries[name])
-            log = open(logs / f"{name}.log", "w")
-            procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+            cmd = node_command(name) + _arguments(name, opts, summaries[name], building)
+            with open(logs / f"{name}.log", "w") as log:  # the child keeps its own handle
+                procs[name] = subprocess.Popen(cmd, env=env, stdout=log,
+                                               stderr=subprocess.STDOUT)
             print(f"started {name} (pid {procs[name].pid})", file=out)
         expected = opts.duration / opts.real_time_factor
         deadline = time.monotonic() + expected + opts.grace

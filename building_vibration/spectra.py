@@ -29,8 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from building_vibration.modal import ModalAnalysis
 from building_vibration.structure import StructuralModel
 
-__all__ = ["frf", "frf_modal", "response_psd", "mean_square", "frequency_grid",
-           "derivative_factor"]
+__all__ = ["frf", "frf_modal", "response_psd", "mean_square", "frequency_grid"]
 
 
 def frf(model: StructuralModel, frequency_hz: ArrayLike) -> NDArray[np.complex128]:
@@ -83,11 +82,6 @@ def frf_modal(model: StructuralModel, modal: ModalAnalysis, frequency_hz: ArrayL
     wn, dn = modal.omegas[sel], modal.damping_ratios[sel]
     h = 1.0 / (wn[None] ** 2 - omega[:, None] ** 2 + 2j * dn[None] * wn[None] * omega[:, None])
     return np.einsum("im,km,mj->kij", chi, h, chi.T @ model.B)
-
-
-def derivative_factor(frequency_hz: ArrayLike, order: int) -> NDArray[np.complex128]:
-    """(i Omega)^order: multiply a displacement FRF by it for velocity (1) or acceleration (2)."""
-    return (2j * np.pi * np.asarray(frequency_hz, dtype=float)) ** order
 
 
 def response_psd(h: NDArray[np.complex128], g_uu: NDArray[np.complex128]

@@ -29,14 +29,13 @@ from numpy.typing import NDArray
 
 from building_vibration.parameters import PhysicalParameters
 
-__all__ = ["DOF_NAMES", "DOF_UNITS", "INPUT_NAMES", "INPUT_UNITS", "EFFORT_NAMES",
+__all__ = ["DOF_NAMES", "DOF_UNITS", "INPUT_NAMES", "EFFORT_NAMES",
            "EFFORT_UNITS", "StructuralModel", "ReactionModel", "assemble", "coupling_matrix",
            "reaction_model"]
 
 DOF_NAMES = ("z1", "y1", "phi1", "z2", "y2", "phi2")
 DOF_UNITS = ("m", "m", "rad", "m", "m", "rad")
 INPUT_NAMES = ("Uz", "dUz", "Uy", "dUy", "W", "Mw")
-INPUT_UNITS = ("m", "m/s", "m", "m/s", "N", "N m")
 #: what ``state``'s effort holds per DOF: the soil's reactions on the foundation and the
 #: connection's forces on the tower (docs/model.md, "Forces in the springs")
 EFFORT_NAMES = ("soil vertical force on the foundation",

@@ -35,11 +35,25 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Synchroniser", "Rejected"]
+from building_vibration.errors import BuildingVibrationError
+
+__all__ = ["Synchroniser", "Rejected", "REASONS"]
 
 
-class Rejected(ValueError):
-    """A sample that was not integrated; the message says why."""
+#: why a sample is rejected: the keys of :attr:`Synchroniser.reasons`
+REASONS = ("layout", "length", "non_finite", "stamp")
+
+
+class Rejected(BuildingVibrationError, ValueError):
+    """
+    A sample that was not integrated; the message says why.
+
+    ``kind`` is one of :data:`REASONS`.
+    """
+
+    def __init__(self, message: str, kind: str) -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 @dataclass
@@ -63,22 +77,21 @@ class Synchroniser:
     filled: int = 0
     rejected: int = 0
     gaps: int = 0
-    reasons: dict = field(default_factory=dict)
+    reasons: dict[str, int] = field(default_factory=dict)
 
     def reset(self) -> None:
         """Forget the last sample (after a simulator reset); counters are kept."""
         self.last_stamp = None
         self.last_values = None
 
-    def _count(self, reason: str) -> None:
+    def _count(self, kind: str) -> None:
         self.rejected += 1
-        key = reason.split(":")[0].split(" ")[0]
-        self.reasons[key] = self.reasons.get(key, 0) + 1
+        self.reasons[kind] = self.reasons.get(kind, 0) + 1
 
     def refuse(self, reason: str) -> None:
         """Count a sample rejected by its sender's message layout, and raise."""
-        self._count(reason)
-        raise Rejected(reason)
+        self._count("layout")
+        raise Rejected(reason, "layout")
 
     def accept(self, stamp_ns: int, values) -> list[tuple[int, NDArray[np.float64]]]:
         """
@@ -92,14 +105,14 @@ class Synchroniser:
         try:
             v = np.asarray(values, dtype=float)
             if v.shape != (self.width,):
-                raise Rejected(f"expected {self.width} values, got {v.size}")
+                raise Rejected(f"expected {self.width} values, got {v.size}", "length")
             if not np.all(np.isfinite(v)):
-                raise Rejected("a value is NaN or infinite")
+                raise Rejected("a value is NaN or infinite", "non_finite")
             if self.last_stamp is not None and stamp_ns <= self.last_stamp:
                 raise Rejected(f"stamp {stamp_ns} ns does not advance past "
-                               f"{self.last_stamp} ns")
+                               f"{self.last_stamp} ns", "stamp")
         except Rejected as exc:
-            self._count(str(exc))
+            self._count(exc.kind)
             raise
         out: list[tuple[int, NDArray[np.float64]]] = []
         if self.last_stamp is not None:

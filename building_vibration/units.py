@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 
+from building_vibration.errors import BuildingVibrationError
+
 __all__ = ["STANDARD_GRAVITY", "KILOPOND", "UNITS", "UnitError", "to_si", "si_unit"]
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, by definition (CGPM 1901)
@@ -55,7 +57,7 @@ UNITS: dict[str, dict[str, float]] = {
 }
 
 
-class UnitError(ValueError):
+class UnitError(BuildingVibrationError, ValueError):
     """A value whose unit is unknown or of the wrong dimension, or which is not a number."""
 
 

@@ -21,7 +21,7 @@ import scipy.signal
 from building_vibration.integrate import discretise, simulate
 from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.sensors import sensor_readings, sensor_records
-from building_vibration.synchronise import Rejected, Synchroniser
+from building_vibration.synchronise import REASONS, Rejected, Synchroniser
 from building_vibration.units import STANDARD_GRAVITY
 
 
@@ -106,6 +106,11 @@ def test_synchroniser_fills_gaps_and_rejects_bad_samples():
         with pytest.raises(Rejected, match=message):
             sync.accept(stamp, values)
     assert sync.rejected == 4 and sync.accepted == 2
+    assert sync.reasons == {"non_finite": 1, "length": 1, "stamp": 2}
+    with pytest.raises(Rejected, match="names") as refused:
+        sync.refuse("names ['x'] with 1 value")
+    assert refused.value.kind == "layout" and sync.reasons["layout"] == 1
+    assert set(sync.reasons) <= set(REASONS) and sync.rejected == 5
     assert sync.accept(20_000_000, [4.0, 8.0])[0][0] == 20_000_000  # stream continues
 
 

@@ -52,7 +52,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from building_vibration import topics
-from building_vibration.config import ConfigError, load_config
+from building_vibration.config import Config, load_config, with_values
+from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import build_scenario
 from building_vibration.msgdefs import QosProfile
 from building_vibration.parameters import resolve
@@ -60,7 +61,7 @@ from building_vibration.parameters import resolve
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
            "NodeStartError",
            "rclpy_qos", "qos_description", "message_class",
-           "declare", "load_model_config", "to_time", "stamp_ns",
+           "declare", "load_model_config", "build_model", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 
@@ -111,7 +112,7 @@ OUTPUT_QOS = rclpy_qos(topics.OUTPUT)
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
-class NodeStartError(Exception):
+class NodeStartError(BuildingVibrationError):
     """A node cannot start; the message is logged as one line and the node exits 2."""
 
 
@@ -184,8 +185,6 @@ def declare(node: Node, name: str, default, description: str, *, read_only: bool
     what is allowed.  A parameter that may change at run time is checked the same way
     when it is set (the set is refused with that reason).
     """
-    if node.has_parameter(name):  # declared already
-        return node.get_parameter(name).value
     allowed = f" (allowed: {low} to {high})" if low is not None else ""
     descriptor = ParameterDescriptor(description=description + allowed, read_only=read_only,
                                      dynamic_typing=True)
@@ -212,24 +211,39 @@ def _check_sets(specs: dict, params) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
-def load_model_config(node: Node, extra_overrides: Sequence[str] = ()):
+def load_model_config(node: Node) -> Config:
     """
-    Declare ``building_config`` and ``overrides`` and load the building YAML.
+    Declare ``building_config`` and ``overrides`` and load the building YAML, once.
 
-    Returns (config, physical parameters, scenario).  Raises :class:`NodeStartError`
-    with the configuration's own message for bad values.
+    Returns the validated configuration (SI); the node applies its own ROS parameters
+    with :func:`building_vibration.config.with_values` and builds the model with
+    :func:`build_model`.  Raises :class:`NodeStartError` with the configuration's own
+    message.
     """
     path = declare(node, "building_config", "", "building YAML file (the same file as the "
                    "CLI's --config); empty: the reference building shipped with the package",
                    read_only=True)
     overrides = declare(node, "overrides", [""], "section.key=value overrides of the building "
                         "YAML, as the CLI's --set (e.g. ['building.c=200'])", read_only=True)
-    overrides = [o for o in overrides if o]
     try:
-        config = load_config(path or None, [*overrides, *extra_overrides])
+        return load_config(path or None, [o for o in overrides if o])
+    except BuildingVibrationError as exc:
+        raise NodeStartError(str(exc)) from None
+
+
+def build_model(config: Config, values: dict | None = None):
+    """
+    The node's configuration with its ROS parameters applied, and what follows from it.
+
+    ``values`` maps ``section.key`` to a parameter's value (see
+    :func:`building_vibration.config.with_values`).  Returns (config, physical
+    parameters, excitation scenario); raises :class:`NodeStartError`.
+    """
+    try:
+        config = with_values(config, values or {})
         params = resolve(config)
         return config, params, build_scenario(config, params)
-    except (ConfigError, ValueError) as exc:
+    except (BuildingVibrationError, ValueError) as exc:
         raise NodeStartError(str(exc)) from None
 
 

@@ -53,6 +53,7 @@ from building_vibration.nodes.common import (
     NodeStartError,
     RateMeter,
     SetParametersResult,
+    build_model,
     declare,
     diagnostic_array,
     load_model_config,
@@ -77,7 +78,7 @@ class ExcitationNode(Node):
         # Hand the interpreter lock to the pacing thread promptly while the wind
         # producer computes (the default switch interval is 5 ms, longer than a period).
         sys.setswitchinterval(2e-4)
-        config, _, _ = load_model_config(self)
+        config = load_model_config(self)
         exc_cfg = config["excitation"]
         self.rate = declare(self, "rate", float(exc_cfg["rate"]), "sample rate of the stream "
                             "[Hz]", read_only=True, low=1.0, high=5000.0)
@@ -109,9 +110,9 @@ class ExcitationNode(Node):
                          read_only=True, low=0.05, high=60.0)
 
         # The ground filters are always built, so the earthquake can be switched on live.
-        extra = [f"excitation.rate={self.rate}", f"excitation.wind={str(wind_on).lower()}",
-                 "excitation.earthquake=true"]
-        _, _, scenario = load_model_config(self, extra)
+        _, _, scenario = build_model(config, {"excitation.rate": self.rate,
+                                              "excitation.wind": wind_on,
+                                              "excitation.earthquake": True})
         self.replay = None
         if csv_path:
             try:

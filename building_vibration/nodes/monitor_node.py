@@ -55,6 +55,7 @@ from building_vibration.nodes.common import (
     OK,
     WARN,
     NodeStartError,
+    build_model,
     declare,
     diagnostic_array,
     load_model_config,
@@ -85,7 +86,7 @@ class MonitorNode(Node):
 
     def __init__(self) -> None:
         super().__init__("monitor")
-        config, _, _ = load_model_config(self)
+        config = load_model_config(self)
         exc = config["excitation"]
         self.rate = declare(self, "rate", float(exc["rate"]), "sample rate of the state "
                             "stream [Hz]", read_only=True, low=1.0, high=5000.0)
@@ -120,9 +121,9 @@ class MonitorNode(Node):
                                  window=window, averaging=averaging, forgetting=forgetting)
         except ValueError as exc:
             raise NodeStartError(f"monitor parameters: {exc}") from None
-        _, params, scenario = load_model_config(self, [
-            f"excitation.wind={str(wind).lower()}", f"excitation.earthquake={str(quake).lower()}",
-            f"excitation.rate={self.rate}"])
+        _, params, scenario = build_model(config, {"excitation.wind": wind,
+                                                   "excitation.earthquake": quake,
+                                                   "excitation.rate": self.rate})
         self.monitor = ResponseMonitor(assemble(params), scenario, self.rate, welch,
                                        self.peak_count)
         self.recorder = None

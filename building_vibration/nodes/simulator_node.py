@@ -50,6 +50,7 @@ from building_vibration.nodes.common import (
     WARN,
     NodeStartError,
     RateMeter,
+    build_model,
     declare,
     diagnostic_array,
     load_model_config,
@@ -72,7 +73,7 @@ class SimulatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        config, params, _ = load_model_config(self)
+        config, params, _ = build_model(load_model_config(self))
         self.rate = declare(self, "rate", float(config["excitation"]["rate"]), "sample rate "
                             "of the excitation stream [Hz]", read_only=True, low=1.0,
                             high=5000.0)
