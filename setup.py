@@ -45,9 +45,10 @@ setup(
         # ROS 2 Jazzy from PyPI wheels, for machines without a ROS install.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         # rosbags and mcap-ros2-support are independent readers of the logs in the tests;
-        # test_msgs provides the types of rosbag2's own test files.
+        # test_msgs provides the types of rosbag2's own test files; ruff and mypy are the
+        # lint and type checks test_lint.py runs.
         "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10", "ruff>=0.5",
-                 "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
+                 "mypy>=1.8", "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
         "bench": ["openseespy>=3.5"],
     },
     zip_safe=False,

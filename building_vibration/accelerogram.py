@@ -135,7 +135,8 @@ def read_csv_record(path: str | os.PathLike) -> Accelerogram:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RecordFormatError(f"cannot read {path}: {exc.strerror}") from None
-    t, a = [], []
+    t: list[float] = []
+    a: list[float] = []
     for number, row in enumerate(csv.reader(text.splitlines()), start=1):
         if not row or not "".join(row).strip():
             continue
@@ -229,6 +230,14 @@ class RecordedMotion:
         lead = int(round(start * rate))
         self._samples = np.vstack([np.zeros((lead, 3)), motion])
         self._k = 0
+
+    def trigger(self) -> None:
+        """Start the record again from its beginning (after the start delay)."""
+        self._k = 0
+
+    def silence(self, *, at_rest: bool = False) -> None:
+        """Stop at once: zeros from the next sample (``at_rest`` changes nothing here)."""
+        self._k = len(self._samples)
 
     def next_block(self, n: int) -> NDArray[np.float64]:
         """Return the next n samples of [U, U', U''], shape (n, 3)."""

@@ -44,7 +44,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Iterator, NamedTuple
+from typing import IO, Iterator, NamedTuple, Sequence
 
 import yaml
 import zstandard
@@ -237,8 +237,12 @@ class BagWriter:
         self._open_file()
 
     # -- files ------------------------------------------------------------------------------
+    def _write_metadata(self) -> None:
+        if self._writer is not None:
+            self._writer.add_metadata("rosbag2", self._serialized())
+
     def _open_file(self) -> None:
-        info = _FileInfo(self._single_name if self.single else
+        info = _FileInfo(self._single_name if self._single_name is not None else
                          f"{self.stem}_{len(self.files)}.mcap")
         try:
             self._stream = open(self.directory / (self.single or info.path), "xb")
@@ -251,7 +255,7 @@ class BagWriter:
         self._schemas, self._channels = {}, {}
         for topic in self.topics.values():
             self._register(topic)
-        self._guard(lambda: self._writer.add_metadata("rosbag2", self._serialized()))
+        self._guard(self._write_metadata)
         self._guard(self._flush)
 
     def _serialized(self) -> dict[str, str]:
@@ -308,7 +312,7 @@ class BagWriter:
         self._last_flush = self._clock()
 
     # -- public -----------------------------------------------------------------------------
-    def add_topic(self, name: str, type_name: str, qos: list[QosProfile] | str = (),
+    def add_topic(self, name: str, type_name: str, qos: Sequence[QosProfile] | str = (),
                   type_description_hash: str | None = None, schema: str | None = None,
                   serialization_format: str = "cdr") -> None:
         """

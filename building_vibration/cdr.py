@@ -42,7 +42,7 @@ payload that does not fit its type.  No ROS import.
 from __future__ import annotations
 
 import struct
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -90,7 +90,7 @@ class _Writer:
         self.u32(len(data) + 1)
         self.buf += data + b"\x00"
 
-    def doubles(self, values: Sequence[float], *, sequence: bool) -> int:
+    def doubles(self, values: Sequence[float] | NDArray[np.float64], *, sequence: bool) -> int:
         """Write float64 values (a sequence with its length); return their offset."""
         if sequence:
             self.u32(len(values))
@@ -302,7 +302,11 @@ def encode_float64_multi_array(labels: Sequence[tuple[str, int, int]], data: Arr
 
 
 # -- batches of one layout --------------------------------------------------------------------
-def _template(buf: bytes, fields: dict[str, tuple[int, str]]) -> tuple[bytes, np.dtype]:
+#: a field of a payload template: byte offset and numpy dtype description
+_Slot = tuple[int, Any]
+
+
+def _template(buf: bytes, fields: dict[str, _Slot]) -> tuple[bytes, np.dtype]:
     """A structured dtype over one payload: name -> (offset, format)."""
     dtype = np.dtype({"names": list(fields), "formats": [f for _, f in fields.values()],
                       "offsets": [o for o, _ in fields.values()], "itemsize": len(buf)})
@@ -352,7 +356,7 @@ class JointStateBatch:
         w.u32(len(self.names))
         for name in self.names:
             w.string(name)
-        fields: dict[str, tuple[int, str]] = {"sec": (stamp, "<i4"), "nsec": (stamp + 4, "<u4")}
+        fields: dict[str, _Slot] = {"sec": (stamp, "<i4"), "nsec": (stamp + 4, "<u4")}
         for key, width in zip(("position", "velocity", "effort"), widths):
             offset = w.doubles(np.zeros(width), sequence=True)
             if width:

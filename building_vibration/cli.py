@@ -216,8 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--real-time-factor", type=float, default=1.0, metavar="X",
                      help="simulated seconds per wall second (default 1; e.g. 10 runs "
                      "faster than real time with /clock and use_sim_time)")
-    run.add_argument("--rate", type=float, metavar="HZ", help="sample rate [Hz] (default "
-                     "200)")
+    run.add_argument("--rate", type=float, metavar="HZ", help="sample rate [Hz] (default: "
+                     "excitation.rate of the config)")
     run.add_argument("--seed", type=int, default=0, help="random seed")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
@@ -243,19 +243,11 @@ def _model_report(args: argparse.Namespace) -> dict:
     model = assemble(params)
     modal = modal_analysis(model)
     return {
-        "dof": list(DOF_NAMES),
+        **modal.summary(),  # the same keys as the modal topic
         "dof_units": list(DOF_UNITS),
-        "inputs": ["Uz", "dUz", "Uy", "dUy", "W", "Mw"],
+        "inputs": list(INPUT_NAMES),
         "M": model.M.tolist(), "R": model.R.tolist(), "K": model.K.tolist(),
         "B": model.B.tolist(),
-        "frequencies_hz": modal.frequencies_hz.tolist(),
-        "damping_ratios": modal.damping_ratios.tolist(),
-        "mode_shapes": modal.shapes.tolist(),
-        "damping_nonproportionality": modal.nonproportionality,
-        "complex_modes": {
-            "frequencies_hz": modal.complex.frequencies_hz.tolist(),
-            "damping_ratios": modal.complex.damping_ratios.tolist(),
-        },
         "parameters": params.as_dict(),
         "excitation": scenario.as_dict(),
     }
@@ -265,8 +257,8 @@ def _print_model_table(report: dict) -> None:
     print("building_vibration model (SI units)\n")
     print("mode  f [Hz]    damping [-]  f damped-complex [Hz]  damping complex [-]")
     for n, (f, z, fc, zc) in enumerate(zip(report["frequencies_hz"], report["damping_ratios"],
-                                           report["complex_modes"]["frequencies_hz"],
-                                           report["complex_modes"]["damping_ratios"]), 1):
+                                           report["complex_frequencies_hz"],
+                                           report["complex_damping_ratios"]), 1):
         print(f"{n:>4}  {f:8.4f}  {z:11.4f}  {fc:21.4f}  {zc:19.4f}")
     print(f"\ndamping non-proportionality ||offdiag||/||diag|| of chi^T R chi: "
           f"{report['damping_nonproportionality']:.3f}")

@@ -28,13 +28,15 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.accelerogram import RecordedMotion, read_record
-from building_vibration.config import SCHEMA, Config, ConfigError
+from building_vibration.fields import Config, ConfigError, Field, between, flag, optional
 from building_vibration.ground import (
+    GROUND_MOTION_FIELDS,
     KT_HIGHPASS_DAMPING,
     KT_HIGHPASS_RATIO,
     SOIL_PRESETS,
@@ -47,7 +49,16 @@ from building_vibration.ground import (
 from building_vibration.parameters import PhysicalParameters
 from building_vibration.wind import WindLoad, WindParameters, force_spectra
 
-__all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra"]
+__all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra", "EXCITATION_FIELDS",
+           "GroundSource"]
+
+#: the ``excitation`` section of a configuration (the only home of its defaults)
+EXCITATION_FIELDS: dict[str, Field] = {
+    "wind": flag("stream the turbulent wind force W and moment M_W", True),
+    "earthquake": flag("stream the earthquake ground motion Uz, Uy", False),
+    "rate": optional("frequency", "sample rate of the excitation stream",
+                     between(1.0, 5000.0), 200.0),
+}
 
 
 @dataclass(frozen=True)
@@ -150,15 +161,8 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
     exc, w, gm = config["excitation"], config["wind"], config["ground_motion"]
     wind = None
     if exc["wind"]:
-        wind = WindParameters(
-            mean_speed=w["mean_speed"], alpha=w["alpha"], spectrum=w["spectrum"],
-            surface_drag=w["surface_drag"], roughness_length=w["roughness_length"],
-            coherence_decay=w["coherence_decay"], heights=w["heights"],
-            air_density=w["air_density"], pressure_coefficient=w["pressure_coefficient"],
-            width=params.a, height=params.c, include_mean=w["include_mean"],
-            include_quadratic=w["include_quadratic"],
-            spectrum_kernel_duration=w["spectrum_kernel_duration"],
-            coherence_kernel_duration=w["coherence_kernel_duration"])
+        # the wind section's keys are WindParameters' fields (wind.WIND_FIELDS)
+        wind = WindParameters(**w, width=params.a, height=params.c)
         if wind.roughness_length >= wind.height:
             raise ConfigError(f"wind.roughness_length = {wind.roughness_length} m must be "
                               f"below the tower height {wind.height} m")
@@ -169,7 +173,7 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
         raise ConfigError(f"ground_motion.record = {gm['record']} is set but "
                           f"excitation.earthquake is false, so nothing would be streamed: "
                           f"set excitation.earthquake=true (or remove the record)")
-    default_ratio = SCHEMA["ground_motion"]["vertical_ratio"].default
+    default_ratio = GROUND_MOTION_FIELDS["vertical_ratio"].default
     if gm["record"] is not None and gm["vertical_ratio"] != default_ratio:
         raise ConfigError(f"ground_motion.vertical_ratio = {gm['vertical_ratio']} applies to "
                           f"the stochastic motion only; a record drives one component "
@@ -184,6 +188,27 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
     return Scenario(rate=exc["rate"], wind=wind, horizontal=horizontal, vertical=vertical,
                     envelope=envelope, record=record, record_component=gm["record_component"],
                     record_scale=gm["record_scale"], model=gm["model"])
+
+
+class GroundSource(Protocol):
+    """
+    One component of the ground motion, streamed in blocks.
+
+    Implemented by :class:`building_vibration.ground.GroundMotionFilter` (stochastic)
+    and :class:`building_vibration.accelerogram.RecordedMotion` (a record).
+    """
+
+    def next_block(self, n: int) -> NDArray[np.float64]:
+        """The next n samples of [U, U', U''] (n, 3) [m, m/s, m/s^2]."""
+        ...
+
+    def trigger(self) -> None:
+        """Start the shaking now (a record from its beginning)."""
+        ...
+
+    def silence(self, *, at_rest: bool = False) -> None:
+        """Stop feeding the motion (a filter decays by itself, or rests at once)."""
+        ...
 
 
 class Excitation:
@@ -212,11 +237,11 @@ class Excitation:
         wind_rng, h_rng, v_rng, self._spare_rng = rng.spawn(4)
         self.wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
                                                                 wind_rng)
-        self._ground: dict[str, object] = {}
-        self._record = None
+        self._ground: dict[str, GroundSource] = {}
         if scenario.record is not None:
-            self._record = read_record(scenario.record)
-            self._ground[scenario.record_component] = self._recorded()
+            self._ground[scenario.record_component] = RecordedMotion(
+                read_record(scenario.record), self.rate, start=scenario.envelope.start,
+                scale=scenario.record_scale)
         else:
             for name, f, r in (("horizontal", scenario.horizontal, h_rng),
                                ("vertical", scenario.vertical, v_rng)):
@@ -224,15 +249,9 @@ class Excitation:
                     self._ground[name] = GroundMotionFilter(f, scenario.envelope, self.rate, r)
         self._fade: tuple[WindLoad, int, int] | None = None  # (new load, done, total)
         if not earthquake_active:
-            self.set_earthquake(False)
             for source in self._ground.values():
-                if isinstance(source, GroundMotionFilter):
-                    source.silence(at_rest=True)
+                source.silence(at_rest=True)
         self.last_ground_acceleration = np.zeros((0, 2))
-
-    def _recorded(self) -> RecordedMotion:
-        return RecordedMotion(self._record, self.rate, start=self.scenario.envelope.start,
-                              scale=self.scenario.record_scale)
 
     @property
     def has_ground_motion(self) -> bool:
@@ -248,11 +267,11 @@ class Excitation:
         configured start delay).  Off: a stochastic motion stops being fed and decays
         to rest by itself; a record stops at once.
         """
-        for name, source in list(self._ground.items()):
-            if isinstance(source, GroundMotionFilter):
-                source.trigger() if active else source.silence()
+        for source in self._ground.values():
+            if active:
+                source.trigger()
             else:
-                self._ground[name] = self._recorded() if active else None
+                source.silence()
 
     def ground_block(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The next n ground samples: ([Uz, Uz', Uy, Uy'] (n, 4), [Uz'', Uy''] (n, 2))."""

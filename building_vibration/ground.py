@@ -46,9 +46,20 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from building_vibration.fields import (
+    Field,
+    choice,
+    damping_ratio,
+    nonnegative,
+    optional,
+    positive,
+    text,
+)
+
 __all__ = ["FilterParameters", "Envelope", "GroundMotionFilter", "SOIL_PRESETS",
            "ENVELOPES", "MODELS", "state_matrices", "stationary_covariance",
-           "acceleration_psd", "output_psd", "unit_acceleration_variance"]
+           "acceleration_psd", "output_psd", "unit_acceleration_variance",
+           "GROUND_MOTION_FIELDS", "COMPONENTS"]
 
 MODELS = ("clough_penzien", "kanai_tajimi")
 ENVELOPES = ("stationary", "jennings_housner_tsai", "saragoni_hart")
@@ -61,6 +72,51 @@ SOIL_PRESETS = {
 }
 KT_HIGHPASS_RATIO = 0.02
 KT_HIGHPASS_DAMPING = 1.0 / math.sqrt(2.0)
+
+#: the directions a record may drive
+COMPONENTS = ("horizontal", "vertical")
+
+#: the ``ground_motion`` section of a configuration (the only home of its defaults)
+GROUND_MOTION_FIELDS: dict[str, Field] = {
+    "model": choice("ground-motion spectrum: clough_penzien or kanai_tajimi "
+                    "(with a far high-pass so displacement stays finite)",
+                    MODELS, "clough_penzien"),
+    "soil": choice("filter preset: firm (15 rad/s, 0.6), medium (10, 0.4) or soft "
+                   "(5, 0.2)", tuple(SOIL_PRESETS), "medium"),
+    "omega_g": optional("angular_frequency", "ground filter frequency (overrides "
+                        "the preset)"),
+    "zeta_g": optional("dimensionless", "ground filter damping (overrides the "
+                       "preset)", damping_ratio),
+    "omega_f": optional("angular_frequency", "Clough-Penzien high-pass frequency "
+                        "(overrides the preset)"),
+    "zeta_f": optional("dimensionless", "Clough-Penzien high-pass damping "
+                       "(overrides the preset)", damping_ratio),
+    "pga": optional("acceleration", "target peak horizontal ground acceleration "
+                    "= peak_factor x RMS of the stationary acceleration",
+                    default=1.0),
+    "s0": optional("psd_acceleration", "two-sided white-noise intensity S0 of the "
+                   "horizontal motion (instead of pga)"),
+    "peak_factor": optional("dimensionless", "peak / RMS ratio used with pga",
+                            positive, 3.0),
+    "vertical_ratio": optional("dimensionless", "vertical / horizontal amplitude "
+                               "ratio", nonnegative, 2.0 / 3.0),
+    "envelope": choice("modulating function: stationary, jennings_housner_tsai or "
+                       "saragoni_hart", ENVELOPES, "stationary"),
+    "start": optional("time", "onset of the shaking", nonnegative, 0.0),
+    "rise": optional("time", "Jennings-Housner-Tsai rise time t1", default=2.0),
+    "plateau_end": optional("time", "Jennings-Housner-Tsai end of strong motion t2",
+                            default=12.0),
+    "decay": optional("frequency", "Jennings-Housner-Tsai decay rate c [1/s]",
+                      default=0.3),
+    "sh_b": optional("dimensionless", "Saragoni-Hart exponent b", positive, 2.0),
+    "sh_c": optional("frequency", "Saragoni-Hart decay rate c [1/s]", default=0.25),
+    "record": Field("text", "recorded accelerogram (.AT2 in g, or .csv of time [s], "
+                    "acceleration [m/s^2]) used instead of the stochastic model",
+                    text, required=False),
+    "record_component": choice("direction the record drives", COMPONENTS,
+                               "horizontal"),
+    "record_scale": optional("dimensionless", "factor on the record", positive, 1.0),
+}
 
 
 @dataclass(frozen=True)
@@ -103,13 +159,13 @@ class Envelope:
         Saragoni-Hart (1974): a t'^b exp(-c t'), a set so the peak is 1 [-, 1/s].
     """
 
-    kind: str = "stationary"
-    start: float = 0.0
-    rise: float = 2.0
-    plateau_end: float = 12.0
-    decay: float = 0.3
-    sh_b: float = 2.0
-    sh_c: float = 0.25
+    kind: str = GROUND_MOTION_FIELDS["envelope"].default
+    start: float = GROUND_MOTION_FIELDS["start"].default
+    rise: float = GROUND_MOTION_FIELDS["rise"].default
+    plateau_end: float = GROUND_MOTION_FIELDS["plateau_end"].default
+    decay: float = GROUND_MOTION_FIELDS["decay"].default
+    sh_b: float = GROUND_MOTION_FIELDS["sh_b"].default
+    sh_c: float = GROUND_MOTION_FIELDS["sh_c"].default
 
     def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
         """e(t) [-] at times t [s]."""

@@ -110,7 +110,7 @@ class Discretisation:
         weight = np.where(lam[keep].imag > 0, 2.0, 1.0)
         projector = np.linalg.inv(vec)[keep]
         return ModalForm(eigenvalues=lam[keep], projector=projector,
-                         in_gain=projector @ self.b_d,
+                         in_gain=np.asarray(projector @ self.b_d, dtype=np.complex128),
                          out_gain=(self.c_d @ vec[:, keep]) * weight[None, :])
 
     def shifted_state(self, x: NDArray[np.float64], u: NDArray[np.float64]

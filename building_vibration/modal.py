@@ -24,15 +24,16 @@ modes of the full damped system show its effect on frequencies and damping.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
 from numpy.typing import NDArray
 
-from building_vibration.structure import StructuralModel
+from building_vibration.structure import DOF_NAMES, StructuralModel
 
-__all__ = ["ModalAnalysis", "ComplexModes", "modal_analysis", "complex_modes"]
+__all__ = ["ModalAnalysis", "ComplexModes", "ModalSummary", "modal_analysis", "complex_modes"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,24 @@ class ComplexModes:
     frequencies_hz: NDArray[np.float64]
     damping_ratios: NDArray[np.float64]
     shapes: NDArray[np.complex128]
+
+
+class ModalSummary(TypedDict):
+    """
+    A modal analysis as JSON: the ``modal`` topic's text and the CLI's ``model --json``.
+
+    Frequencies [Hz], damping ratios [-], mode shapes (rows: DOFs in ``dof``, columns:
+    modes; mass-normalised), the complex modes' frequencies and damping ratios, and
+    the damping non-proportionality [-].
+    """
+
+    dof: list[str]
+    frequencies_hz: list[float]
+    damping_ratios: list[float]
+    mode_shapes: list[list[float]]
+    complex_frequencies_hz: list[float]
+    complex_damping_ratios: list[float]
+    damping_nonproportionality: float
 
 
 @dataclass(frozen=True)
@@ -100,6 +119,15 @@ class ModalAnalysis:
         c = self.modal_damping
         diag = np.diag(np.diag(c))
         return float(np.linalg.norm(c - diag) / np.linalg.norm(diag))
+
+    def summary(self) -> ModalSummary:
+        """The one serialisation of a modal analysis (see :class:`ModalSummary`)."""
+        return ModalSummary(
+            dof=list(DOF_NAMES), frequencies_hz=self.frequencies_hz.tolist(),
+            damping_ratios=self.damping_ratios.tolist(), mode_shapes=self.shapes.tolist(),
+            complex_frequencies_hz=self.complex.frequencies_hz.tolist(),
+            complex_damping_ratios=self.complex.damping_ratios.tolist(),
+            damping_nonproportionality=self.nonproportionality)
 
 
 def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] | None = None

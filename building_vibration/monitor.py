@@ -34,6 +34,7 @@ from building_vibration.modal import modal_analysis
 from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
+from building_vibration.summaries import ModeCheck, ResponseSummary
 
 __all__ = ["ResponseMonitor", "exact_response_psd", "array_layout"]
 
@@ -177,13 +178,13 @@ class ResponseMonitor:
                   *[f"peak_frequency_{k + 1}_hz" for k in range(self.peak_count)]]
         return labels, table
 
-    def summary(self) -> dict:
+    def summary(self) -> ResponseSummary:
         """The end-of-run summary: counts, RMS against exact, modes against peaks."""
         s = self.statistics()
         f = s["frequency_hz"]
         bin_hz = float(f[1] - f[0])
         identified = sorted({float(x) for p in s["peaks"] for x in p})
-        modes = []
+        modes: list[ModeCheck] = []
         for fn, zn in zip(self.modal.frequencies_hz, self.modal.damping_ratios):
             near = min(identified, key=lambda x: abs(x - fn)) if identified else math.nan
             modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),

@@ -197,7 +197,7 @@ def snapshot(type_names) -> dict[str, dict[str, str]]:
             continue
         text = _installed_text(package, name)
         out[key] = {"msg": text, "hash": _installed_hash(package, name)}
-        todo += [tuple(dep.split("/")) for dep in _dependencies(package, text)]
+        todo += [_split_name(dep) for dep in _dependencies(package, text)]
     return dict(sorted(out.items()))
 
 

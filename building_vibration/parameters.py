@@ -39,16 +39,91 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from building_vibration.config import Config, ConfigError
+from building_vibration.fields import (
+    Config,
+    ConfigError,
+    Field,
+    above_one,
+    choice,
+    damping_ratio,
+    fraction,
+    nonnegative,
+    optional,
+    poisson,
+)
 from building_vibration.soil import SoilImpedance, richart_circular
 from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["PhysicalParameters", "resolve", "LORENZ_SOIL_MASS_COEFFICIENT",
-           "sway_target_connection"]
+           "sway_target_connection", "BUILDING_FIELDS", "FOUNDATION_FIELDS",
+           "SOIL_FIELDS", "CONNECTION_FIELDS"]
 
 #: Lorenz (1955): co-vibrating soil weight W_S = 0.835 A_F^(4/3) tonne-force, A_F in m^2,
 #: i.e. a mass of 835 A_F^(4/3) kg.
 LORENZ_SOIL_MASS_COEFFICIENT = 835.0  # kg / m^(8/3)
+
+SOIL_MODELS = ("richart_circular", "direct")
+CONNECTION_MODELS = ("sway_target", "direct")
+
+#: the ``building`` section of a configuration
+BUILDING_FIELDS: dict[str, Field] = {
+    "a": Field("length", "tower plan width across the wind (out of plane)"),
+    "b": Field("length", "tower plan depth along the wind (in the rocking plane)"),
+    "c": Field("length", "tower height"),
+    "density_ratio": optional("dimensionless", "tower density / foundation density "
+                              "(paper assumption 9: 0.1)", fraction, 0.1),
+}
+
+#: the ``foundation`` section of a configuration
+FOUNDATION_FIELDS: dict[str, Field] = {
+    "a_F": Field("length", "foundation plan width across the wind"),
+    "e": Field("length", "foundation plan length along the wind (y)"),
+    "d": Field("length", "foundation block thickness"),
+    "rho_1": Field("density", "foundation density"),
+}
+
+#: the ``soil`` section of a configuration
+SOIL_FIELDS: dict[str, Field] = {
+    "unit_weight": Field("specific_weight", "soil specific weight gamma_S"),
+    "E_d": Field("stress", "soil dynamic modulus of elasticity"),
+    "v_S": Field("velocity", "soil compression-wave velocity (paper r_b = E_d / v_S)"),
+    "poisson": optional("dimensionless", "soil Poisson ratio (for the half-space "
+                        "impedances)", poisson, 0.35),
+    "model": choice("soil spring/dashpot model: richart_circular (Richart, Hall & "
+                    "Woods 1970, equivalent circular footing) or direct (k_E*, r_E* "
+                    "given)", SOIL_MODELS, "richart_circular"),
+    "k_EV": optional("stiffness", "vertical soil spring (model: direct)"),
+    "k_EH": optional("stiffness", "horizontal soil spring (model: direct)"),
+    "k_EK": optional("rotational_stiffness", "rocking soil spring (model: direct)"),
+    "r_EV": optional("damping", "vertical soil dashpot (model: direct)", nonnegative),
+    "r_EH": optional("damping", "horizontal soil dashpot (model: direct)", nonnegative),
+    "r_EK": optional("rotational_damping", "rocking soil dashpot (model: direct)",
+                     nonnegative),
+}
+
+#: the ``connection`` section of a configuration
+CONNECTION_FIELDS: dict[str, Field] = {
+    "model": choice("building-foundation connection: sway_target (derived from a "
+                    "fixed-base sway frequency and damping ratio) or direct",
+                    CONNECTION_MODELS, "sway_target"),
+    "sway_frequency": optional("frequency", "target fixed-base fundamental sway "
+                               "frequency (model: sway_target)"),
+    "sway_damping_ratio": optional("dimensionless", "target damping ratio of the "
+                                  "fixed-base sway mode (model: sway_target)",
+                                  damping_ratio),
+    "shear_frequency_ratio": optional("dimensionless", "uncoupled base-shear "
+                                      "frequency sqrt(2 k_H / m2) over the sway "
+                                      "frequency (model: sway_target)",
+                                      above_one, 4.0),
+    "k_V": optional("stiffness", "vertical connection spring per point (model: direct)"),
+    "k_H": optional("stiffness", "horizontal connection spring per point "
+                    "(model: direct)"),
+    "r_V": optional("damping", "vertical connection dashpot per point (model: direct)",
+                    nonnegative),
+    "r_H": optional("damping", "horizontal connection dashpot per point "
+                    "(model: direct)", nonnegative),
+}
+
 
 
 @dataclass(frozen=True)

@@ -98,7 +98,7 @@ class RunningWelch:
     @property
     def frequency_hz(self) -> NDArray[np.float64]:
         """Frequency axis of the estimate [Hz]."""
-        return np.fft.rfftfreq(self.segment_length, 1.0 / self.rate)
+        return np.fft.rfftfreq(self.segment_length, 1.0 / self.rate).astype(np.float64)
 
     @property
     def segments(self) -> int:
@@ -164,8 +164,8 @@ class RunningWelch:
         (bins, channels) ndarray
         """
         m = self.segment_length * oversampling
-        fine = np.fft.rfftfreq(m, 1.0 / self.rate)
-        one_sided = np.asarray(exact(fine), float).reshape(len(fine), -1)
+        fine = np.fft.rfftfreq(m, 1.0 / self.rate).astype(np.float64)
+        one_sided = np.asarray(exact(fine), dtype=np.float64).reshape(len(fine), -1)
         two_sided = np.concatenate([one_sided, one_sided[1:m - len(fine) + 1][::-1]]) / 2.0
         kernel = np.abs(np.fft.fft(self._window, m)) ** 2 / (self.rate * np.sum(self._window ** 2))
         d_nu = self.rate / m

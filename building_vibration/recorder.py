@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from building_vibration.bag import COMPRESSION, BagError, BagWriteError, BagWriter
 from building_vibration.msgdefs import QosProfile
@@ -100,7 +101,7 @@ class Recorder:
     """
 
     def __init__(self, settings: RecorderSettings, namespace: str = "/",
-                 qos_lookup=None) -> None:
+                 qos_lookup: Callable[[str], list[QosProfile]] | None = None) -> None:
         settings.check()
         self.settings = settings
         parent = Path(settings.directory)
@@ -112,7 +113,7 @@ class Recorder:
                                 split_size=settings.split_size,
                                 split_duration=settings.split_duration)
         self.namespace = namespace
-        self._qos_lookup = qos_lookup or (lambda topic: [])
+        self._qos_lookup: Callable[[str], list[QosProfile]] = qos_lookup or (lambda topic: [])
         self.error: str | None = None
         self.written = 0
         self.dropped = 0

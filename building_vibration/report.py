@@ -158,13 +158,15 @@ def report_figures(record: RunRecord, summary: dict) -> dict:
 
     arrays = summary["_arrays"]
     figs = {}
-    t = record.state_t
+    t, state = record.state_t, record.state
+    if state is None or t is None:
+        raise ValueError("the log has no state to plot")
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     series = [
-        (axes[0], [(record.state[:, 4], "y2 tower sway at s2 [m]"),
-                   (record.state[:, 1], "y1 foundation sway [m]")], "displacement [m]"),
-        (axes[1], [(record.state[:, 5], "phi2 tower rocking [rad]"),
-                   (record.state[:, 2], "phi1 foundation rocking [rad]")], "rotation [rad]"),
+        (axes[0], [(state[:, 4], "y2 tower sway at s2 [m]"),
+                   (state[:, 1], "y1 foundation sway [m]")], "displacement [m]"),
+        (axes[1], [(state[:, 5], "phi2 tower rocking [rad]"),
+                   (state[:, 2], "phi1 foundation rocking [rad]")], "rotation [rad]"),
         (axes[2], [(1e3 * arrays["roof"] / STANDARD_GRAVITY,
                     "roof acceleration y2'' + c/2 phi2'' [milli-g]")], "acceleration [milli-g]"),
     ]

@@ -69,13 +69,7 @@ def default_run_dir(parent: str | os.PathLike = ".", prefix: str = "building_vib
 
 def modal_json(modal) -> str:
     """The ``modal`` topic's JSON text of a modal analysis (the simulator publishes it)."""
-    return json.dumps({
-        "dof": list(STATE_NAMES), "frequencies_hz": modal.frequencies_hz.tolist(),
-        "damping_ratios": modal.damping_ratios.tolist(),
-        "mode_shapes": modal.shapes.tolist(),
-        "complex_frequencies_hz": modal.complex.frequencies_hz.tolist(),
-        "complex_damping_ratios": modal.complex.damping_ratios.tolist(),
-        "damping_nonproportionality": modal.nonproportionality})
+    return json.dumps(modal.summary())
 
 
 def _add(writer: BagWriter, name: str) -> str:
@@ -137,8 +131,11 @@ def write_run(directory: str | os.PathLike, rate: float, *,
                                     "rate_hz": f"{rate:.17g}", **(custom_data or {})})
     tick = progress or (lambda n: None)
     try:
-        n = len(excitation_payloads if excitation_payloads is not None else
-                (excitation if excitation is not None else response))
+        lengths = [len(x) for x in (excitation_payloads, excitation, response)
+                   if x is not None]
+        if not lengths:
+            raise ValueError("write_run: nothing to write (no excitation and no response)")
+        n = lengths[0]
         stamps = np.round(np.arange(n) * dt_ns).astype(np.int64)
         log_times = (start + stamps).tolist()
         streams: list[tuple[str, list[bytes]]] = []

@@ -34,8 +34,10 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
+from building_vibration.summaries import RunSummaries
 
 __all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary"]
 
@@ -105,7 +107,7 @@ def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> li
     return args
 
 
-def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict, dict]:
+def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None], RunSummaries]:
     """Run the three nodes until the stream ends; return (exit codes, summaries)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -137,15 +139,20 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict, dict]:
         time.sleep(0.5)  # let the last samples reach the simulator and the monitor
     finally:
         codes = _stop(procs, out)
-    result = {}
-    for name, path in summaries.items():
-        try:
-            result[name] = json.loads(path.read_text())
-        except (OSError, ValueError):
-            result[name] = None
+    result: RunSummaries = {"excitation": _read(summaries["excitation"]),
+                            "simulator": _read(summaries["simulator"]),
+                            "monitor": _read(summaries["monitor"])}
     if not opts.log_dir:
         shutil.rmtree(workdir, ignore_errors=True)
     return codes, result
+
+
+def _read(path: Path) -> Any:
+    """A node's summary file as written (None when it wrote none)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def _stop(procs: dict[str, subprocess.Popen], out) -> dict[str, int | None]:
@@ -164,10 +171,11 @@ def _stop(procs: dict[str, subprocess.Popen], out) -> dict[str, int | None]:
     return codes
 
 
-def format_summary(summaries: dict) -> str:
+def format_summary(summaries: RunSummaries) -> str:
     """The demo's closing report."""
     lines = []
-    exc, sim, mon = (summaries.get(n) for n in ("excitation", "simulator", "monitor"))
+    exc, sim, mon = (summaries.get("excitation"), summaries.get("simulator"),
+                     summaries.get("monitor"))
     if exc:
         lines.append(f"samples streamed: {exc['samples_published']} ({exc['simulated_s']:g} s "
                      f"at {exc['rate_hz']:g} Hz, real-time factor {exc['real_time_factor']:g}"

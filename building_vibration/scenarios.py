@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from building_vibration.config import SCHEMA, default_config_path
 from building_vibration.units import UNITS, si_unit
@@ -34,7 +35,7 @@ from building_vibration.units import UNITS, si_unit
 __all__ = ["SCENARIOS", "scenario_text", "write_scenarios"]
 
 #: name -> (title, excitation-section values that differ from the defaults)
-SCENARIOS = {
+SCENARIOS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
     "wind_storm": ("Wind storm: turbulent wind only, a 40 m/s mean speed at the top",
                    {"excitation": {"wind": True, "earthquake": False},
                     "wind": {"mean_speed": 40.0}}),

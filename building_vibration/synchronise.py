@@ -115,7 +115,7 @@ class Synchroniser:
             self._count(exc.kind)
             raise
         out: list[tuple[int, NDArray[np.float64]]] = []
-        if self.last_stamp is not None:
+        if self.last_stamp is not None and self.last_values is not None:
             steps = (stamp_ns - self.last_stamp) / self.dt_ns
             missing = int(math.floor(steps + 0.5)) - 1
             if missing > 0:

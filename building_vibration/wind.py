@@ -54,12 +54,45 @@ import scipy.fft
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from building_vibration.fields import Field, at_least_two, choice, flag, optional, positive
+
 __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coherence",
            "cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
-           "SPECTRA"]
+           "SPECTRA", "WIND_FIELDS"]
 
 SPECTRA = ("davenport", "kaimal")
 _COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero (L = I there)
+
+#: the ``wind`` section of a configuration: the keys of :class:`WindParameters`, with
+#: their defaults (their only home), units and ranges
+WIND_FIELDS: dict[str, Field] = {
+    "mean_speed": optional("velocity", "mean wind speed U(H) at the top, H = c",
+                           default=30.0),
+    "alpha": optional("dimensionless", "power-law profile exponent (0.16 open "
+                      "country, 0.28 suburbs, 0.40 city centre)", positive, 0.16),
+    "spectrum": choice("turbulence spectrum: davenport (height-independent, paper "
+                       "assumption 12) or kaimal", SPECTRA, "davenport"),
+    "surface_drag": optional("dimensionless", "Davenport surface drag coefficient "
+                             "kappa (0.005 open country, 0.015-0.02 suburbs)",
+                             positive, 0.005),
+    "roughness_length": optional("length", "terrain roughness length z0 (Kaimal "
+                                 "friction velocity)", default=0.05),
+    "coherence_decay": optional("dimensionless", "Davenport coherence decay C_z",
+                                positive, 10.0),
+    "heights": Field("integer", "number N of heights (strips) of the wind field",
+                     at_least_two, required=False, default=20),
+    "air_density": optional("density", "air density rho", default=1.25),
+    "pressure_coefficient": optional("dimensionless", "average load factor C_p of "
+                                     "the building (paper assumption 11)",
+                                     positive, 1.3),
+    "include_mean": flag("add the static mean wind load to W and M_W", False),
+    "include_quadratic": flag("add the quadratic turbulence term C_p rho/2 U'^2",
+                              False),
+    "spectrum_kernel_duration": optional("time", "length of the turbulence-spectrum "
+                                         "FIR kernels", default=600.0),
+    "coherence_kernel_duration": optional("time", "length of the coherence FIR "
+                                          "kernels", default=120.0),
+}
 
 
 @dataclass(frozen=True)
@@ -110,10 +143,10 @@ class WindParameters:
     pressure_coefficient: float
     width: float
     height: float
-    include_mean: bool = False
-    include_quadratic: bool = False
-    spectrum_kernel_duration: float = 600.0
-    coherence_kernel_duration: float = 120.0
+    include_mean: bool = WIND_FIELDS["include_mean"].default
+    include_quadratic: bool = WIND_FIELDS["include_quadratic"].default
+    spectrum_kernel_duration: float = WIND_FIELDS["spectrum_kernel_duration"].default
+    coherence_kernel_duration: float = WIND_FIELDS["coherence_kernel_duration"].default
 
     @property
     def z(self) -> NDArray[np.float64]:

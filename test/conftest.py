@@ -14,9 +14,7 @@
 
 """Shared fixtures: the reference building and its model."""
 
-import os
 from importlib.metadata import entry_points
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,21 +23,6 @@ from building_vibration.config import load_config
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
 from building_vibration.structure import assemble
-
-
-def _rosbag2_files() -> Path:
-    """rosbag2's own test files: $BUILDING_VIBRATION_ROSBAG2_FILES, ../shared, /work/shared."""
-    candidates = [os.environ.get("BUILDING_VIBRATION_ROSBAG2_FILES", ""),
-                  Path(__file__).resolve().parents[2] / "shared" / "rosbag2_files",
-                  "/work/shared/rosbag2_files"]
-    for c in candidates:
-        if c and Path(c).is_dir():
-            return Path(c)
-    return Path("/nonexistent/rosbag2_files")
-
-
-#: MCAP files written by rosbag2 itself (tests using them skip when absent)
-ROSBAG2_FILES = _rosbag2_files()
 
 # The package's pytest plugin (its fixtures are used by the integration tests): loaded
 # by its pytest11 entry point once installed, from the source tree otherwise.

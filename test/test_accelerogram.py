@@ -14,7 +14,6 @@
 
 """Recorded accelerograms: reading, integration with baseline correction, streaming."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +27,9 @@ from building_vibration.accelerogram import (
     read_record,
 )
 
-SHIPPED = Path(__file__).resolve().parents[1] / "config" / "records" / "synthetic_pulse.AT2"
+from helpers import SHIPPED_RECORD
+
+SHIPPED = SHIPPED_RECORD
 D, T, F0 = 0.05, 20.0, 1.0  # see test/data/make_synthetic_record.py
 
 

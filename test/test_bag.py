@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import ROSBAG2_FILES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -44,6 +43,8 @@ from building_vibration.msgdefs import (
     type_hash,
 )
 from building_vibration.recorder import Recorder, RecorderSettings
+
+from helpers import ROSBAG2_FILES
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 NAMES = ["z1", "y1", "phi1", "z2", "y2", "phi2"]

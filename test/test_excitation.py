@@ -18,12 +18,13 @@ import json
 
 import numpy as np
 import pytest
-from test_accelerogram import SHIPPED
 
 from building_vibration.cli import main
 from building_vibration.config import load_config
 from building_vibration.excitation import Excitation, build_scenario, input_spectra
 from building_vibration.records import read_input_csv
+
+from helpers import SHIPPED_RECORD as SHIPPED
 
 
 def scenario(params, *overrides):

@@ -14,6 +14,7 @@
 
 """Lint: ruff with the rules of ament_flake8 and ament_pep257 (ruff.toml), and headers."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -61,3 +62,14 @@ def test_every_source_file_carries_the_license_header():
                 missing.append(str(path.relative_to(REPO)))
     assert not missing, f"no Apache-2.0 header: {missing}"
     assert "Apache License" in (REPO / "LICENSE").read_text()[:200]
+
+
+def test_mypy_finds_no_type_error_in_the_package():
+    """The package ships py.typed: its annotations hold (setup.cfg [mypy], default mode)."""
+    mypy = shutil.which("mypy") or str(Path(sys.executable).parent / "mypy")
+    if not Path(mypy).exists():
+        pytest.skip("mypy is not installed (pip install '.[test]')")
+    proc = subprocess.run([mypy, "--config-file", str(REPO / "setup.cfg"), "--cache-dir",
+                           os.devnull], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert "Success: no issues found" in proc.stdout

@@ -27,7 +27,6 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 import pytest
-from conftest import ROSBAG2_FILES
 from rosbags.highlevel import AnyReader
 
 from building_vibration import cdr
@@ -41,6 +40,8 @@ from building_vibration.report import iso6897_limit, report_figures, response_su
 from building_vibration.runlog import read_run
 from building_vibration.sensors import sensor_readings
 from building_vibration.topics import TOPICS
+
+from helpers import ROSBAG2_FILES
 
 
 def run_cli(*args, timeout=300):

@@ -39,7 +39,6 @@ pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skippe
 
 # isort: split
 
-from conftest import ROSBAG2_FILES
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -57,6 +56,8 @@ from building_vibration.runlog import read_run
 from building_vibration.sensors import body_accelerations
 from building_vibration.structure import assemble, reaction_model
 from building_vibration.topics import STATE_NAMES
+
+from helpers import ROSBAG2_FILES
 
 RATE = 200.0
 

@@ -15,14 +15,14 @@
 """The seams between the parts: one error family, one home per default, typed code."""
 
 import importlib
-import os
 import inspect
+import os
 import pkgutil
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import building_vibration
@@ -122,3 +122,95 @@ def test_a_node_reads_its_configuration_once_and_builds_the_clis_model(tmp_path,
     assert node["params"]["c"] == 150.0
     if module != "simulator_node":  # the simulator takes the rate, not the scenario
         assert node["rate"] == 100.0
+
+
+MIRRORS = [("building_vibration/wind.py", "WindParameters", "wind", {}),
+           ("building_vibration/ground.py", "Envelope", "ground_motion", {"kind": "envelope"})]
+
+
+@pytest.mark.parametrize("path, cls, section, renamed", MIRRORS,
+                         ids=[m[1] for m in MIRRORS])
+def test_the_dataclasses_defaults_are_the_schemas_and_written_once(path, cls, section,
+                                                                   renamed):
+    import ast
+    import dataclasses
+
+    from building_vibration.config import SCHEMA
+    module = importlib.import_module(path[:-3].replace("/", "."))
+    klass = getattr(module, cls)
+    with_default = [f for f in dataclasses.fields(klass)
+                    if f.default is not dataclasses.MISSING]
+    assert with_default, cls
+    for f in with_default:
+        key = renamed.get(f.name, f.name)
+        assert key in SCHEMA[section], f"{cls}.{f.name} mirrors no {section} key"
+        assert f.default == SCHEMA[section][key].default, f"{cls}.{f.name}"
+    # ... and no default is a literal in the class body: the schema is its only home
+    tree = ast.parse((REPO / path).read_text())
+    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls).body
+    literals = [n.target.id for n in body if isinstance(n, ast.AnnAssign)
+                and isinstance(n.value, ast.Constant)]
+    assert literals == []
+
+
+def test_every_schema_default_passes_its_own_check():
+    from building_vibration.config import SCHEMA
+    from building_vibration.fields import validate_value
+    for section, fields in SCHEMA.items():
+        for key, field in fields.items():
+            if field.default is not None:
+                assert validate_value(section, key, field, field.default) == field.default
+
+
+def test_the_modal_topic_and_model_json_are_one_serialisation(modal):
+    import json
+
+    from building_vibration.cli import main
+    from building_vibration.runlog import modal_json
+    topic = json.loads(modal_json(modal))
+    assert set(topic) == set(modal.summary()) and topic["dof"][4] == "y2"
+    assert topic["frequencies_hz"] == pytest.approx(modal.frequencies_hz.tolist())
+    assert topic["complex_damping_ratios"] == pytest.approx(
+        modal.complex.damping_ratios.tolist())
+    import contextlib
+    import io
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["model", "--json"]) == 0
+    report = json.loads(out.getvalue())
+    for key, value in topic.items():
+        if key == "dof":
+            assert report[key] == value
+        else:
+            np.testing.assert_allclose(report[key], value, rtol=1e-12, atol=1e-30,
+                                       err_msg=key)
+
+
+def test_the_runner_reads_the_summaries_the_nodes_write_by_the_shared_keys():
+    import typing
+
+    from building_vibration import runner, summaries
+    source = inspect.getsource(runner.format_summary)
+    keys = {k for cls in (summaries.ExcitationSummary, summaries.SimulatorSummary,
+                          summaries.MonitorSummary, summaries.ModeCheck)
+            for k in typing.get_type_hints(cls)}
+    import re
+    read = set(re.findall(r"\[['\"]([a-z_0-9]+)['\"]\]", source))
+    assert read and read <= keys, sorted(read - keys)
+
+
+def test_the_numerical_core_never_imports_rclpy():
+    import ast
+    core = [p for p in (REPO / "building_vibration").glob("*.py")]
+    assert len(core) > 20
+    offenders = []
+    for path in core:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if any(n.split(".")[0] in {"rclpy", "rosidl_runtime_py"} or
+                   n.startswith("building_vibration.nodes") for n in names):
+                offenders.append(path.name)
+    # the CLI's replay and run commands start ROS only through the node modules, in
+    # the functions that need them (checked in test_plain_python.py)
+    assert sorted(set(offenders)) == ["cli.py"]

@@ -40,7 +40,7 @@ import signal
 import threading
 import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -269,7 +269,7 @@ def stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def write_summary(path: str, summary: dict) -> None:
+def write_summary(path: str, summary: Mapping[str, Any]) -> None:
     """Write a node's end-of-run summary as JSON (for the runner); '' writes nothing."""
     if path:
         summary = {**summary, "take_failures": TolerantExecutor.take_failures}
@@ -335,7 +335,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     Run a node: initialise rclpy, build it, spin, stop and shut down.
 
     Spins until SIGINT/SIGTERM (or ``until(node)``), then stops the node's threads
-    (``node.close()``) while the context is still valid, destroys the node and shuts down.
+    (the node's ``destroy_node``) while the context is still valid, and shuts down.
 
     rclpy's own signal handlers are not installed: they would invalidate the context
     (and every publisher a worker thread is still using) before the node could stop its
@@ -343,7 +343,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=None if args is None else list(args),
+               signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -361,10 +362,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         pass
     finally:
         if node is not None:
-            closer = getattr(node, "close", None)
-            if closer is not None:
-                closer()
-            node.destroy_node()
+            node.destroy_node()  # each node stops its threads there first
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)

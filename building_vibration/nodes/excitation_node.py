@@ -63,6 +63,7 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.records import RecordError, read_input_csv
+from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS, OUTPUT, WIND_LOAD_FRAME
 
 CHANNELS = list(EXCITATION_CHANNELS)  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
@@ -75,9 +76,6 @@ class ExcitationNode(Node):
 
     def __init__(self) -> None:
         super().__init__("excitation")
-        # Hand the interpreter lock to the pacing thread promptly while the wind
-        # producer computes (the default switch interval is 5 ms, longer than a period).
-        sys.setswitchinterval(2e-4)
         config = load_model_config(self)
         exc_cfg = config["excitation"]
         self.rate = declare(self, "rate", float(exc_cfg["rate"]), "sample rate of the stream "
@@ -132,7 +130,8 @@ class ExcitationNode(Node):
             if quake_on and not self.excitation.has_ground_motion:
                 raise NodeStartError("earthquake = true but the configuration has no ground "
                                      "motion")
-        mean_speed = scenario.wind.mean_speed if scenario.wind is not None else 30.0
+        mean_speed = (scenario.wind.mean_speed if scenario.wind is not None
+                      else config["wind"]["mean_speed"])
         declare(self, "mean_wind_speed", float(mean_speed), "mean wind speed U(H) at the top "
                 "[m/s] (live: cross-faded in after the prefetch horizon)", low=0.1, high=100.0)
         self.scenario = scenario
@@ -315,7 +314,7 @@ class ExcitationNode(Node):
                 k += 1
 
     # -- reporting ------------------------------------------------------------------------
-    def summary(self) -> dict:
+    def summary(self) -> ExcitationSummary:
         return {"node": "excitation", "samples_published": self.published,
                 "simulated_s": self.published / self.rate, "rate_hz": self.rate,
                 "real_time_factor": self.rtf, "overruns": self.overruns,
@@ -331,17 +330,22 @@ class ExcitationNode(Node):
         self.diag_pub.publish(diagnostic_array(self, level, "streaming" if not self.finished
                                                else "finished", values))
 
-    def close(self) -> None:
-        """Stop the threads (called before the node is destroyed)."""
+    def destroy_node(self) -> None:
+        """Stop the threads and write the summary, then destroy the node."""
         self._stop.set()
         for th in self._threads:
             th.join(timeout=2.0)
         if not self.finished:
             write_summary(self.summary_file, self.summary())
+        super().destroy_node()
 
 
 def main(args=None) -> None:
     """Entry point of ``ros2 run building_vibration excitation``."""
+    # Hand the interpreter lock to the pacing thread promptly while the wind producer
+    # computes (the default switch interval is 5 ms, longer than a period): a setting of
+    # this process, so it is made here and not in the node.
+    sys.setswitchinterval(2e-4)
     raise SystemExit(run_node(ExcitationNode, args))
 
 

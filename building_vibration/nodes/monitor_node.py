@@ -68,6 +68,7 @@ from building_vibration.nodes.common import (
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.structure import DOF_NAMES, assemble
+from building_vibration.summaries import MonitorSummary
 from building_vibration.topics import TOPICS, absolute
 
 
@@ -139,13 +140,14 @@ class MonitorNode(Node):
                 self.get_logger().error(self._record_error)
             except (BagError, ValueError) as exc:
                 raise NodeStartError(f"recording: {exc}") from None
-        self._subscribe(settings.topics if self.recorder is not None else ())
+        self._subscribe(settings.topics if settings is not None and self.recorder is not None
+                        else ())
         self.psd_pub = self.create_publisher(Float64MultiArray, "psd", 10)
         self.exact_pub = self.create_publisher(Float64MultiArray, "psd_exact", 10)
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(period, self._publish)
-        if self.recorder is not None:
+        if self.recorder is not None and settings is not None:
             # Wall (steady) time: under use_sim_time a stopped clock must not stop flushing.
             self.create_timer(settings.flush_interval, self.recorder.tick,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -244,7 +246,7 @@ class MonitorNode(Node):
         recorder = self.recorder
 
         def on_message(data: bytes, info: dict) -> None:
-            if record:
+            if record and recorder is not None:
                 recorder.write(topic, type_name, data, info["received_timestamp"],
                                info["source_timestamp"])
             if handler is not None:
@@ -292,8 +294,8 @@ class MonitorNode(Node):
                     self._reported_error = True
         self.diag_pub.publish(diagnostic_array(self, level, message, values))
 
-    def summary(self) -> dict:
-        out = {"node": "monitor", **self.monitor.summary(),
+    def summary(self) -> MonitorSummary:
+        out: MonitorSummary = {"node": "monitor", **self.monitor.summary(),
                "messages_undecodable": self.undecodable}
         if self._record_error is not None:
             out["recording"] = {"path": None, "error": self._record_error, "messages": 0,
@@ -305,8 +307,8 @@ class MonitorNode(Node):
                                 "topics": self.recorder.counts()}
         return out
 
-    def close(self) -> None:
-        """Finish the recording, then write the summary."""
+    def destroy_node(self) -> None:
+        """Finish the recording and write the summary, then destroy the node."""
         if self.recorder is not None:
             self.recorder.close()
             if self.recorder.error:
@@ -315,6 +317,7 @@ class MonitorNode(Node):
                 self.get_logger().info(f"recorded {self.recorder.written} messages to "
                                        f"{self.recorder.path}")
         write_summary(self.summary_file, self.summary())
+        super().destroy_node()
 
 
 def main(args=None) -> None:

@@ -117,7 +117,8 @@ class ReplayNode(Node):
                 delay = due.due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-                if clock_period is not None and due.due >= next_clock:
+                if self.clock_pub is not None and clock_period is not None and \
+                        due.due >= next_clock:
                     clock_msg.clock = to_time(due.log_time)
                     self.clock_pub.publish(clock_msg)
                     next_clock = due.due + clock_period
@@ -139,19 +140,21 @@ class ReplayNode(Node):
                 "problems": self.playback.contents.problems,
                 "finished": self.done.is_set() and not self._stop.is_set()}
 
-    def close(self) -> None:
-        """Stop playing and write the summary."""
+    def destroy_node(self) -> None:
+        """Stop playing and write the summary, then destroy the node."""
         finished = self.done.is_set()
         self._stop.set()
         self._thread.join(timeout=2.0)
         summary = self.summary()
         summary["finished"] = finished
         write_summary(self.summary_file, summary)
+        super().destroy_node()
 
 
 def main(args=None, exit: bool = True) -> int:
     """Entry point of ``ros2 run building_vibration replay``."""
-    code = run_node(ReplayNode, args, until=lambda node: node.done.is_set())
+    code = run_node(ReplayNode, args,
+                    until=lambda node: isinstance(node, ReplayNode) and node.done.is_set())
     if exit:
         raise SystemExit(code)
     return code

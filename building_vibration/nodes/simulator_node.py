@@ -63,6 +63,7 @@ from building_vibration.nodes.common import (
 from building_vibration.runlog import modal_json
 from building_vibration.sensors import BODIES, sensor_readings
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble, reaction_model
+from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected, Synchroniser
 from building_vibration.topics import ACCEL_FRAMES, OUTPUT
 from building_vibration.topics import IMU_FRAMES as FRAMES
@@ -125,8 +126,8 @@ class SimulatorNode(Node):
 
         self.steps = 0
         self.meter = RateMeter()
-        self.latency = []  # wall seconds from message receipt to the last publish
-        self.stream_latency = []  # s from a sample's stamp to its state's publication
+        self.latency: list[float] = []  # wall s from message receipt to the last publish
+        self.stream_latency: list[float] = []  # s from a sample's stamp to its state's publication
         self._wall_stamps = not self.get_parameter("use_sim_time").value
         self.max_latency = 0.0
         self._lock = threading.Lock()
@@ -231,7 +232,7 @@ class SimulatorNode(Node):
         return response
 
     # -- reporting ------------------------------------------------------------------------
-    def summary(self) -> dict:
+    def summary(self) -> SimulatorSummary:
         lat = np.array(self.latency) if self.latency else np.zeros(1)
         stream = np.array(self.stream_latency) if self.stream_latency else np.full(1, np.nan)
         return {"node": "simulator",
@@ -260,12 +261,13 @@ class SimulatorNode(Node):
                   "overruns": int(np.count_nonzero(lat > 1.0 / self.rate))}
         self.diag_pub.publish(diagnostic_array(self, level, "simulating", values))
 
-    def close(self) -> None:
-        """Stop the free-vibration thread and write the summary."""
+    def destroy_node(self) -> None:
+        """Stop the free-vibration thread and write the summary, then destroy the node."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         write_summary(self.summary_file, self.summary())
+        super().destroy_node()
 
 
 def main(args=None) -> None:

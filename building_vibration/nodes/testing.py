@@ -45,7 +45,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 import pytest
 
@@ -282,12 +282,15 @@ def _probe(pipeline: Pipeline) -> None:
     probe = Probe("building_pipeline_test", pipeline.domain_id)
     pipeline.probe = probe
     pipeline.states = probe.collect(JointState, pipeline.topics["state"])
-    probe.node.create_subscription(DiagnosticArray, "/diagnostics",
-                                   lambda m: pipeline.diagnostics_log.extend(m.status), 50)
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        pipeline.diagnostics_log.extend(msg.status)
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
 
 
 @pytest.fixture
-def ros_probe():
+def ros_probe() -> Iterator[Probe]:
     """A :class:`Probe` on the session's private domain, closed after the test."""
     pytest.importorskip("rclpy", reason="rclpy is not importable: the probe needs ROS 2")
     probe = Probe()
@@ -296,7 +299,7 @@ def ros_probe():
 
 
 @pytest.fixture
-def ros_node(tmp_path):
+def ros_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """
     Start single node processes: ``ros_node(name, params, **kwargs)`` -> :class:`NodeProcess`.
 
@@ -321,7 +324,7 @@ def ros_node(tmp_path):
 
 
 @pytest.fixture
-def building_pipeline():
+def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
     """
     Start a pipeline: a factory fixture, removed after the test.
 

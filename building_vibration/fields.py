@@ -1,0 +1,176 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Configuration fields: what one key of a configuration holds, and its check.
+
+A :class:`Field` declares a key's dimension (a unit dimension of
+:mod:`building_vibration.units`, or choice, integer, boolean, text), its description,
+its allowed values and its default.  Each module that owns a section of the
+configuration declares its fields here-style (``wind.WIND_FIELDS``,
+``ground.GROUND_MOTION_FIELDS``, ...) and :mod:`building_vibration.config` composes
+them into the schema: a default lives in exactly one place, beside its meaning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
+
+from building_vibration.errors import BuildingVibrationError
+from building_vibration.units import UNITS, UnitError, si_unit, to_si
+
+__all__ = ["Config", "ConfigError", "Check", "Field", "between", "optional", "choice",
+           "flag", "positive", "nonnegative", "poisson", "damping_ratio", "above_one",
+           "fraction", "at_least_two", "text", "validate_value"]
+
+
+#: a validated configuration: section -> key -> value (SI)
+Config = dict[str, dict[str, Any]]
+
+
+class ConfigError(BuildingVibrationError, ValueError):
+    """A configuration that cannot be used; the message says which key and why."""
+
+
+@dataclass(frozen=True)
+class Check:
+    """
+    An allowed range: ``check(x)`` is None for an allowed SI value, else why not.
+
+    ``allowed`` is the range as users read it ("> 0", "in [1, 5000]").
+    """
+
+    allowed: str
+    ok: Callable[[Any], bool]
+
+    def __call__(self, x: Any) -> str | None:
+        try:
+            return None if self.ok(x) else f"must be {self.allowed}"
+        except TypeError:
+            return f"must be {self.allowed}"
+
+
+def between(low: float, high: float) -> Check:
+    """Allowed: ``low <= x <= high`` (a physically sensible range)."""
+    return Check(f"in [{low:g}, {high:g}]", lambda x: low <= x <= high)
+
+
+positive = Check("> 0", lambda x: x > 0)
+nonnegative = Check(">= 0", lambda x: x >= 0)
+poisson = Check("in [0, 0.5)", lambda x: 0 <= x < 0.5)
+damping_ratio = Check("in [0, 1)", lambda x: 0 <= x < 1)
+above_one = Check("> 1", lambda x: x > 1)
+fraction = Check("in (0, 1]", lambda x: 0 < x <= 1)
+at_least_two = Check(">= 2", lambda x: x >= 2)
+text = Check("a non-empty text", lambda x: isinstance(x, str) and bool(x.strip()))
+
+
+@dataclass(frozen=True)
+class Field:
+    """
+    One configuration key.
+
+    Attributes
+    ----------
+    dimension : str
+        A dimension of :data:`building_vibration.units.UNITS`, or ``"choice"``,
+        ``"integer"`` or ``"boolean"``.
+    description : str
+        What the value means (units are added from ``dimension``).
+    check : Check
+        Returns an error text for a disallowed SI value, or None.
+    choices : tuple of str
+        The allowed names when ``dimension == "choice"``.
+    required : bool
+        Whether the key must be present.
+    default : object
+        The value used when an optional key is absent (None: not given).
+    """
+
+    dimension: str
+    description: str
+    check: Check = positive
+    choices: tuple[str, ...] = ()
+    required: bool = True
+    default: Any = None
+
+    def describe_allowed(self) -> str:
+        """Return a short text of what values the field accepts."""
+        if self.dimension == "choice":
+            return "one of " + ", ".join(self.choices)
+        if self.dimension == "boolean":
+            return "true or false"
+        if self.dimension == "text":
+            return "a text (file path)"
+        probe = self.check.allowed
+        unit = si_unit(self.dimension) if self.dimension in UNITS else ""
+        return f"{probe}{' ' + unit if unit else ''}"
+
+
+def optional(dimension: str, description: str, check: Check = positive,
+             default: Any = None) -> Field:
+    """An optional key (``default`` when absent; None: not given)."""
+    return Field(dimension, description, check, required=False, default=default)
+
+
+def choice(description: str, choices: Iterable[str], default: str) -> Field:
+    """A key naming one of ``choices``."""
+    return Field("choice", description, choices=tuple(choices), required=False,
+                 default=default)
+
+
+def flag(description: str, default: bool) -> Field:
+    """A true/false key."""
+    return Field("boolean", description, required=False, default=default)
+
+
+def validate_value(section: str, key: str, field: Field, value: Any) -> Any:
+    """
+    Check one value of ``section.key`` and return it in SI.
+
+    Raises :class:`ConfigError` naming the key, the value and what is allowed.
+    """
+    where = f"{section}.{key}"
+    if field.dimension == "choice":
+        if not isinstance(value, str) or value not in field.choices:
+            raise ConfigError(f"{where} = {value!r}: {field.describe_allowed()}")
+        return value
+    if field.dimension == "boolean":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: must be true or false")
+        return value
+    if field.dimension == "text":
+        problem = field.check(value)
+        if problem:
+            raise ConfigError(f"{where} = {value!r}: {problem}")
+        return value
+    if field.dimension == "integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} = {value!r}: must be an integer "
+                              f"({field.describe_allowed()})")
+        problem = field.check(value)
+        if problem:
+            raise ConfigError(f"{where} = {value!r}: {problem}")
+        return value
+    try:
+        si = to_si(value, field.dimension)
+    except UnitError as exc:
+        raise ConfigError(f"{where} = {value!r}: {exc}") from None
+    problem = field.check(si)
+    if problem:
+        unit = si_unit(field.dimension)
+        raise ConfigError(f"{where} = {value!r}: {problem}{' ' + unit if unit else ''}"
+                          f" ({field.description})")
+    return si

@@ -1,0 +1,40 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Shared test helpers: paths the tests read (statistics helpers are in statchecks)."""
+
+import os
+from pathlib import Path
+
+__all__ = ["REPO", "SHIPPED_RECORD", "ROSBAG2_FILES"]
+
+#: the repository (the source tree under test)
+REPO = Path(__file__).resolve().parents[1]
+#: the accelerogram shipped in config/records
+SHIPPED_RECORD = REPO / "config" / "records" / "synthetic_pulse.AT2"
+
+
+def _rosbag2_files() -> Path:
+    """rosbag2's own test files: $BUILDING_VIBRATION_ROSBAG2_FILES, ../shared, /work/shared."""
+    candidates = [os.environ.get("BUILDING_VIBRATION_ROSBAG2_FILES", ""),
+                  Path(__file__).resolve().parents[2] / "shared" / "rosbag2_files",
+                  "/work/shared/rosbag2_files"]
+    for c in candidates:
+        if c and Path(c).is_dir():
+            return Path(c)
+    return Path("/nonexistent/rosbag2_files")
+
+
+#: MCAP files written by rosbag2 itself (tests using them skip when absent)
+ROSBAG2_FILES = _rosbag2_files()
