@@ -36,15 +36,15 @@ import numpy as np
 import scipy.integrate
 from numpy.typing import NDArray
 
-from building_vibration.errors import BuildingVibrationError
+from building_vibration.records import RecordError, read_text, uniform_step
 from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["RecordFormatError", "Accelerogram", "read_at2", "read_csv_record", "read_record",
            "integrate_record", "RecordedMotion"]
 
 
-class RecordFormatError(BuildingVibrationError, ValueError):
-    """A record file that cannot be read; the message names the line."""
+class RecordFormatError(RecordError):
+    """An accelerogram file that cannot be read; the message names the line."""
 
 
 @dataclass(frozen=True)
@@ -131,12 +131,10 @@ def read_csv_record(path: str | os.PathLike) -> Accelerogram:
         increase uniformly.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RecordFormatError(f"cannot read {path}: {exc.strerror}") from None
+    text = read_text(path, RecordFormatError)
     t: list[float] = []
     a: list[float] = []
+    rows: list[int] = []
     for number, row in enumerate(csv.reader(text.splitlines()), start=1):
         if not row or not "".join(row).strip():
             continue
@@ -152,18 +150,12 @@ def read_csv_record(path: str | os.PathLike) -> Accelerogram:
                                     f"numbers") from None
         if not (math.isfinite(tv) and math.isfinite(av)):
             raise RecordFormatError(f"{path}:{number}: values must be finite")
-        if t and tv <= t[-1]:
-            raise RecordFormatError(f"{path}:{number}: time {tv:g} s does not increase")
         t.append(tv)
         a.append(av)
+        rows.append(number)
     if len(t) < 2:
         raise RecordFormatError(f"{path}: needs at least 2 samples, found {len(t)}")
-    steps = np.diff(t)
-    dt = float(steps[0])
-    bad = np.nonzero(np.abs(steps - dt) > 1e-6 * dt)[0]
-    if bad.size:
-        raise RecordFormatError(f"{path}: time step {steps[bad[0]]:.9g} s at sample "
-                                f"{bad[0] + 2} differs from {dt:.9g} s; must be uniform")
+    dt = uniform_step(path, np.asarray(t), rows, RecordFormatError)
     return Accelerogram(dt, np.asarray(a), str(path))
 
 

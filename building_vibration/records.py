@@ -28,6 +28,7 @@ import io
 import math
 import os
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,8 +36,8 @@ from numpy.typing import NDArray
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.structure import INPUT_NAMES
 
-__all__ = ["RecordError", "read_input_csv", "write_csv", "INPUT_COLUMNS",
-           "ACCELERATION_COLUMNS"]
+__all__ = ["RecordError", "read_input_csv", "write_csv", "read_text", "uniform_step",
+           "INPUT_COLUMNS", "ACCELERATION_COLUMNS"]
 
 INPUT_COLUMNS = ("t",) + INPUT_NAMES
 #: columns ``excite`` also writes: the ground accelerations [m/s^2] (read and ignored)
@@ -46,6 +47,39 @@ _UNIFORM_TOLERANCE = 1e-6  # relative deviation of a time step from the mean ste
 
 class RecordError(BuildingVibrationError, ValueError):
     """A record file that cannot be used; the message names the line."""
+
+
+def read_text(path: str | os.PathLike, error: type[RecordError] = RecordError) -> str:
+    """The text of a record file; ``error`` (a RecordError) for a missing or binary file."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise error(f"cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text file (a UTF-8 CSV is expected)") from None
+
+
+def uniform_step(path: str | os.PathLike, t: NDArray[np.float64], lines: Sequence[int],
+                 error: type[RecordError] = RecordError) -> float:
+    """
+    The time step of sample times ``t`` that must increase uniformly [s].
+
+    ``lines[k]`` is the file line of sample k (for the message).  Raises ``error`` at
+    the first time that does not increase or whose step differs from the first step by
+    more than 1e-6 of it.
+    """
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        k = int(np.argmax(steps <= 0))
+        raise error(f"{path}:{lines[k + 1]}: time {float(t[k + 1]):g} s does not increase "
+                    f"(previous {float(t[k]):g} s)")
+    dt = float(steps[0])
+    off = np.abs(steps - dt) > _UNIFORM_TOLERANCE * dt
+    if off.any():
+        k = int(np.argmax(off))
+        raise error(f"{path}:{lines[k + 1]}: time step {float(steps[k]):.9g} s differs from "
+                    f"the first step {dt:.9g} s; the time step must be uniform")
+    return dt
 
 
 def _bad_line(path: Path, lines: list[str], n_columns: int) -> str:
@@ -89,10 +123,7 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
         line).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RecordError(f"cannot read {path}: {exc.strerror}") from None
+    text = read_text(path)
     lines = text.splitlines()
     if not lines:
         raise RecordError(f"{path}: empty file; expected a header line "
@@ -120,17 +151,7 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
     if len(data) < 2:
         raise RecordError(f"{path}: needs at least 2 rows of samples, found {len(data)}")
     t = data[:, header.index("t")]
-    steps = np.diff(t)
-    if (steps <= 0).any():
-        k = int(np.argmax(steps <= 0))
-        raise RecordError(f"{path}:{k + 3}: time {float(t[k + 1]):g} s does not increase "
-                          f"(previous {float(t[k]):g} s)")
-    dt = float(steps[0])
-    off = np.abs(steps - dt) > _UNIFORM_TOLERANCE * dt
-    if off.any():
-        k = int(np.argmax(off))
-        raise RecordError(f"{path}:{k + 3}: time step {float(steps[k]):.9g} s differs from "
-                          f"the first step {dt:.9g} s; the time step must be uniform")
+    uniform_step(path, t, range(2, len(t) + 2))
     u = np.zeros((len(t), 6))
     for j, name in enumerate(INPUT_NAMES):
         if name in header:
@@ -153,6 +174,13 @@ def write_csv(path: str | os.PathLike, columns: list[str] | tuple[str, ...],
     data = np.asarray(data, dtype=float)
     if data.ndim != 2 or data.shape[1] != len(columns):
         raise ValueError(f"data shape {data.shape} does not match {len(columns)} columns")
-    with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(columns) + "\n")
-        np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+    # Written beside the target and moved into place: never a half-written file.
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(",".join(columns) + "\n")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)

@@ -214,3 +214,32 @@ def test_the_numerical_core_never_imports_rclpy():
     # the CLI's replay and run commands start ROS only through the node modules, in
     # the functions that need them (checked in test_plain_python.py)
     assert sorted(set(offenders)) == ["cli.py"]
+
+
+def test_one_record_layer_checks_the_time_step_of_both_csv_readers(tmp_path):
+    from building_vibration.accelerogram import RecordFormatError, read_record
+    from building_vibration.records import RecordError, read_input_csv, write_csv
+    inputs = tmp_path / "in.csv"
+    inputs.write_text("t,W\n0,1\n0.01,2\n0.03,3\n")
+    record = tmp_path / "rec.csv"
+    record.write_text("t,a\n0,1\n0.01,2\n0.03,3\n")
+    messages = []
+    for read, path in ((read_input_csv, inputs), (read_record, record)):
+        with pytest.raises(RecordError) as info:
+            read(path)
+        messages.append(str(info.value).replace(str(path), "F"))
+    assert messages[0] == messages[1] == ("F:4: time step 0.02 s differs from the first "
+                                          "step 0.01 s; the time step must be uniform")
+    assert issubclass(RecordFormatError, RecordError)
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    for read in (read_input_csv, read_record):
+        with pytest.raises(RecordError, match="not a text file"):
+            read(binary)
+    # writes are atomic: an existing file is replaced whole, nothing is left beside it
+    out = tmp_path / "out.csv"
+    out.write_text("old")
+    write_csv(out, ["t", "x"], np.array([[0.0, 1.0], [0.5, 2.0]]))
+    assert out.read_text().splitlines() == ["t,x", "0,1", "0.5,2"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bin.csv", "in.csv", "out.csv",
+                                                          "rec.csv"]
