@@ -34,7 +34,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from building_vibration.bag import BagError
-from building_vibration.config import config_yaml, load_config, with_values
+from building_vibration.config import ConfigError, config_yaml, load_config, with_values
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
@@ -496,14 +496,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     if not (np.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
         raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
-    if args.rate is not None and not (np.isfinite(args.rate) and 1 <= args.rate <= 5000):
-        raise CliError(f"--rate {args.rate}: allowed 1 to 5000 Hz")
     # The configuration is loaded once, here, and handed to every node as one resolved
     # file: a bad one is refused before any process starts.
     config = load_config(args.config, [*args.overrides, *(
         ["excitation.earthquake=true"] if args.earthquake else [])])
     if args.rate is not None:
-        config = with_values(config, {"excitation.rate": args.rate})
+        try:
+            config = with_values(config, {"excitation.rate": args.rate})
+        except ConfigError as exc:  # checked by the schema; named as the user gave it
+            raise CliError(f"--rate {args.rate:g}: {str(exc).split(': ', 1)[1]}") from None
     build_scenario(config, resolve(config))
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor

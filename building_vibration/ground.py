@@ -270,8 +270,7 @@ class GroundMotionFilter:
 
     def __init__(self, params: FilterParameters, envelope: Envelope, rate: float,
                  rng: np.random.Generator) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"sample rate must be a positive number of Hz, got {rate}")
+        # the rate is checked where it enters (configuration, CLI, node, Excitation)
         self.params, self.envelope, self.rate, self._rng = params, envelope, float(rate), rng
         dt = 1.0 / self.rate
         a, g, self._c = state_matrices(params)

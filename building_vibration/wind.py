@@ -317,8 +317,7 @@ class WindField:
     """
 
     def __init__(self, params: WindParameters, rate: float, rng: np.random.Generator) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"sample rate must be a positive number of Hz, got {rate}")
+        # the rate is checked where it enters (configuration, CLI, node, Excitation)
         self.params, self.rate, self._rng = params, float(rate), rng
         n_h = params.heights
         self._k1 = _kernel_length(params.coherence_kernel_duration, rate)

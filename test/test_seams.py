@@ -243,3 +243,12 @@ def test_one_record_layer_checks_the_time_step_of_both_csv_readers(tmp_path):
     assert out.read_text().splitlines() == ["t,x", "0,1", "0.5,2"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bin.csv", "in.csv", "out.csv",
                                                           "rec.csv"]
+
+
+@pytest.mark.parametrize("rate", ["0.5", "1e308", "5001"])
+def test_the_runs_rate_is_checked_once_by_the_schema_and_named_as_given(rate, capsys):
+    from building_vibration.cli import main
+    assert main(["run", "--rate", rate, "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"building-vibration: error: --rate {float(rate):g}: must be in [1, 5000] "
+                   "Hz (sample rate of the excitation stream)"]

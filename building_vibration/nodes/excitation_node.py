@@ -34,6 +34,7 @@ import queue
 import sys
 import threading
 import time
+from typing import NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -69,6 +70,16 @@ from building_vibration.topics import EXCITATION_CHANNELS, OUTPUT, WIND_LOAD_FRA
 CHANNELS = list(EXCITATION_CHANNELS)  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
 WIND_CHUNK = 0.5  # s of wind generated per producer step
 CLOCK_HZ = 100.0  # most /clock messages per wall second
+
+
+class _Pacing(NamedTuple):
+    """How the stream is paced: samples, start stamp, wall period, chunking."""
+
+    total: int | None  # samples to publish (None: until stopped)
+    t0_ns: int  # stamp of sample 0 [ns]
+    period: float  # wall seconds per sample
+    chunk: int  # samples generated per step
+    clock_every: int  # publish /clock every this many samples
 
 
 class ExcitationNode(Node):
@@ -239,19 +250,18 @@ class ExcitationNode(Node):
     def _stream(self) -> None:
         self._wait_for_prefetch()
         self._wait_for_subscribers()
-        total = (len(self.replay) if self.replay is not None else
-                 (int(round(self.duration * self.rate)) if self.duration > 0 else None))
-        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
-        period = 1.0 / (self.rate * self.rtf)  # wall seconds per sample
-        msg = JointState(name=self.channels)
-        clock = Clock()
-        chunk = max(1, int(round(0.01 * self.rate)))
-        # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
-        # 40 Hz): enough for the nodes' timers, and every reader of /clock (each node's
-        # time source, the recorder) pays rclpy's ~150 us per message.
-        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
+        pacing = _Pacing(
+            total=(len(self.replay) if self.replay is not None else
+                   (int(round(self.duration * self.rate)) if self.duration > 0 else None)),
+            t0_ns=0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds,
+            period=1.0 / (self.rate * self.rtf),
+            chunk=max(1, int(round(0.01 * self.rate))),
+            # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
+            # 40 Hz): enough for the nodes' timers, and every reader of /clock (each
+            # node's time source, the recorder) pays rclpy's ~150 us per message.
+            clock_every=max(1, int(round(self.rate * self.rtf / CLOCK_HZ))))
         try:
-            self._stream_loop(total, t0_ns, period, msg, clock, chunk, clock_every)
+            self._stream_loop(pacing)
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
                 raise
@@ -263,7 +273,11 @@ class ExcitationNode(Node):
         self.get_logger().info(f"stream finished after {self.published} samples")
         write_summary(self.summary_file, self.summary())
 
-    def _stream_loop(self, total, t0_ns, period, msg, clock, chunk, clock_every) -> None:
+    def _stream_loop(self, pacing: _Pacing) -> None:
+        total, t0_ns, period = pacing.total, pacing.t0_ns, pacing.period
+        chunk, clock_every = pacing.chunk, pacing.clock_every
+        msg = JointState(name=self.channels)
+        clock = Clock()
         wind = np.zeros((0, 2))
         start = time.monotonic()
         k = 0
