@@ -81,8 +81,11 @@ node_module.build_model = capture
 rclpy.init(args=sys.argv[1:])
 node = node_module.{cls}()
 config, params, scenario = built[-1]
+from building_vibration.node_parameters import TABLES
+declared = {{p.name: node.get_parameter(p.name).value for p in TABLES["{name}"]}}
 print(json.dumps({{"loads": loads, "builds": len(built), "params": params.as_dict(),
-                  "rate": config["excitation"]["rate"], "wind": config["excitation"]["wind"]}}))
+                  "rate": config["excitation"]["rate"], "wind": config["excitation"]["wind"],
+                  "declared": declared}}))
 node.destroy_node()
 rclpy.shutdown()
 '''
@@ -103,7 +106,9 @@ def test_a_node_reads_its_configuration_once_and_builds_the_clis_model(tmp_path,
             "-p", "overrides:=[" + ",".join(f"'{o}'" for o in overrides) + "]",
             "-p", "rate:=100", "-p", "record:=false", "-p", "wait_for_subscribers:=0"]
     env = dict(os.environ, ROS_DOMAIN_ID="93", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.run([sys.executable, "-c", NODE_PROBE.format(module=module, cls=cls),
+    name = module.split("_")[0]
+    proc = subprocess.run([sys.executable, "-c", NODE_PROBE.format(module=module, cls=cls,
+                                                                   name=name),
                            *args], capture_output=True, text=True, timeout=120, env=env,
                           cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -122,6 +127,19 @@ def test_a_node_reads_its_configuration_once_and_builds_the_clis_model(tmp_path,
     assert node["params"]["c"] == 150.0
     if module != "simulator_node":  # the simulator takes the rate, not the scenario
         assert node["rate"] == 100.0
+    # every parameter of the node's table is declared, with the table's default unless
+    # given (by the command line or the shipped parameter file)
+    import yaml
+
+    from building_vibration.node_parameters import TABLES
+    shipped = yaml.safe_load(params_file.read_text())["/**"]["ros__parameters"]
+    given = {"building_config", "overrides", "rate", "record", "wait_for_subscribers",
+             *shipped}
+    table = TABLES[name]
+    assert set(node["declared"]) == {p.name for p in table}
+    for p in table:
+        if p.name not in given and not isinstance(p.default, type):
+            assert node["declared"][p.name] == p.default, p.name
 
 
 MIRRORS = [("building_vibration/wind.py", "WindParameters", "wind", {}),

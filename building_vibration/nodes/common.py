@@ -56,12 +56,13 @@ from building_vibration.config import Config, load_config, with_values
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import build_scenario
 from building_vibration.msgdefs import QosProfile
+from building_vibration.node_parameters import BUILDING, Parameter
 from building_vibration.parameters import resolve
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
            "NodeStartError",
            "rclpy_qos", "qos_description", "message_class",
-           "declare", "load_model_config", "build_model", "to_time", "stamp_ns",
+           "declare", "declare_all", "load_model_config", "build_model", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "SetParametersResult"]
 
@@ -211,6 +212,28 @@ def _check_sets(specs: dict, params) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
+def declare_all(node: Node, table: Sequence[Parameter],
+                config: Config | None = None) -> dict[str, Any]:
+    """
+    Declare a node's parameter table (building_vibration.node_parameters); the values.
+
+    A parameter whose default is a type takes it from ``config`` (its ``config_key``).
+    Raises :class:`NodeStartError` for a value of the wrong type or out of range.
+    """
+    values: dict[str, Any] = {}
+    for p in table:
+        default = p.default
+        if isinstance(default, type):
+            if config is None or p.config_key is None:
+                raise TypeError(f"parameter {p.name}: its default comes from the "
+                                f"configuration")
+            section, key = p.config_key.split(".")
+            default = default(config[section][key])
+        values[p.name] = declare(node, p.name, default, p.description,
+                                 read_only=p.read_only, low=p.low, high=p.high)
+    return values
+
+
 def load_model_config(node: Node) -> Config:
     """
     Declare ``building_config`` and ``overrides`` and load the building YAML, once.
@@ -220,13 +243,10 @@ def load_model_config(node: Node) -> Config:
     :func:`build_model`.  Raises :class:`NodeStartError` with the configuration's own
     message.
     """
-    path = declare(node, "building_config", "", "building YAML file (the same file as the "
-                   "CLI's --config); empty: the reference building shipped with the package",
-                   read_only=True)
-    overrides = declare(node, "overrides", [""], "section.key=value overrides of the building "
-                        "YAML, as the CLI's --set (e.g. ['building.c=200'])", read_only=True)
+    given = declare_all(node, BUILDING)
     try:
-        return load_config(path or None, [o for o in overrides if o])
+        return load_config(given["building_config"] or None,
+                           [o for o in given["overrides"] if o])
     except BuildingVibrationError as exc:
         raise NodeStartError(str(exc)) from None
 

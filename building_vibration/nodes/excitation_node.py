@@ -46,6 +46,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from building_vibration.excitation import Excitation
+from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
     OK,
     SENSOR_QOS,
@@ -55,7 +56,7 @@ from building_vibration.nodes.common import (
     RateMeter,
     SetParametersResult,
     build_model,
-    declare,
+    declare_all,
     diagnostic_array,
     load_model_config,
     rclpy_qos,
@@ -88,35 +89,13 @@ class ExcitationNode(Node):
     def __init__(self) -> None:
         super().__init__("excitation")
         config = load_model_config(self)
-        exc_cfg = config["excitation"]
-        self.rate = declare(self, "rate", float(exc_cfg["rate"]), "sample rate of the stream "
-                            "[Hz]", read_only=True, low=1.0, high=5000.0)
-        self.rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall-clock "
-                           "second; not 1: publish /clock, run the others with use_sim_time",
-                           read_only=True, low=0.01, high=1000.0)
-        seed = declare(self, "seed", 0, "seed of the random generator [-]", read_only=True,
-                       low=0, high=2 ** 62)
-        self.duration = declare(self, "duration", 0.0, "simulated time to stream [s]; 0: "
-                                "until stopped", read_only=True, low=0.0, high=1e9)
-        csv_path = declare(self, "input_csv", "", "replay this input CSV (columns "
-                           "t,Uz,dUz,Uy,dUy,W,Mw, SI) instead of the stochastic model",
-                           read_only=True)
-        wind_on = declare(self, "wind", bool(exc_cfg["wind"]), "stream the wind force and "
-                          "moment", read_only=True)
-        quake_on = declare(self, "earthquake", bool(exc_cfg["earthquake"]), "earthquake "
-                           "ground motion on (live: true starts the shaking now)")
-        self.wait_count = declare(self, "wait_for_subscribers", 1, "wait until this many "
-                                  "subscribers of excitation are matched before streaming",
-                                  read_only=True, low=0, high=100)
-        self.wait_timeout = declare(self, "wait_timeout", 30.0, "longest wait for "
-                                    "subscribers [s]", read_only=True, low=0.0, high=3600.0)
-        self.prefetch = declare(self, "prefetch", 10.0, "wind generated ahead [s] (must "
-                                "cover the wind field's block bursts)", read_only=True,
-                                low=1.0, high=600.0)
-        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
-                                    "the end (used by the runner)", read_only=True)
-        period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics [s]",
-                         read_only=True, low=0.05, high=60.0)
+        p = declare_all(self, EXCITATION, config)
+        self.rate, self.rtf, self.duration = p["rate"], p["real_time_factor"], p["duration"]
+        self.wait_count, self.wait_timeout = p["wait_for_subscribers"], p["wait_timeout"]
+        self.prefetch, self.summary_file = p["prefetch"], p["summary_file"]
+        seed, csv_path, wind_on, quake_on = p["seed"], p["input_csv"], p["wind"], \
+            p["earthquake"]
+        period = p["diagnostics_period"]
 
         # The ground filters are always built, so the earthquake can be switched on live.
         _, _, scenario = build_model(config, {"excitation.rate": self.rate,
@@ -141,10 +120,6 @@ class ExcitationNode(Node):
             if quake_on and not self.excitation.has_ground_motion:
                 raise NodeStartError("earthquake = true but the configuration has no ground "
                                      "motion")
-        mean_speed = (scenario.wind.mean_speed if scenario.wind is not None
-                      else config["wind"]["mean_speed"])
-        declare(self, "mean_wind_speed", float(mean_speed), "mean wind speed U(H) at the top "
-                "[m/s] (live: cross-faded in after the prefetch horizon)", low=0.1, high=100.0)
         self.scenario = scenario
         self._pending_quake: bool | None = None
         self._pending_wind: float | None = None

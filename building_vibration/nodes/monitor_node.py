@@ -50,13 +50,14 @@ from building_vibration import topics
 from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor, array_layout
+from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
     ERROR,
     OK,
     WARN,
     NodeStartError,
     build_model,
-    declare,
+    declare_all,
     diagnostic_array,
     load_model_config,
     message_class,
@@ -88,38 +89,18 @@ class MonitorNode(Node):
     def __init__(self) -> None:
         super().__init__("monitor")
         config = load_model_config(self)
-        exc = config["excitation"]
-        self.rate = declare(self, "rate", float(exc["rate"]), "sample rate of the state "
-                            "stream [Hz]", read_only=True, low=1.0, high=5000.0)
-        wind = declare(self, "wind", bool(exc["wind"]), "the excitation includes wind (for "
-                       "the exact PSD)", read_only=True)
-        quake = declare(self, "earthquake", bool(exc["earthquake"]), "the excitation includes "
-                        "the stationary earthquake (for the exact PSD)", read_only=True)
-        segment = declare(self, "segment_length", 1024, "Welch segment length [samples]",
-                          read_only=True, low=16, high=2 ** 22)
-        overlap = declare(self, "overlap", 0.5, "Welch segment overlap [fraction]",
-                          read_only=True, low=0.0, high=0.95)
-        window = declare(self, "window", "hann", "Welch window (a scipy.signal window name)",
-                         read_only=True)
-        averaging = declare(self, "averaging", "cumulative", "cumulative or exponential "
-                            "(forgetting) averaging of the segments", read_only=True)
-        forgetting = declare(self, "forgetting", 0.98, "weight kept by the old average per "
-                             "segment (exponential averaging) [-]", read_only=True, low=0.5,
-                             high=0.9999)
-        period = declare(self, "publish_period", 2.0, "period of the outputs [s] (node "
-                         "clock: simulated time with use_sim_time)", read_only=True,
-                         low=0.05, high=3600.0)
-        self.peak_count = declare(self, "peak_count", 3, "identified peak frequencies per "
-                                  "channel", read_only=True, low=1, high=20)
-        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
-                                    "the end (used by the runner)", read_only=True)
-        settings = self._recorder_settings()
+        p = declare_all(self, MONITOR + RECORDING, config)
+        self.rate, self.peak_count = p["rate"], p["peak_count"]
+        self.summary_file, period = p["summary_file"], p["publish_period"]
+        wind, quake, averaging = p["wind"], p["earthquake"], p["averaging"]
+        settings = self._recorder_settings(p)
         if averaging not in AVERAGING:
             raise NodeStartError(f"parameter averaging = {averaging!r}: allowed "
                                  f"{', '.join(AVERAGING)}")
         try:
-            welch = RunningWelch(self.rate, 6, segment_length=segment, overlap=overlap,
-                                 window=window, averaging=averaging, forgetting=forgetting)
+            welch = RunningWelch(self.rate, 6, segment_length=p["segment_length"],
+                                 overlap=p["overlap"], window=p["window"],
+                                 averaging=averaging, forgetting=p["forgetting"])
         except ValueError as exc:
             raise NodeStartError(f"monitor parameters: {exc}") from None
         _, params, scenario = build_model(config, {"excitation.wind": wind,
@@ -151,41 +132,25 @@ class MonitorNode(Node):
             # Wall (steady) time: under use_sim_time a stopped clock must not stop flushing.
             self.create_timer(settings.flush_interval, self.recorder.tick,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        segment = p["segment_length"]
         self.get_logger().info(f"monitoring at {self.rate:g} Hz, segments of {segment} "
                                f"samples ({self.rate / segment:.4g} Hz bins)"
                                + (f"; recording to {self.recorder.path}" if self.recorder
                                   else ""))
 
-    def _recorder_settings(self) -> RecorderSettings | None:
-        defaults = RecorderSettings()
-        on = declare(self, "record", True, "record the run to a rosbag2 MCAP directory",
-                     read_only=True)
-        directory = declare(self, "record_directory", defaults.directory, "parent directory "
-                            "of the run directories", read_only=True)
-        name = declare(self, "record_name", defaults.name, "run directory name ('': "
-                       "building_vibration_<date>-<time>)", read_only=True)
-        topics = declare(self, "record_topics", list(defaults.topics), "topics to record "
-                         f"(default: all but wind/load; allowed: {', '.join(TOPICS)})",
-                         read_only=True)
-        compression = declare(self, "record_compression", defaults.compression, "chunk "
-                              "compression: zstd, lz4 or none", read_only=True)
-        chunk = declare(self, "record_chunk_size", defaults.chunk_size, "largest chunk "
-                        "[bytes]", read_only=True, low=1024, high=1 << 30)
-        flush = declare(self, "record_flush_interval", defaults.flush_interval, "longest "
-                        "time between flushes to disk [s]: what a kill may lose",
-                        read_only=True, low=0.01, high=3600.0)
-        split_mb = declare(self, "record_split_size_mb", 0.0, "new file after this many MB "
-                           "[MB] (0: never)", read_only=True, low=0.0, high=1e6)
-        split_s = declare(self, "record_split_duration", 0.0, "new file after this many "
-                          "seconds [s] (0: never)", read_only=True, low=0.0, high=1e7)
+    def _recorder_settings(self, p: dict) -> RecorderSettings | None:
+        on, topics = p["record"], p["record_topics"]
         if not on:
             return None
         unknown = [t for t in topics if t not in TOPICS]
         if unknown:
             raise NodeStartError(f"parameter record_topics: unknown topic {unknown[0]!r} "
                                  f"(allowed: {', '.join(TOPICS)})")
-        settings = RecorderSettings(directory or ".", name, tuple(topics), compression, chunk,
-                                    flush, int(split_mb * 1e6), split_s)
+        settings = RecorderSettings(p["record_directory"] or ".", p["record_name"],
+                                    tuple(topics), p["record_compression"],
+                                    p["record_chunk_size"], p["record_flush_interval"],
+                                    int(p["record_split_size_mb"] * 1e6),
+                                    p["record_split_duration"])
         try:
             settings.check()
         except ValueError as exc:

@@ -33,10 +33,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from building_vibration.bag import BagError
+from building_vibration.node_parameters import REPLAY
 from building_vibration.nodes.common import (
     SENSOR_QOS,
     NodeStartError,
-    declare,
+    declare_all,
     message_class,
     rclpy_qos,
     run_node,
@@ -51,24 +52,11 @@ class ReplayNode(Node):
 
     def __init__(self) -> None:
         super().__init__("replay")
-        path = declare(self, "file", "", "MCAP file or run directory to play", read_only=True)
-        rate = declare(self, "rate", 1.0, "playback speed factor [-]", read_only=True,
-                       low=0.01, high=1000.0)
-        loop = declare(self, "loop", False, "play again from the start", read_only=True)
-        topics = declare(self, "topics", [""], "topics to play (absolute names; empty: all)",
-                         read_only=True)
-        remap = declare(self, "remap", [""], "FROM:=TO remappings of recorded topics",
-                        read_only=True)
-        self.clock_hz = declare(self, "clock", 0.0, "publish /clock from the log time at "
-                                "this rate [Hz] (0: not)", read_only=True, low=0.0,
-                                high=10000.0)
-        self.wait_count = declare(self, "wait_for_subscribers", 0, "wait until this many "
-                                  "subscriptions are matched (over all topics) before "
-                                  "playing", read_only=True, low=0, high=1000)
-        self.wait_timeout = declare(self, "wait_timeout", 30.0, "longest wait for "
-                                    "subscribers [s]", read_only=True, low=0.0, high=3600.0)
-        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
-                                    "the end", read_only=True)
+        p = declare_all(self, REPLAY)
+        path, rate, loop, topics, remap = (p[k] for k in ("file", "rate", "loop", "topics",
+                                                           "remap"))
+        self.clock_hz, self.summary_file = p["clock"], p["summary_file"]
+        self.wait_count, self.wait_timeout = p["wait_for_subscribers"], p["wait_timeout"]
         try:
             settings = ReplaySettings(path, rate, loop, tuple(t for t in topics if t),
                                       parse_remaps(list(remap)))

@@ -42,6 +42,7 @@ from std_srvs.srv import Trigger
 
 from building_vibration.integrate import Stepper, discretise
 from building_vibration.modal import modal_analysis
+from building_vibration.node_parameters import SIMULATOR
 from building_vibration.nodes.common import (
     ERROR,
     OK,
@@ -51,7 +52,7 @@ from building_vibration.nodes.common import (
     NodeStartError,
     RateMeter,
     build_model,
-    declare,
+    declare_all,
     diagnostic_array,
     load_model_config,
     rclpy_qos,
@@ -75,19 +76,10 @@ class SimulatorNode(Node):
     def __init__(self) -> None:
         super().__init__("simulator")
         config, params, _ = build_model(load_model_config(self))
-        self.rate = declare(self, "rate", float(config["excitation"]["rate"]), "sample rate "
-                            "of the excitation stream [Hz]", read_only=True, low=1.0,
-                            high=5000.0)
-        self.free = declare(self, "free_vibration", False, "integrate free vibration from "
-                            "initial_state at rate, without excitation", read_only=True)
-        x0 = declare(self, "initial_state", [0.0] * 12, "initial [z1, y1, phi1, z2, y2, "
-                     "phi2, and their velocities] [m, rad, m/s, rad/s]", read_only=True)
-        self.duration = declare(self, "duration", 0.0, "free vibration length [s]; 0: until "
-                                "stopped", read_only=True, low=0.0, high=1e9)
-        self.summary_file = declare(self, "summary_file", "", "write a JSON summary here at "
-                                    "the end (used by the runner)", read_only=True)
-        period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics [s]",
-                         read_only=True, low=0.05, high=60.0)
+        p = declare_all(self, SIMULATOR, config)
+        self.rate, self.free, self.duration = p["rate"], p["free_vibration"], p["duration"]
+        self.summary_file, period, x0 = p["summary_file"], p["diagnostics_period"], \
+            p["initial_state"]
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
                                  f"{list(x0)}")
