@@ -28,25 +28,31 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Iterable, Mapping
 
 import yaml
 
-from building_vibration.excitation import EXCITATION_FIELDS
-from building_vibration.fields import Config, ConfigError, Field, validate_value
-from building_vibration.ground import GROUND_MOTION_FIELDS
+from building_vibration.excitation import EXCITATION_FIELDS, ExcitationSection
+from building_vibration.fields import Config, ConfigError, Field, Section, validate_value
+from building_vibration.ground import GROUND_MOTION_FIELDS, GroundMotionSection
 from building_vibration.parameters import (
     BUILDING_FIELDS,
     CONNECTION_FIELDS,
     FOUNDATION_FIELDS,
     SOIL_FIELDS,
+    BuildingSection,
+    ConnectionSection,
+    FoundationSection,
+    SoilSection,
 )
-from building_vibration.wind import WIND_FIELDS
+from building_vibration.wind import WIND_FIELDS, WindSection
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
            "default_config_path", "validate", "read_yaml", "Config", "with_values",
-           "config_yaml"]
+           "config_yaml", "Configuration", "SECTIONS"]
 
 #: Every section and key a configuration may hold: the sections of the modules that own
 #: them (their defaults, units and ranges live there, once).
@@ -59,6 +65,46 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "wind": WIND_FIELDS,
     "ground_motion": GROUND_MOTION_FIELDS,
 }
+
+
+@dataclass(frozen=True)
+class Configuration(Section):
+    """
+    A validated configuration: one frozen, typed section per schema section (SI).
+
+    Read ``config.wind.mean_speed`` or ``config["wind"]["mean_speed"]``; change it only
+    through :func:`with_values` (a new configuration, each value checked).
+    """
+
+    building: BuildingSection
+    foundation: FoundationSection
+    soil: SoilSection
+    connection: ConnectionSection
+    excitation: ExcitationSection
+    wind: WindSection
+    ground_motion: GroundMotionSection
+
+
+#: the typed section of each schema section
+SECTIONS: dict[str, type[Section]] = {
+    "building": BuildingSection, "foundation": FoundationSection, "soil": SoilSection,
+    "connection": ConnectionSection, "excitation": ExcitationSection, "wind": WindSection,
+    "ground_motion": GroundMotionSection}
+
+
+def _frozen(values: Mapping[str, Mapping[str, Any]],
+            schema: Mapping[str, Mapping[str, Field]]) -> Config:
+    """The values as a :class:`Configuration` (a read-only mapping for another schema)."""
+    if schema is SCHEMA:
+        return Configuration(
+            building=BuildingSection(**values["building"]),
+            foundation=FoundationSection(**values["foundation"]),
+            soil=SoilSection(**values["soil"]),
+            connection=ConnectionSection(**values["connection"]),
+            excitation=ExcitationSection(**values["excitation"]),
+            wind=WindSection(**values["wind"]),
+            ground_motion=GroundMotionSection(**values["ground_motion"]))
+    return MappingProxyType({s: MappingProxyType(dict(v)) for s, v in values.items()})
 
 
 def validate(raw: Mapping[str, Any], schema: Mapping[str, Mapping[str, Field]] = SCHEMA
@@ -91,7 +137,7 @@ def validate(raw: Mapping[str, Any], schema: Mapping[str, Mapping[str, Field]] =
         if section not in schema:
             raise ConfigError(f"unknown section {section!r} (allowed: "
                               f"{', '.join(schema)})")
-    resolved: Config = {}
+    resolved: dict[str, dict[str, Any]] = {}
     for section, fields in schema.items():
         given = raw.get(section) or {}
         if not isinstance(given, Mapping):
@@ -111,7 +157,7 @@ def validate(raw: Mapping[str, Any], schema: Mapping[str, Mapping[str, Field]] =
             else:
                 values[key] = field.default
         resolved[section] = values
-    return resolved
+    return _frozen(resolved, schema)
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -252,7 +298,7 @@ def with_values(config: Config, values: Mapping[str, Any],
             out[section][key] = field.default
         else:
             out[section][key] = validate_value(section, key, field, value)
-    return out
+    return _frozen(out, schema)
 
 
 def config_yaml(config: Config, comment: str = "") -> str:

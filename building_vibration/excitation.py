@@ -28,13 +28,21 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Mapping, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.accelerogram import RecordedMotion, read_record
-from building_vibration.fields import Config, ConfigError, Field, between, flag, optional
+from building_vibration.fields import (
+    Config,
+    ConfigError,
+    Field,
+    Section,
+    between,
+    flag,
+    optional,
+)
 from building_vibration.ground import (
     GROUND_MOTION_FIELDS,
     KT_HIGHPASS_DAMPING,
@@ -50,7 +58,7 @@ from building_vibration.parameters import PhysicalParameters
 from building_vibration.wind import WindLoad, WindParameters, force_spectra
 
 __all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra", "EXCITATION_FIELDS",
-           "GroundSource"]
+           "GroundSource", "ExcitationSection"]
 
 #: the ``excitation`` section of a configuration (the only home of its defaults)
 EXCITATION_FIELDS: dict[str, Field] = {
@@ -59,6 +67,15 @@ EXCITATION_FIELDS: dict[str, Field] = {
     "rate": optional("frequency", "sample rate of the excitation stream",
                      between(1.0, 5000.0), 200.0),
 }
+
+
+@dataclass(frozen=True)
+class ExcitationSection(Section):
+    """The validated ``excitation`` section (SI; keys: ``EXCITATION_FIELDS``)."""
+
+    wind: bool
+    earthquake: bool
+    rate: float
 
 
 @dataclass(frozen=True)
@@ -110,7 +127,7 @@ class Scenario:
         return out
 
 
-def _filters(gm: dict) -> tuple[FilterParameters, FilterParameters]:
+def _filters(gm: Mapping[str, Any]) -> tuple[FilterParameters, FilterParameters]:
     wg, zg, wf, zf = SOIL_PRESETS[gm["soil"]]
     wg = gm["omega_g"] if gm["omega_g"] is not None else wg
     zg = gm["zeta_g"] if gm["zeta_g"] is not None else zg
@@ -138,7 +155,7 @@ def _filters(gm: dict) -> tuple[FilterParameters, FilterParameters]:
     return horizontal, vertical
 
 
-def _envelope(gm: dict) -> Envelope:
+def _envelope(gm: Mapping[str, Any]) -> Envelope:
     env = Envelope(kind=gm["envelope"], start=gm["start"], rise=gm["rise"],
                    plateau_end=gm["plateau_end"], decay=gm["decay"], sh_b=gm["sh_b"],
                    sh_c=gm["sh_c"])

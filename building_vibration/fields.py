@@ -26,18 +26,41 @@ them into the schema: a default lives in exactly one place, beside its meaning.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, ClassVar, Iterable, Iterator, Mapping
 
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
 
-__all__ = ["Config", "ConfigError", "Check", "Field", "between", "optional", "choice",
+__all__ = ["Config", "Section", "ConfigError", "Check", "Field", "between", "optional", "choice",
            "flag", "positive", "nonnegative", "poisson", "damping_ratio", "above_one",
            "fraction", "at_least_two", "text", "validate_value"]
 
 
-#: a validated configuration: section -> key -> value (SI)
-Config = dict[str, dict[str, Any]]
+#: a validated configuration: section -> key -> value (SI); at run time a frozen
+#: ``config.Configuration`` of frozen sections (typed attributes, read-only mapping)
+Config = Mapping[str, Mapping[str, Any]]
+
+
+class Section(Mapping[str, Any]):
+    """
+    A frozen dataclass that reads also as a mapping (``section["key"]``).
+
+    The typed sections of a validated configuration derive from it; their fields are
+    exactly the keys of their schema section, in order (a test checks it).
+    """
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.__dataclass_fields__)
+
+    def __len__(self) -> int:
+        return len(self.__dataclass_fields__)
 
 
 class ConfigError(BuildingVibrationError, ValueError):

@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import (
     Field,
+    Section,
     choice,
     damping_ratio,
     nonnegative,
@@ -59,7 +60,7 @@ from building_vibration.fields import (
 __all__ = ["FilterParameters", "Envelope", "GroundMotionFilter", "SOIL_PRESETS",
            "ENVELOPES", "MODELS", "state_matrices", "stationary_covariance",
            "acceleration_psd", "output_psd", "unit_acceleration_variance",
-           "GROUND_MOTION_FIELDS", "COMPONENTS"]
+           "GROUND_MOTION_FIELDS", "COMPONENTS", "GroundMotionSection"]
 
 MODELS = ("clough_penzien", "kanai_tajimi")
 ENVELOPES = ("stationary", "jennings_housner_tsai", "saragoni_hart")
@@ -117,6 +118,32 @@ GROUND_MOTION_FIELDS: dict[str, Field] = {
                                "horizontal"),
     "record_scale": optional("dimensionless", "factor on the record", positive, 1.0),
 }
+
+
+@dataclass(frozen=True)
+class GroundMotionSection(Section):
+    """The validated ``ground_motion`` section (SI; keys: ``GROUND_MOTION_FIELDS``)."""
+
+    model: str
+    soil: str
+    omega_g: float | None
+    zeta_g: float | None
+    omega_f: float | None
+    zeta_f: float | None
+    pga: float
+    s0: float | None
+    peak_factor: float
+    vertical_ratio: float
+    envelope: str
+    start: float
+    rise: float
+    plateau_end: float
+    decay: float
+    sh_b: float
+    sh_c: float
+    record: str | None
+    record_component: str
+    record_scale: float
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ from building_vibration.fields import (
     Config,
     ConfigError,
     Field,
+    Section,
     above_one,
     choice,
     damping_ratio,
@@ -56,7 +57,8 @@ from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["PhysicalParameters", "resolve", "LORENZ_SOIL_MASS_COEFFICIENT",
            "sway_target_connection", "BUILDING_FIELDS", "FOUNDATION_FIELDS",
-           "SOIL_FIELDS", "CONNECTION_FIELDS"]
+           "SOIL_FIELDS", "CONNECTION_FIELDS", "BuildingSection", "FoundationSection",
+           "SoilSection", "ConnectionSection"]
 
 #: Lorenz (1955): co-vibrating soil weight W_S = 0.835 A_F^(4/3) tonne-force, A_F in m^2,
 #: i.e. a mass of 835 A_F^(4/3) kg.
@@ -74,6 +76,16 @@ BUILDING_FIELDS: dict[str, Field] = {
                               "(paper assumption 9: 0.1)", fraction, 0.1),
 }
 
+
+@dataclass(frozen=True)
+class BuildingSection(Section):
+    """The validated ``building`` section (SI; keys and meanings: ``BUILDING_FIELDS``)."""
+
+    a: float
+    b: float
+    c: float
+    density_ratio: float
+
 #: the ``foundation`` section of a configuration
 FOUNDATION_FIELDS: dict[str, Field] = {
     "a_F": Field("length", "foundation plan width across the wind"),
@@ -81,6 +93,16 @@ FOUNDATION_FIELDS: dict[str, Field] = {
     "d": Field("length", "foundation block thickness"),
     "rho_1": Field("density", "foundation density"),
 }
+
+
+@dataclass(frozen=True)
+class FoundationSection(Section):
+    """The validated ``foundation`` section (SI; keys: ``FOUNDATION_FIELDS``)."""
+
+    a_F: float
+    e: float
+    d: float
+    rho_1: float
 
 #: the ``soil`` section of a configuration
 SOIL_FIELDS: dict[str, Field] = {
@@ -100,6 +122,23 @@ SOIL_FIELDS: dict[str, Field] = {
     "r_EK": optional("rotational_damping", "rocking soil dashpot (model: direct)",
                      nonnegative),
 }
+
+
+@dataclass(frozen=True)
+class SoilSection(Section):
+    """The validated ``soil`` section (SI; keys and meanings: ``SOIL_FIELDS``)."""
+
+    unit_weight: float
+    E_d: float
+    v_S: float
+    poisson: float
+    model: str
+    k_EV: float | None
+    k_EH: float | None
+    k_EK: float | None
+    r_EV: float | None
+    r_EH: float | None
+    r_EK: float | None
 
 #: the ``connection`` section of a configuration
 CONNECTION_FIELDS: dict[str, Field] = {
@@ -123,6 +162,20 @@ CONNECTION_FIELDS: dict[str, Field] = {
     "r_H": optional("damping", "horizontal connection dashpot per point "
                     "(model: direct)", nonnegative),
 }
+
+
+@dataclass(frozen=True)
+class ConnectionSection(Section):
+    """The validated ``connection`` section (SI; keys: ``CONNECTION_FIELDS``)."""
+
+    model: str
+    sway_frequency: float | None
+    sway_damping_ratio: float | None
+    shear_frequency_ratio: float
+    k_V: float | None
+    k_H: float | None
+    r_V: float | None
+    r_H: float | None
 
 
 

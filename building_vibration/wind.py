@@ -54,11 +54,19 @@ import scipy.fft
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
-from building_vibration.fields import Field, at_least_two, choice, flag, optional, positive
+from building_vibration.fields import (
+    Field,
+    Section,
+    at_least_two,
+    choice,
+    flag,
+    optional,
+    positive,
+)
 
 __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coherence",
            "cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
-           "SPECTRA", "WIND_FIELDS"]
+           "SPECTRA", "WIND_FIELDS", "WindSection"]
 
 SPECTRA = ("davenport", "kaimal")
 _COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero (L = I there)
@@ -93,6 +101,25 @@ WIND_FIELDS: dict[str, Field] = {
     "coherence_kernel_duration": optional("time", "length of the coherence FIR "
                                           "kernels", default=120.0),
 }
+
+
+@dataclass(frozen=True)
+class WindSection(Section):
+    """The validated ``wind`` section (SI; keys and meanings: ``WIND_FIELDS``)."""
+
+    mean_speed: float
+    alpha: float
+    spectrum: str
+    surface_drag: float
+    roughness_length: float
+    coherence_decay: float
+    heights: int
+    air_density: float
+    pressure_coefficient: float
+    include_mean: bool
+    include_quadratic: bool
+    spectrum_kernel_duration: float
+    coherence_kernel_duration: float
 
 
 @dataclass(frozen=True)

@@ -270,3 +270,24 @@ def test_the_runs_rate_is_checked_once_by_the_schema_and_named_as_given(rate, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"building-vibration: error: --rate {float(rate):g}: must be in [1, 5000] "
                    "Hz (sample rate of the excitation stream)"]
+
+
+def test_the_configuration_is_loaded_into_frozen_typed_sections_of_the_schema(config):
+    import dataclasses
+
+    from building_vibration.config import SCHEMA, SECTIONS, Configuration, with_values
+    assert isinstance(config, Configuration)
+    assert [f.name for f in dataclasses.fields(Configuration)] == list(SCHEMA)
+    for name, section_type in SECTIONS.items():
+        assert [f.name for f in dataclasses.fields(section_type)] == list(SCHEMA[name])
+        section = getattr(config, name)
+        assert isinstance(section, section_type) and dict(section) == dict(config[name])
+        assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(section_type))
+    assert config.wind.mean_speed == config["wind"]["mean_speed"] == 30.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.wind.mean_speed = 50.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        config["wind"]["mean_speed"] = 50.0  # type: ignore[index]
+    faster = with_values(config, {"wind.mean_speed": "40 m/s", "excitation.rate": 100})
+    assert (faster.wind.mean_speed, faster.excitation.rate) == (40.0, 100.0)
+    assert config.wind.mean_speed == 30.0 and faster.building == config.building
