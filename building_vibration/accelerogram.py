@@ -234,8 +234,6 @@ class RecordedMotion:
     def next_block(self, n: int) -> NDArray[np.float64]:
         """Return the next n samples of [U, U', U''], shape (n, 3)."""
         n = int(n)
-        if n < 0:
-            raise ValueError(f"block size must be >= 0, got {n}")
         out = np.zeros((n, 3))
         chunk = self._samples[self._k:self._k + n]
         out[:len(chunk)] = chunk

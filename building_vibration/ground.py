@@ -349,8 +349,6 @@ class GroundMotionFilter:
     def next_block(self, n: int) -> NDArray[np.float64]:
         """Return the next n samples of [U, U', U''], shape (n, 3)."""
         n = int(n)
-        if n < 0:
-            raise ValueError(f"block size must be >= 0, got {n}")
         noise = self._rng.standard_normal((n, 4)) @ self._chol.T
         t_mid = (self._k - self._origin + np.arange(n) + 0.5) / self.rate
         noise *= self._gain * self.envelope(t_mid)[:, None]

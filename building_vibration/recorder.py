@@ -29,11 +29,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, Mapping
 
 from building_vibration.bag import COMPRESSION, BagError, BagWriteError, BagWriter
 from building_vibration.msgdefs import QosProfile
 from building_vibration.runlog import default_run_dir
+from building_vibration.summaries import RecordingSummary
 from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS
 
 __all__ = ["RecorderSettings", "Recorder"]
@@ -62,6 +63,28 @@ class RecorderSettings:
     flush_interval: float = 1.0
     split_size: int = 0
     split_duration: float = 0.0
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> RecorderSettings | None:
+        """
+        The settings of the monitor's ``record_*`` parameters (None: ``record`` false).
+
+        Raises ValueError naming the parameter that is not allowed.
+        """
+        if not values["record"]:
+            return None
+        topics = list(values["record_topics"])
+        unknown = [t for t in topics if t not in TOPICS]
+        if unknown:
+            raise ValueError(f"record_topics: unknown topic {unknown[0]!r} (allowed: "
+                             f"{', '.join(TOPICS)})")
+        settings = cls(values["record_directory"] or ".", values["record_name"],
+                       tuple(topics), values["record_compression"],
+                       values["record_chunk_size"], values["record_flush_interval"],
+                       int(values["record_split_size_mb"] * 1e6),
+                       values["record_split_duration"])
+        settings.check()
+        return settings
 
     def check(self) -> None:
         """Raise ValueError naming the setting that is not allowed."""
@@ -158,6 +181,11 @@ class Recorder:
     def counts(self) -> dict[str, int]:
         """Messages recorded per topic."""
         return {name: t.message_count for name, t in self.writer.topics.items()}
+
+    def summary(self) -> RecordingSummary:
+        """Where, how many messages, how many not recorded, and any error."""
+        return {"path": str(self.path), "error": self.error, "messages": self.written,
+                "not_recorded": self.dropped, "topics": self.counts()}
 
     def close(self) -> None:
         """Finish the files and metadata; a fault is kept in :attr:`error`."""

@@ -412,8 +412,6 @@ class WindField:
     def next_block(self, n: int) -> NDArray[np.float64]:
         """Return the next n samples of U' at the N heights, shape (n, N) [m/s]."""
         n = int(n)
-        if n < 0:
-            raise ValueError(f"block size must be >= 0, got {n}")
         while len(self._buffer) < n:
             self._generate()
         out, self._buffer = self._buffer[:n], self._buffer[n:]

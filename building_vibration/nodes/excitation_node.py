@@ -28,13 +28,10 @@ is cross-faded in after the prefetch horizon.
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import queue
 import sys
 import threading
 import time
-from typing import NamedTuple
+from typing import Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -65,22 +62,11 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.records import RecordError, read_input_csv
+from building_vibration.streaming import Pacer, SampleSource
 from building_vibration.summaries import ExcitationSummary
-from building_vibration.topics import EXCITATION_CHANNELS, OUTPUT, WIND_LOAD_FRAME
+from building_vibration.topics import OUTPUT, WIND_LOAD_FRAME
 
-CHANNELS = list(EXCITATION_CHANNELS)  # SI: m, m/s, m, m/s, N, N m, m/s^2, m/s^2
-WIND_CHUNK = 0.5  # s of wind generated per producer step
 CLOCK_HZ = 100.0  # most /clock messages per wall second
-
-
-class _Pacing(NamedTuple):
-    """How the stream is paced: samples, start stamp, wall period, chunking."""
-
-    total: int | None  # samples to publish (None: until stopped)
-    t0_ns: int  # stamp of sample 0 [ns]
-    period: float  # wall seconds per sample
-    chunk: int  # samples generated per step
-    clock_every: int  # publish /clock every this many samples
 
 
 class ExcitationNode(Node):
@@ -101,7 +87,6 @@ class ExcitationNode(Node):
         _, _, scenario = build_model(config, {"excitation.rate": self.rate,
                                               "excitation.wind": wind_on,
                                               "excitation.earthquake": True})
-        self.replay = None
         if csv_path:
             try:
                 t, u = read_input_csv(csv_path)
@@ -111,18 +96,16 @@ class ExcitationNode(Node):
             if abs(dt * self.rate - 1.0) > 1e-6:
                 raise NodeStartError(f"parameter input_csv: time step {dt:.9g} s does not "
                                      f"match rate = {self.rate} Hz (step {1 / self.rate:.9g} s)")
-            self.replay = u
-            self.channels = CHANNELS[:6]
+            self.source = SampleSource(self.rate, replay=u)
         else:
-            self.channels = CHANNELS
-            self.excitation = Excitation(scenario, np.random.default_rng(seed), rate=self.rate,
-                                         earthquake_active=quake_on)
-            if quake_on and not self.excitation.has_ground_motion:
+            excitation = Excitation(scenario, np.random.default_rng(seed), rate=self.rate,
+                                    earthquake_active=quake_on)
+            if quake_on and not excitation.has_ground_motion:
                 raise NodeStartError("earthquake = true but the configuration has no ground "
                                      "motion")
+            self.source = SampleSource(self.rate, excitation, prefetch=self.prefetch,
+                                       log=self.get_logger().info)
         self.scenario = scenario
-        self._pending_quake: bool | None = None
-        self._pending_wind: float | None = None
         self.add_on_set_parameters_callback(self._on_parameters)
         self.add_post_set_parameters_callback(self._after_parameters)
 
@@ -130,44 +113,35 @@ class ExcitationNode(Node):
         # The wind load alone as a wrench about s2 (force.y = W, torque.x = -M_W), for
         # tools that plot wrenches; the simulator reads the one named vector above.
         self.load_pub = self.create_publisher(WrenchStamped, "wind/load", rclpy_qos(OUTPUT))
-        self._load = WrenchStamped()
-        self._load.header.frame_id = WIND_LOAD_FRAME
         self.clock_pub = (self.create_publisher(Clock, "/clock", SENSOR_QOS)
                           if self.rtf != 1.0 else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(SetBool, "~/set_earthquake", self._on_set_earthquake)
         self.create_timer(period, self._publish_diagnostics)
 
-        self.dt_ns = round(1e9 / self.rate)
-        self.published = 0
-        self.overruns = 0
-        self.max_lateness = 0.0
+        self.pacer = Pacer(1.0 / (self.rate * self.rtf), chunk=round(0.01 * self.rate))
         self.meter = RateMeter()
         self.finished = False
         self._stop = threading.Event()
-        self._wind_queue: queue.Queue = queue.Queue(
-            maxsize=max(2, int(math.ceil(self.prefetch / WIND_CHUNK))))
-        self._threads = [threading.Thread(target=self._stream, daemon=True)]
-        if self.replay is None and scenario.wind is not None:
-            self._threads.append(threading.Thread(target=self._produce_wind, daemon=True))
-        for th in self._threads:
-            th.start()
-        self.get_logger().info(f"streaming {', '.join(self.channels)} at {self.rate:g} Hz, "
-                               f"real-time factor {self.rtf:g}")
+        self._thread = threading.Thread(target=self._stream, daemon=True)
+        self.source.start()
+        self._thread.start()
+        self.get_logger().info(f"streaming {', '.join(self.source.channels)} at "
+                               f"{self.rate:g} Hz, real-time factor {self.rtf:g}")
 
     # -- live changes ---------------------------------------------------------------------
     def _on_parameters(self, params) -> SetParametersResult:
         """Validate a live set (types and ranges are checked by ``declare``'s callback)."""
         for p in params:
             if p.name == "earthquake":
-                if self.replay is not None:
+                if self.source.excitation is None:
                     return SetParametersResult(successful=False, reason="replaying "
                                                "input_csv: the excitation is fixed")
-                if p.value is True and not self.excitation.has_ground_motion:
+                if p.value is True and not self.source.excitation.has_ground_motion:
                     return SetParametersResult(successful=False, reason="no ground motion "
                                                "is configured")
             elif p.name == "mean_wind_speed":
-                if self.replay is not None or self.scenario.wind is None:
+                if self.source.excitation is None or self.scenario.wind is None:
                     return SetParametersResult(successful=False, reason="the wind is off or "
                                                "an input_csv is replayed")
         return SetParametersResult(successful=True)
@@ -176,9 +150,9 @@ class ExcitationNode(Node):
         """Apply a set that every check accepted."""
         for p in params:
             if p.name == "earthquake":
-                self._pending_quake = bool(p.value)
+                self.source.request_earthquake(bool(p.value))
             elif p.name == "mean_wind_speed":
-                self._pending_wind = float(p.value)
+                self.source.request_mean_speed(float(p.value))
 
     def _on_set_earthquake(self, request, response):
         result = self.set_parameters([Parameter("earthquake", value=bool(request.data))])[0]
@@ -188,22 +162,6 @@ class ExcitationNode(Node):
         return response
 
     # -- threads --------------------------------------------------------------------------
-    def _produce_wind(self) -> None:
-        n = max(1, int(round(WIND_CHUNK * self.rate)))
-        while not self._stop.is_set():
-            if self._pending_wind is not None:
-                speed, self._pending_wind = self._pending_wind, None
-                self.excitation.change_wind(dataclasses.replace(self.scenario.wind,
-                                                                mean_speed=speed))
-                self.get_logger().info(f"mean wind speed -> {speed:g} m/s (cross-fading)")
-            block = self.excitation.wind_block(n)
-            while not self._stop.is_set():
-                try:
-                    self._wind_queue.put(block, timeout=0.2)
-                    break
-                except queue.Full:
-                    continue
-
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.wait_timeout
         while (self.pub.get_subscription_count() < self.wait_count
@@ -215,115 +173,73 @@ class ExcitationNode(Node):
                                    f"s; streaming anyway")
         time.sleep(0.2)  # let the matched subscriptions settle
 
-    def _wait_for_prefetch(self) -> None:
-        """Start streaming only once the wind is generated ahead (no burst at the start)."""
-        if self.replay is not None or self.scenario.wind is None:
-            return
-        while not self._wind_queue.full() and not self._stop.is_set():
-            time.sleep(0.05)
-
     def _stream(self) -> None:
-        self._wait_for_prefetch()
+        while not self.source.ready and not self._stop.is_set():
+            time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         self._wait_for_subscribers()
-        pacing = _Pacing(
-            total=(len(self.replay) if self.replay is not None else
-                   (int(round(self.duration * self.rate)) if self.duration > 0 else None)),
-            t0_ns=0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds,
-            period=1.0 / (self.rate * self.rtf),
-            chunk=max(1, int(round(0.01 * self.rate))),
-            # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
-            # 40 Hz): enough for the nodes' timers, and every reader of /clock (each
-            # node's time source, the recorder) pays rclpy's ~150 us per message.
-            clock_every=max(1, int(round(self.rate * self.rtf / CLOCK_HZ))))
+        total = (self.source.length if self.source.replay is not None else
+                 (int(round(self.duration * self.rate)) if self.duration > 0 else None))
         try:
-            self._stream_loop(pacing)
+            done = self.pacer.run(self.source, self._emitter(), self._stop, total)
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
                 raise
             self.get_logger().debug(f"stream stopped at shutdown: {exc}")
             return
-        if self._stop.is_set():
-            return  # stopped before the end: close() writes the summary
+        if not done or self._stop.is_set():
+            return  # stopped before the end: destroy_node writes the summary
         self.finished = True
-        self.get_logger().info(f"stream finished after {self.published} samples")
+        self.get_logger().info(f"stream finished after {self.pacer.published} samples")
         write_summary(self.summary_file, self.summary())
 
-    def _stream_loop(self, pacing: _Pacing) -> None:
-        total, t0_ns, period = pacing.total, pacing.t0_ns, pacing.period
-        chunk, clock_every = pacing.chunk, pacing.clock_every
-        msg = JointState(name=self.channels)
-        clock = Clock()
-        wind = np.zeros((0, 2))
-        start = time.monotonic()
-        k = 0
-        while not self._stop.is_set() and (total is None or k < total):
-            n = chunk if total is None else min(chunk, total - k)
-            if self.replay is not None:
-                values = self.replay[k:k + n]
-            else:
-                if self._pending_quake is not None:
-                    self.excitation.set_earthquake(self._pending_quake)
-                    self._pending_quake = None
-                ground, acc = self.excitation.ground_block(n)
-                while len(wind) < n:
-                    if self.scenario.wind is None:
-                        wind = np.zeros((n, 2))
-                        break
-                    try:
-                        wind = np.concatenate([wind, self._wind_queue.get(timeout=0.5)])
-                    except queue.Empty:
-                        if self._stop.is_set():
-                            return
-                values = np.column_stack([ground, wind[:n], acc])
-                wind = wind[n:]
-            for row in values:
-                deadline = start + k * period
-                delay = deadline - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    late = -delay
-                    self.max_lateness = max(self.max_lateness, late)
-                    if late > period:
-                        self.overruns += 1
-                stamp = to_time(t0_ns + k * self.dt_ns)
-                if self.clock_pub is not None and k % clock_every == 0:
-                    clock.clock = stamp
-                    self.clock_pub.publish(clock)
-                msg.header.stamp = stamp
-                values_k = row.tolist()
-                msg.position = values_k
-                self.pub.publish(msg)
-                load = self._load
-                load.header.stamp = stamp
-                load.wrench.force.y, load.wrench.torque.x = values_k[4], -values_k[5]
-                self.load_pub.publish(load)
-                self.published += 1
-                self.meter.tick()
-                k += 1
+    def _emitter(self) -> Callable[[int, np.ndarray], None]:
+        """Publish sample k: /clock (at most CLOCK_HZ per wall second), excitation, load."""
+        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
+        dt_ns = round(1e9 / self.rate)
+        # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
+        # 40 Hz): enough for the nodes' timers, and every reader of /clock (each node's
+        # time source, the recorder) pays rclpy's ~150 us per message.
+        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
+        msg, clock, load = JointState(name=self.source.channels), Clock(), WrenchStamped()
+        load.header.frame_id = WIND_LOAD_FRAME
+
+        def emit(k: int, row: np.ndarray) -> None:
+            stamp = to_time(t0_ns + k * dt_ns)
+            if self.clock_pub is not None and k % clock_every == 0:
+                clock.clock = stamp
+                self.clock_pub.publish(clock)
+            msg.header.stamp = load.header.stamp = stamp
+            msg.position = values = row.tolist()
+            self.pub.publish(msg)
+            load.wrench.force.y, load.wrench.torque.x = values[4], -values[5]
+            self.load_pub.publish(load)
+            self.meter.tick()
+
+        return emit
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> ExcitationSummary:
-        return {"node": "excitation", "samples_published": self.published,
-                "simulated_s": self.published / self.rate, "rate_hz": self.rate,
-                "real_time_factor": self.rtf, "overruns": self.overruns,
-                "max_lateness_ms": 1e3 * self.max_lateness, "finished": self.finished}
+        pacer = self.pacer
+        return {"node": "excitation", "samples_published": pacer.published,
+                "simulated_s": pacer.published / self.rate, "rate_hz": self.rate,
+                "real_time_factor": self.rtf, "overruns": pacer.overruns,
+                "max_lateness_ms": 1e3 * pacer.max_lateness, "finished": self.finished}
 
     def _publish_diagnostics(self) -> None:
-        level = OK if self.overruns == 0 else WARN
+        pacer = self.pacer
+        level = OK if pacer.overruns == 0 else WARN
         values = {"rate_achieved_hz": self.meter.rate / self.rtf,
-                  "messages_per_s": self.meter.rate, "samples_published": self.published,
-                  "overruns": self.overruns, "max_lateness_ms": 1e3 * self.max_lateness,
-                  "prefetched_s": self._wind_queue.qsize() * WIND_CHUNK,
-                  "finished": self.finished}
+                  "messages_per_s": self.meter.rate, "samples_published": pacer.published,
+                  "overruns": pacer.overruns, "max_lateness_ms": 1e3 * pacer.max_lateness,
+                  "prefetched_s": self.source.prefetched_s, "finished": self.finished}
         self.diag_pub.publish(diagnostic_array(self, level, "streaming" if not self.finished
                                                else "finished", values))
 
     def destroy_node(self) -> None:
         """Stop the threads and write the summary, then destroy the node."""
         self._stop.set()
-        for th in self._threads:
-            th.join(timeout=2.0)
+        self.source.stop()
+        self._thread.join(timeout=2.0)
         if not self.finished:
             write_summary(self.summary_file, self.summary())
         super().destroy_node()

@@ -93,7 +93,10 @@ class MonitorNode(Node):
         self.rate, self.peak_count = p["rate"], p["peak_count"]
         self.summary_file, period = p["summary_file"], p["publish_period"]
         wind, quake, averaging = p["wind"], p["earthquake"], p["averaging"]
-        settings = self._recorder_settings(p)
+        try:
+            settings = RecorderSettings.from_parameters(p)
+        except ValueError as exc:
+            raise NodeStartError(f"parameter {exc}") from None
         if averaging not in AVERAGING:
             raise NodeStartError(f"parameter averaging = {averaging!r}: allowed "
                                  f"{', '.join(AVERAGING)}")
@@ -137,25 +140,6 @@ class MonitorNode(Node):
                                f"samples ({self.rate / segment:.4g} Hz bins)"
                                + (f"; recording to {self.recorder.path}" if self.recorder
                                   else ""))
-
-    def _recorder_settings(self, p: dict) -> RecorderSettings | None:
-        on, topics = p["record"], p["record_topics"]
-        if not on:
-            return None
-        unknown = [t for t in topics if t not in TOPICS]
-        if unknown:
-            raise NodeStartError(f"parameter record_topics: unknown topic {unknown[0]!r} "
-                                 f"(allowed: {', '.join(TOPICS)})")
-        settings = RecorderSettings(p["record_directory"] or ".", p["record_name"],
-                                    tuple(topics), p["record_compression"],
-                                    p["record_chunk_size"], p["record_flush_interval"],
-                                    int(p["record_split_size_mb"] * 1e6),
-                                    p["record_split_duration"])
-        try:
-            settings.check()
-        except ValueError as exc:
-            raise NodeStartError(f"parameter {exc}") from None
-        return settings
 
     def _offered_qos(self, topic: str) -> list:
         """
@@ -266,10 +250,7 @@ class MonitorNode(Node):
             out["recording"] = {"path": None, "error": self._record_error, "messages": 0,
                                 "not_recorded": 0, "topics": {}}
         if self.recorder is not None:
-            out["recording"] = {"path": str(self.recorder.path), "error": self.recorder.error,
-                                "messages": self.recorder.written,
-                                "not_recorded": self.recorder.dropped,
-                                "topics": self.recorder.counts()}
+            out["recording"] = self.recorder.summary()
         return out
 
     def destroy_node(self) -> None:

@@ -40,7 +40,6 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from building_vibration.integrate import Stepper, discretise
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
 from building_vibration.nodes.common import (
@@ -62,10 +61,10 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.runlog import modal_json
-from building_vibration.sensors import BODIES, sensor_readings
-from building_vibration.structure import DOF_NAMES, INPUT_NAMES, assemble, reaction_model
+from building_vibration.simulation import LatencyLog, LiveSimulation, StepOutput
+from building_vibration.structure import DOF_NAMES
 from building_vibration.summaries import SimulatorSummary
-from building_vibration.synchronise import Rejected, Synchroniser
+from building_vibration.synchronise import Rejected
 from building_vibration.topics import ACCEL_FRAMES, OUTPUT
 from building_vibration.topics import IMU_FRAMES as FRAMES
 
@@ -83,12 +82,7 @@ class SimulatorNode(Node):
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
                                  f"{list(x0)}")
-        self.x0 = np.array(x0, dtype=float)
-        self.c = params.c
-        model = assemble(params)
-        self.reactions = reaction_model(params)
-        self.stepper = Stepper(discretise(model, 1.0 / self.rate), self.x0)
-        self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=6)
+        self.sim = LiveSimulation(params, self.rate, x0)
 
         # Reliable (REP 2003), keep-last: a slow reader never holds the simulator up.
         # qos_overriding_options lets users set reliability, depth, history by parameter
@@ -112,16 +106,14 @@ class SimulatorNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(period, self._publish_diagnostics)
-        modal = modal_analysis(model)
+        modal = modal_analysis(self.sim.model)
         self._modal_msg.data = modal_json(modal)
         modal_pub.publish(self._modal_msg)
 
-        self.steps = 0
         self.meter = RateMeter()
-        self.latency: list[float] = []  # wall s from message receipt to the last publish
-        self.stream_latency: list[float] = []  # s from a sample's stamp to its state's publication
+        self.latency = LatencyLog()  # wall s from message receipt to the last publish
+        self.stream_latency = LatencyLog()  # s from a sample's stamp to its publication
         self._wall_stamps = not self.get_parameter("use_sim_time").value
-        self.max_latency = 0.0
         self._lock = threading.Lock()
         self._state = JointState(name=list(DOF_NAMES))
         self._imu = {name: Imu() for name in FRAMES}
@@ -150,54 +142,41 @@ class SimulatorNode(Node):
         stamp = stamp_ns(msg)
         with self._lock:
             try:
-                if list(msg.name[:6]) != list(INPUT_NAMES) or len(msg.position) != len(msg.name):
-                    self.sync.refuse(f"layout: {len(msg.name)} names {list(msg.name)[:6]}... "
-                                     f"with {len(msg.position)} values; expected names "
-                                     f"starting {list(INPUT_NAMES)}, one value each")
-                todo = self.sync.accept(stamp, msg.position[:6])
+                outputs = self.sim.accept(stamp, msg.name, msg.position)
             except Rejected as exc:
                 self.get_logger().warn(f"excitation sample rejected: {exc}",
                                        throttle_duration_sec=1.0)
                 return
-            for k_stamp, u in todo:
-                self._step(k_stamp, u)
+            for out in outputs:
+                self._publish(out)
         if self._wall_stamps:
             # Sample time (ROS time = system time here) to its state being published.
-            self.stream_latency.append(1e-9 * (time.time_ns() - stamp))
-            if len(self.stream_latency) > 100000:
-                del self.stream_latency[:50000]
-        elapsed = time.perf_counter() - received
-        self.latency.append(elapsed)
-        self.max_latency = max(self.max_latency, elapsed)
-        if len(self.latency) > 100000:
-            del self.latency[:50000]
+            self.stream_latency.add(1e-9 * (time.time_ns() - stamp))
+        self.latency.add(time.perf_counter() - received)
 
-    def _step(self, stamp_ns: int, u) -> None:
-        y = self.stepper.step(u)
-        header_stamp = to_time(stamp_ns)
+    def _publish(self, out: StepOutput) -> None:
+        """Fill and publish the messages of one step."""
+        y, header_stamp = out.y, to_time(out.stamp_ns)
         state = self._state
         state.header.stamp = header_stamp
         state.position = y[:6].tolist()
         state.velocity = y[6:12].tolist()
-        # soil reactions and connection forces [N, N m] (structure.ReactionModel)
-        state.effort = self.reactions.forces(y[:6], y[6:12], np.asarray(u, float)).tolist()
+        state.effort = out.effort.tolist()  # soil reactions, connection forces [N, N m]
         self.state_pub.publish(state)
-        acc = y[12:18].tolist()
         for body, msg in self._accel.items():
-            k = 3 * BODIES[body]
+            linear, angular = out.accel[body]
             msg.header.stamp = header_stamp
-            msg.accel.linear.y, msg.accel.linear.z = acc[k + 1], acc[k]
-            msg.accel.angular.x = -acc[k + 2]  # right-handed about x (sensors.py)
+            msg.accel.linear.y, msg.accel.linear.z = float(linear[1]), float(linear[2])
+            msg.accel.angular.x = float(angular[0])
             self.accel_pub[body].publish(msg)
         for name, msg in self._imu.items():
-            accel, gyro, quat = sensor_readings(y, self.c, name)
+            accel, gyro, quat = out.imu[name]
             msg.header.stamp = header_stamp
             msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (
                 float(a) for a in accel)
             msg.angular_velocity.x = float(gyro[0])
             msg.orientation.x, msg.orientation.w = float(quat[0]), float(quat[3])
             self.imu_pub[name].publish(msg)
-        self.steps += 1
         self.meter.tick()
 
     def _free_vibration(self) -> None:
@@ -212,45 +191,43 @@ class SimulatorNode(Node):
             if delay > 0:
                 time.sleep(delay)
             with self._lock:
-                self._step(t0 + k * dt_ns, zero)
+                self._publish(self.sim.step(t0 + k * dt_ns, zero))
             k += 1
 
     def _on_reset(self, request, response):
         with self._lock:
-            self.stepper.reset(self.x0)
-            self.sync.reset()
+            self.sim.reset()
         response.success = True
         response.message = "state reset to initial_state"
         return response
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> SimulatorSummary:
-        lat = np.array(self.latency) if self.latency else np.zeros(1)
-        stream = np.array(self.stream_latency) if self.stream_latency else np.full(1, np.nan)
+        sync, lat, stream = self.sim.sync, self.latency, self.stream_latency
         return {"node": "simulator",
-                "stream_latency_p50_ms": 1e3 * float(np.percentile(stream, 50)),
-                "stream_latency_p99_ms": 1e3 * float(np.percentile(stream, 99)),
-                "steps": self.steps, "accepted": self.sync.accepted,
-                "gap_samples_filled": self.sync.filled, "gaps": self.sync.gaps,
-                "rejected": self.sync.rejected, "rejected_by_reason": self.sync.reasons,
-                "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
-                "step_latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
-                "final_state": self.stepper.state.tolist()}
+                "stream_latency_p50_ms": stream.percentile_ms(50, empty=math.nan),
+                "stream_latency_p99_ms": stream.percentile_ms(99, empty=math.nan),
+                "steps": self.sim.steps, "accepted": sync.accepted,
+                "gap_samples_filled": sync.filled, "gaps": sync.gaps,
+                "rejected": sync.rejected, "rejected_by_reason": sync.reasons,
+                "step_latency_p50_ms": lat.percentile_ms(50),
+                "step_latency_p99_ms": lat.percentile_ms(99),
+                "final_state": self.sim.state.tolist()}
 
     def _publish_diagnostics(self) -> None:
-        lat = np.array(self.latency[-1000:]) if self.latency else np.zeros(1)
+        sync, lat = self.sim.sync, self.latency
         level = OK
-        if self.sync.filled or self.sync.rejected:
+        if sync.filled or sync.rejected:
             level = WARN
-        if not np.all(np.isfinite(self.stepper.state)):
+        if not np.all(np.isfinite(self.sim.state)):
             level = ERROR
-        values = {"rate_achieved_hz": self.meter.rate, "steps": self.steps,
-                  "step_latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
-                  "step_latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
-                  "step_latency_max_ms": 1e3 * self.max_latency,
-                  "samples_missing": self.sync.filled, "gaps": self.sync.gaps,
-                  "messages_rejected": self.sync.rejected,
-                  "overruns": int(np.count_nonzero(lat > 1.0 / self.rate))}
+        values = {"rate_achieved_hz": self.meter.rate, "steps": self.sim.steps,
+                  "step_latency_p50_ms": lat.percentile_ms(50, last=1000),
+                  "step_latency_p99_ms": lat.percentile_ms(99, last=1000),
+                  "step_latency_max_ms": 1e3 * lat.max,
+                  "samples_missing": sync.filled, "gaps": sync.gaps,
+                  "messages_rejected": sync.rejected,
+                  "overruns": lat.count_above(1.0 / self.rate, last=1000)}
         self.diag_pub.publish(diagnostic_array(self, level, "simulating", values))
 
     def destroy_node(self) -> None:

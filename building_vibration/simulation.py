@@ -1,0 +1,149 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The simulator's core, without ROS: one exact step per accepted excitation sample.
+
+:class:`LiveSimulation` checks each stamped sample (:class:`~building_vibration.
+synchronise.Synchroniser`: layout, finite values, advancing stamps, gaps filled),
+steps the exact discretisation and returns, per step, everything the simulator node
+publishes: the state, the spring and dashpot forces (the state's effort), the bodies'
+accelerations and the virtual IMU readings.  :class:`LatencyLog` keeps the step
+latencies the node reports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from building_vibration.integrate import Stepper, discretise
+from building_vibration.parameters import PhysicalParameters
+from building_vibration.sensors import BODIES, body_accelerations, sensor_readings
+from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
+from building_vibration.synchronise import Synchroniser
+from building_vibration.topics import IMU_FRAMES
+
+__all__ = ["StepOutput", "LiveSimulation", "LatencyLog"]
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """
+    One simulated sample (SI).
+
+    ``y`` is [q, q', q''] (18,); ``effort`` the springs' and dashpots' force per DOF
+    [N, N m]; ``accel[body]`` the (linear (3,), angular (3,)) acceleration of a body's
+    centre of gravity in ground axes; ``imu[name]`` the (specific force (3,), angular
+    velocity (3,), orientation quaternion [x, y, z, w]) of a virtual IMU.
+    """
+
+    stamp_ns: int
+    y: NDArray[np.float64]
+    effort: NDArray[np.float64]
+    accel: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
+    imu: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]
+
+
+class LiveSimulation:
+    """
+    The model stepped sample by sample from a stamped excitation stream.
+
+    Parameters
+    ----------
+    params : PhysicalParameters
+    rate : float
+        Sample rate of the stream [Hz].
+    x0 : (12,) array_like
+        Initial [q, q'] (also the state :meth:`reset` restores) [m, rad, m/s, rad/s].
+    """
+
+    def __init__(self, params: PhysicalParameters, rate: float, x0: ArrayLike) -> None:
+        self.rate = float(rate)
+        self.x0 = np.array(x0, dtype=float)
+        self.c = params.c
+        self.model = assemble(params)
+        self.stepper = Stepper(discretise(self.model, 1.0 / self.rate), self.x0)
+        self.reactions = reaction_model(params)
+        self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=len(INPUT_NAMES))
+        self.steps = 0
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """The current [q, q'] (12,)."""
+        return self.stepper.state
+
+    def accept(self, stamp_ns: int, names: Sequence[str], values: Sequence[float]
+               ) -> list[StepOutput]:
+        """
+        Integrate one stamped excitation message: the steps it completes, in order.
+
+        ``names`` must start with the six input names, one value each (more channels,
+        such as the ground accelerations, are ignored).  Raises
+        :class:`~building_vibration.synchronise.Rejected` (counted) otherwise, for a
+        non-finite value or a stamp that does not advance.
+        """
+        if list(names[:6]) != list(INPUT_NAMES) or len(values) != len(names):
+            self.sync.refuse(f"layout: {len(names)} names {list(names)[:6]}... with "
+                             f"{len(values)} values; expected names starting "
+                             f"{list(INPUT_NAMES)}, one value each")
+        return [self.step(k_stamp, u) for k_stamp, u in self.sync.accept(stamp_ns,
+                                                                           values[:6])]
+
+    def step(self, stamp_ns: int, u: ArrayLike) -> StepOutput:
+        """One exact step with the input u (6,) held over the step."""
+        u = np.asarray(u, dtype=float)
+        y = self.stepper.step(u)
+        self.steps += 1
+        accel = {}
+        for body in BODIES:
+            linear, angular = body_accelerations(y[None, :], body)
+            accel[body] = (linear[0], angular[0])
+        return StepOutput(stamp_ns, y, self.reactions.forces(y[:6], y[6:12], u), accel,
+                          {name: sensor_readings(y, self.c, name) for name in IMU_FRAMES})
+
+    def reset(self) -> None:
+        """Back to the initial state; the stream's next sample starts afresh."""
+        self.stepper.reset(self.x0)
+        self.sync.reset()
+
+
+class LatencyLog:
+    """A bounded record of latencies [s] with their percentiles [ms] and maximum."""
+
+    def __init__(self, keep: int = 100_000) -> None:
+        self._keep = keep
+        self._values: list[float] = []
+        self.max = 0.0
+
+    def add(self, seconds: float) -> None:
+        """Record one latency [s] (the oldest half is dropped when full)."""
+        self._values.append(seconds)
+        self.max = max(self.max, seconds)
+        if len(self._values) > self._keep:
+            del self._values[:self._keep // 2]
+
+    def percentile_ms(self, q: float, last: int | None = None,
+                      empty: float = 0.0) -> float:
+        """The q-th percentile [ms] (of the ``last`` values), ``empty`` with none yet."""
+        values = self._values[-last:] if last else self._values
+        return 1e3 * float(np.percentile(values, q)) if values else 1e3 * empty
+
+    def count_above(self, seconds: float, last: int | None = None) -> int:
+        """How many (of the ``last``) latencies exceed ``seconds``."""
+        values = self._values[-last:] if last else self._values
+        return int(np.count_nonzero(np.asarray(values) > seconds))

@@ -1,0 +1,207 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The excitation stream of a live run, without ROS: samples block by block, paced.
+
+- :class:`SampleSource`: the samples - a replayed input record, or an
+  :class:`~building_vibration.excitation.Excitation` whose wind is generated ahead by a
+  thread into a bounded queue (the wind field computes in bursts; the queue covers
+  them) while the ground motion is drawn on demand.  Live changes (earthquake on/off, a
+  new mean wind speed) are requested from any thread and applied at the next block.
+- :class:`Pacer`: hands sample k to a callback at ``start + k * period`` of wall time,
+  counting overruns (a sample later than one period) and the worst lateness.
+
+The excitation node publishes what the pacer hands it; the tests drive both directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import queue
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from building_vibration.excitation import Excitation
+from building_vibration.topics import EXCITATION_CHANNELS
+
+__all__ = ["SampleSource", "Pacer", "WIND_CHUNK_S"]
+
+WIND_CHUNK_S = 0.5  # s of wind generated per producer step
+
+
+class SampleSource:
+    """
+    The samples of a run: (n, 8) blocks [Uz, Uz', Uy, Uy', W, M_W, Uz'', Uy''] (SI).
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate [Hz].
+    excitation : Excitation, optional
+        The stochastic (or recorded-ground) excitation; its wind is produced ahead.
+    replay : (N, 6) ndarray, optional
+        A recorded input sequence instead (blocks of 6 columns, no ground
+        accelerations); exactly one of ``excitation`` and ``replay``.
+    prefetch : float
+        Wind generated ahead [s].
+    log : callable, optional
+        Receives a line for each live change applied.
+    """
+
+    def __init__(self, rate: float, excitation: Excitation | None = None,
+                 replay: NDArray[np.float64] | None = None, prefetch: float = 10.0,
+                 log: Callable[[str], None] | None = None) -> None:
+        if (excitation is None) == (replay is None):
+            raise ValueError("give exactly one of excitation and replay")
+        self.rate, self.excitation, self.replay = float(rate), excitation, replay
+        self.channels = list(EXCITATION_CHANNELS[:6] if replay is not None
+                             else EXCITATION_CHANNELS)
+        self._log = log or (lambda line: None)
+        self._has_wind = excitation is not None and excitation.scenario.wind is not None
+        self._queue: queue.Queue = queue.Queue(
+            maxsize=max(2, int(math.ceil(prefetch / WIND_CHUNK_S))))
+        self._wind = np.zeros((0, 2))
+        self._k = 0
+        self._stop = threading.Event()
+        self._pending_quake: bool | None = None
+        self._pending_speed: float | None = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def length(self) -> int | None:
+        """Samples a replay holds (None: unbounded)."""
+        return None if self.replay is None else len(self.replay)
+
+    def start(self) -> None:
+        """Start producing wind ahead (nothing to do for a replay or without wind)."""
+        if self._has_wind and self._thread is None:
+            self._thread = threading.Thread(target=self._produce, daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Stop the producer; :meth:`block` returns None from then on."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=timeout)
+
+    @property
+    def ready(self) -> bool:
+        """Whether the wind is generated a full prefetch ahead (always, without wind)."""
+        return not self._has_wind or self._queue.full()
+
+    @property
+    def prefetched_s(self) -> float:
+        """Wind generated ahead [s]."""
+        return self._queue.qsize() * WIND_CHUNK_S
+
+    def request_earthquake(self, active: bool) -> None:
+        """Switch the ground motion on or off at the next block."""
+        self._pending_quake = bool(active)
+
+    def request_mean_speed(self, speed: float) -> None:
+        """Cross-fade to a new mean wind speed [m/s] (after the prefetch horizon)."""
+        self._pending_speed = float(speed)
+
+    def _produce(self) -> None:
+        excitation = self.excitation
+        assert excitation is not None and excitation.scenario.wind is not None
+        wind = excitation.scenario.wind
+        n = max(1, int(round(WIND_CHUNK_S * self.rate)))
+        while not self._stop.is_set():
+            if self._pending_speed is not None:
+                speed, self._pending_speed = self._pending_speed, None
+                excitation.change_wind(dataclasses.replace(wind, mean_speed=speed))
+                self._log(f"mean wind speed -> {speed:g} m/s (cross-fading)")
+            block = excitation.wind_block(n)
+            while not self._stop.is_set():
+                try:
+                    self._queue.put(block, timeout=0.2)
+                    break
+                except queue.Full:
+                    continue
+
+    def block(self, n: int) -> NDArray[np.float64] | None:
+        """The next n samples (fewer at the end of a replay); None once stopped."""
+        if self.replay is not None:
+            out = self.replay[self._k:self._k + n]
+            self._k += len(out)
+            return out
+        excitation = self.excitation
+        assert excitation is not None
+        if self._pending_quake is not None:
+            excitation.set_earthquake(self._pending_quake)
+            self._pending_quake = None
+        ground, acc = excitation.ground_block(n)
+        while len(self._wind) < n:
+            if not self._has_wind:
+                self._wind = np.zeros((n, 2))
+                break
+            try:
+                self._wind = np.concatenate([self._wind, self._queue.get(timeout=0.5)])
+            except queue.Empty:
+                if self._stop.is_set():
+                    return None
+        values = np.column_stack([ground, self._wind[:n], acc])
+        self._wind = self._wind[n:]
+        return values
+
+
+class Pacer:
+    """
+    Hand samples to ``emit(k, row)`` at ``start + k * period`` of wall time.
+
+    ``published``, ``overruns`` (samples later than one period) and ``max_lateness``
+    [s] are updated as it goes (read them from any thread).
+    """
+
+    def __init__(self, period: float, chunk: int) -> None:
+        self.period, self.chunk = float(period), max(1, int(chunk))
+        self.published = 0
+        self.overruns = 0
+        self.max_lateness = 0.0
+
+    def run(self, source: SampleSource, emit: Callable[[int, NDArray[np.float64]], None],
+            stop: threading.Event, total: int | None = None) -> bool:
+        """
+        Pace ``total`` samples (None: until stopped or a replay ends).
+
+        Returns True when every sample was handed over, False when stopped first.
+        """
+        start = time.monotonic()
+        k = 0
+        while not stop.is_set() and (total is None or k < total):
+            n = self.chunk if total is None else min(self.chunk, total - k)
+            values = source.block(n)
+            if values is None:
+                return False
+            if len(values) == 0:
+                return True  # a replay ended
+            for row in values:
+                delay = start + k * self.period - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    self.max_lateness = max(self.max_lateness, -delay)
+                    if -delay > self.period:
+                        self.overruns += 1
+                emit(k, row)
+                self.published += 1
+                k += 1
+        return not stop.is_set()

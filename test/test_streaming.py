@@ -1,0 +1,148 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The live excitation stream without ROS: what the excitation node publishes, paced."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from building_vibration.config import load_config
+from building_vibration.excitation import Excitation, build_scenario
+from building_vibration.parameters import resolve
+from building_vibration.streaming import Pacer, SampleSource
+
+
+def scenario(*overrides):
+    config = load_config(None, ["wind.heights=4", "wind.spectrum_kernel_duration=60",
+                                "wind.coherence_kernel_duration=20", *overrides])
+    return build_scenario(config, resolve(config))
+
+
+def collect(source, pacer, total, stop=None):
+    out, times = [], []
+
+    def emit(k, row):
+        times.append(time.monotonic())
+        out.append((k, row.copy()))
+
+    done = pacer.run(source, emit, stop or threading.Event(), total)
+    return done, out, np.array(times)
+
+
+def test_the_stream_equals_the_excitation_whatever_the_producer_does():
+    sc = scenario("excitation.earthquake=true")
+    reference = Excitation(sc, np.random.default_rng(3), rate=50.0)
+    expected = reference.next_block(400)
+    expected_acc = reference.last_ground_acceleration
+    source = SampleSource(50.0, Excitation(sc, np.random.default_rng(3), rate=50.0),
+                          prefetch=2.0)
+    source.start()
+    try:
+        assert source.channels[6:] == ["ddUz", "ddUy"]
+        done, out, _ = collect(source, Pacer(0.0, chunk=7), 400)
+    finally:
+        source.stop()
+    assert done and [k for k, _ in out] == list(range(400))
+    rows = np.array([r for _, r in out])
+    # the same samples as one big block (to rounding: the blocks are cut differently)
+    for got, want in ((rows[:, :6], expected), (rows[:, 6:], expected_acc)):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_the_pacer_hands_each_sample_over_on_time_and_a_replay_ends_the_stream():
+    u = np.arange(60.0).reshape(10, 6)
+    source = SampleSource(200.0, replay=u)
+    assert source.channels == ["Uz", "dUz", "Uy", "dUy", "W", "Mw"] and source.ready
+    pacer = Pacer(0.02, chunk=3)
+    done, out, times = collect(source, pacer, None)
+    assert done and pacer.published == 10
+    np.testing.assert_array_equal(np.array([r for _, r in out]), u)
+    lateness = times - (times[0] + 0.02 * np.arange(10))
+    assert np.all(lateness > -1e-3) and np.all(lateness < 0.015), lateness
+    assert pacer.overruns == 0
+
+
+def test_a_stop_ends_the_stream_early_and_says_so():
+    source = SampleSource(100.0, replay=np.zeros((1000, 6)))
+    stop = threading.Event()
+    pacer = Pacer(0.01, chunk=5)
+    threading.Timer(0.1, stop.set).start()
+    done, out, _ = collect(source, pacer, None, stop)
+    assert not done and 3 <= len(out) < 100
+
+
+def test_a_live_earthquake_request_acts_at_the_next_block():
+    sc = scenario("excitation.earthquake=true")
+    source = SampleSource(50.0, Excitation(sc, np.random.default_rng(8), rate=50.0,
+                                           earthquake_active=False), prefetch=1.0)
+    source.start()
+    try:
+        quiet = source.block(100)
+        source.request_earthquake(True)
+        shaking = source.block(200)
+    finally:
+        source.stop()
+    assert np.all(quiet[:, :4] == 0.0) and np.all(quiet[:, 6:] == 0.0)
+    assert np.std(shaking[:, 6]) > 0 and np.std(shaking[:, 7]) > 0
+    with pytest.raises(ValueError, match="exactly one"):
+        SampleSource(50.0)
+
+
+def test_the_live_simulation_steps_as_the_offline_one_and_reads_every_output(params, rng):
+    from building_vibration.integrate import discretise, simulate
+    from building_vibration.sensors import body_accelerations, sensor_readings
+    from building_vibration.simulation import LatencyLog, LiveSimulation
+    from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
+    from building_vibration.synchronise import Rejected
+    rate, n = 100.0, 300
+    u = rng.normal(size=(n, 6)) * np.array([1e-3, 1e-2, 1e-3, 1e-2, 1e6, 1e8])
+    offline = simulate(discretise(assemble(params), 1.0 / rate), u)
+    sim = LiveSimulation(params, rate, np.zeros(12))
+    names = [*INPUT_NAMES, "ddUz", "ddUy"]
+    outputs = []
+    for k in range(n):
+        if k == 100:
+            continue  # a lost sample: filled by interpolation, as the node does
+        outputs += sim.accept(k * 10_000_000, names, [*u[k], 0.0, 0.0])
+    assert len(outputs) == n and sim.steps == n and sim.sync.filled == 1
+    assert [o.stamp_ns for o in outputs] == [k * 10_000_000 for k in range(n)]
+    y = np.array([o.y for o in outputs])
+    scale = np.abs(offline).max(axis=0) + 1e-300
+    np.testing.assert_allclose(y[:100] / scale, offline[:100] / scale, atol=1e-9)
+    forces = reaction_model(params).forces
+    for o in outputs[::37]:
+        ku = o.stamp_ns // 10_000_000
+        uk = u[ku] if ku != 100 else (u[99] + u[101]) / 2
+        np.testing.assert_allclose(o.effort, forces(o.y[:6], o.y[6:12], uk), rtol=1e-12)
+        for body, (linear, angular) in o.accel.items():
+            want = body_accelerations(o.y[None, :], body)
+            np.testing.assert_array_equal(linear, want[0][0])
+            np.testing.assert_array_equal(angular, want[1][0])
+        for name, reading in o.imu.items():
+            for got, want in zip(reading, sensor_readings(o.y, params.c, name)):
+                np.testing.assert_array_equal(got, want)
+    with pytest.raises(Rejected, match="layout"):
+        sim.accept(n * 10_000_000, ["W", "Mw"], [1.0, 2.0])
+    assert sim.sync.reasons["layout"] == 1 and sim.steps == n
+    sim.reset()
+    np.testing.assert_array_equal(sim.state, np.zeros(12))
+    log = LatencyLog(keep=4)
+    for s in (0.001, 0.002, 0.003, 0.004, 0.005):
+        log.add(s)
+    assert log.max == 0.005 and log.count_above(0.0025) == 3  # the oldest half dropped
+    assert log.percentile_ms(50) == pytest.approx(4.0)
+    assert np.isnan(LatencyLog().percentile_ms(50, empty=np.nan))
