@@ -36,7 +36,7 @@ import numpy as np
 import scipy.integrate
 from numpy.typing import NDArray
 
-from building_vibration.records import RecordError, read_text, uniform_step
+from building_vibration.records import STEP_RANGE, RecordError, read_text, uniform_step
 from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["RecordFormatError", "Accelerogram", "read_at2", "read_csv_record", "read_record",
@@ -66,6 +66,9 @@ class Accelerogram:
     acceleration: NDArray[np.float64]
     source: str = ""
 
+
+#: the most samples a record may hold (over a day at 100 Hz)
+MAX_SAMPLES = 10_000_000
 
 _NPTS = re.compile(r"NPTS\s*=\s*(\d+)", re.IGNORECASE)
 _DT = re.compile(r"DT\s*=\s*([0-9.eE+-]+)", re.IGNORECASE)
@@ -104,6 +107,10 @@ def read_at2(path: str | os.PathLike) -> Accelerogram:
     if npts < 2 or not (math.isfinite(dt) and dt > 0):
         raise RecordFormatError(f"{path}:4: NPTS must be >= 2 and DT > 0 s, got "
                                 f"NPTS={npts}, DT={dt}")
+    if not STEP_RANGE[0] <= dt <= STEP_RANGE[1] or npts > MAX_SAMPLES:
+        raise RecordFormatError(f"{path}:4: DT = {dt:g} s and NPTS = {npts}; allowed DT "
+                                f"{STEP_RANGE[0]:g} to {STEP_RANGE[1]:g} s and at most "
+                                f"{MAX_SAMPLES} points")
     values: list[float] = []
     for number, line in enumerate(lines[4:], start=5):
         for cell in line.replace(",", " ").split():

@@ -36,7 +36,7 @@ import numpy as np
 from building_vibration.bag import BagError
 from building_vibration.config import ConfigError, config_yaml, load_config, with_values
 from building_vibration.errors import BuildingVibrationError
-from building_vibration.excitation import Excitation, build_scenario, input_spectra
+from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
@@ -357,11 +357,42 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
                       if args.output.endswith(".mcap") else None)
 
 
+#: memory an offline excitation record needs per sample [bytes], with a margin: the peak
+#: RSS of `excite --output x.csv` grew by 347 B per sample from 10 min to 1 h at 200 Hz
+#: (measured 2026-12-15 on the 2-core CI machine)
+EXCITE_BYTES_PER_SAMPLE = 512
+
+
+def memory_limit() -> int:
+    """The most memory one offline request may take [bytes]: half the physical memory."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")) // 2
+    except (ValueError, OSError, AttributeError):
+        return 4 << 30
+
+
+def _check_memory(request: str, samples: int, per_sample: int, alternative: str) -> None:
+    """Refuse a request whose memory estimate exceeds :func:`memory_limit`, before allocating."""
+    need, limit = samples * per_sample, memory_limit()
+    if need > limit:
+        raise CliError(f"{request}: {samples:.3g} samples need about {need / 1e9:.3g} GB, "
+                       f"more than the {limit / 1e9:.3g} GB allowed (half the memory); use "
+                       f"{alternative}")
+
+
+def _check_seed(seed: int) -> None:
+    if not 0 <= seed <= SEED_MAX:
+        raise CliError(f"--seed {seed}: allowed 0 to {SEED_MAX}")
+
+
 def _cmd_excite(args: argparse.Namespace) -> None:
+    _check_seed(args.seed)
     _, _, scenario = _load(args)
     rate = scenario.rate if args.rate is None else args.rate
     if not (np.isfinite(rate) and rate > 0):
         raise CliError(f"--rate {rate}: must be a positive number of Hz")
+    if not 1.0 <= rate <= 5000.0:
+        raise CliError(f"--rate {rate:g}: allowed 1 to 5000 Hz")
     if args.duration is None:
         if scenario.record is None:
             raise CliError("--duration S is required (a record length in seconds), except "
@@ -373,6 +404,9 @@ def _cmd_excite(args: argparse.Namespace) -> None:
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     n = int(round(args.duration * rate)) + 1
+    _check_memory(f"excite --duration {args.duration:g} at {rate:g} Hz", n,
+                  EXCITE_BYTES_PER_SAMPLE, "a shorter --duration, or the live excitation "
+                  "node (building-vibration run), which streams without holding the record")
     excitation = Excitation(scenario, np.random.default_rng(args.seed), rate=rate)
     u = excitation.next_block(n)
     with _atomic_output(args.output) as tmp:
@@ -453,6 +487,10 @@ def _spectra_report(args: argparse.Namespace) -> dict:
     f_max = min(scenario.rate / 2, 50.0) if args.f_max is None else args.f_max
     if not (np.isfinite(f_max) and f_max > 0):
         raise CliError(f"--f-max {f_max}: must be a positive number of Hz")
+    lowest = 2.0 * float(modal.frequencies_hz[0])
+    if not lowest <= f_max <= 1e4:
+        raise CliError(f"--f-max {f_max:g}: allowed {lowest:.3g} Hz (twice the fundamental "
+                       f"frequency, so that its peak shows) to 10000 Hz")
     f = frequency_grid(modal, f_max=f_max)
     g_uu = input_spectra(scenario, f)
     exact = np.einsum("kii->ki", response_psd(frf(model, f), g_uu)).real
@@ -491,6 +529,7 @@ def _cmd_spectra(args: argparse.Namespace) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    _check_seed(args.seed)
     from building_vibration.runner import RunOptions, format_summary, run_pipeline
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")

@@ -36,7 +36,7 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from building_vibration.excitation import EXCITATION_FIELDS, ExcitationSection
-from building_vibration.fields import Config, ConfigError, Field, Section, validate_value
+from building_vibration.fields import Config, ConfigError, Field, Section, show, validate_value
 from building_vibration.ground import GROUND_MOTION_FIELDS, GroundMotionSection
 from building_vibration.parameters import (
     BUILDING_FIELDS,
@@ -52,7 +52,8 @@ from building_vibration.wind import WIND_FIELDS, WindSection
 
 __all__ = ["ConfigError", "Field", "SCHEMA", "load_config", "parse_override",
            "default_config_path", "validate", "read_yaml", "Config", "with_values",
-           "config_yaml", "Configuration", "SECTIONS"]
+           "config_yaml", "Configuration", "SECTIONS", "parse_yaml",
+           "MAX_CONFIG_BYTES"]
 
 #: Every section and key a configuration may hold: the sections of the modules that own
 #: them (their defaults, units and ranges live there, once).
@@ -175,12 +176,18 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     path, sep, value_text = text.partition("=")
     section, dot, key = path.strip().partition(".")
     if not sep or not dot or not section or not key or "." in key:
-        raise ConfigError(f"--set {text!r}: expected section.key=value, e.g. "
+        raise ConfigError(f"--set {show(text)}: expected section.key=value, e.g. "
                           f"building.c=200")
+    if len(value_text) > 1000:
+        raise ConfigError(f"--set {section}.{key.strip()}: a value of {len(value_text)} "
+                          f"characters; a value is a number, a name or a path")
     try:
-        value = yaml.safe_load(value_text)
-    except yaml.YAMLError:
+        value = parse_yaml(value_text, f"--set {section}.{key.strip()}")
+    except ConfigError:
         value = value_text
+    if value is None:
+        raise ConfigError(f"--set {show(text)}: no value after '='; give one, or leave "
+                          f"the key out for its default")
     return section, key.strip(), value
 
 
@@ -204,6 +211,57 @@ def default_config_path() -> Path:
                       "give one with --config")
 
 
+#: the largest configuration file read [bytes] (a building is a few kB)
+MAX_CONFIG_BYTES = 1 << 20
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """YAML without aliases and without repeated keys: a configuration needs neither."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise ConfigError(f"line {event.start_mark.line + 1}: a YAML alias "
+                              f"(*{show(event.anchor)}) - aliases are not allowed in a "
+                              f"configuration; write the value out")
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: set = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                repeated = key in seen
+            except TypeError:
+                raise ConfigError(f"line {key_node.start_mark.line + 1}: a key must be a "
+                                  f"name, got {show(key)}") from None
+            if repeated:
+                raise ConfigError(f"line {key_node.start_mark.line + 1}: {show(key)} is "
+                                  f"given twice (once per section and key is allowed)")
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """
+    Parse YAML text strictly (no aliases, no repeated keys, bounded nesting).
+
+    Raises :class:`ConfigError` naming ``where`` and the line.
+    """
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: nested too deeply to be a configuration (sections "
+                          f"of keys and values)") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
+        at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        raise ConfigError(f"{where} is not valid YAML: {at}{problem[:120]}") from None
+
+
 def read_yaml(path: str | os.PathLike) -> dict:
     """
     Read a YAML configuration file into a raw mapping.
@@ -211,20 +269,25 @@ def read_yaml(path: str | os.PathLike) -> dict:
     Raises
     ------
     ConfigError
-        If the file is missing, unreadable or not valid YAML.
+        If the file is missing, unreadable, larger than :data:`MAX_CONFIG_BYTES`, not
+        UTF-8 text, not valid YAML, uses aliases or repeats a key.
     """
+    where = f"configuration {path}"
     try:
+        size = Path(path).stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{where}: {size} bytes; a configuration file is at most "
+                              f"{MAX_CONFIG_BYTES} bytes")
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read configuration {path}: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"configuration {path} is not valid YAML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{where}: not a text file (UTF-8 YAML expected)") from None
+    data = parse_yaml(text, where)
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ConfigError(f"configuration {path} must be a mapping of sections")
+        raise ConfigError(f"{where} must be a mapping of sections")
     return data
 
 

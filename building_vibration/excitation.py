@@ -58,7 +58,7 @@ from building_vibration.parameters import PhysicalParameters
 from building_vibration.wind import WindLoad, WindParameters, force_spectra
 
 __all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra", "EXCITATION_FIELDS",
-           "GroundSource", "ExcitationSection"]
+           "GroundSource", "ExcitationSection", "SEED_MAX"]
 
 #: the ``excitation`` section of a configuration (the only home of its defaults)
 EXCITATION_FIELDS: dict[str, Field] = {
@@ -205,6 +205,10 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
     return Scenario(rate=exc["rate"], wind=wind, horizontal=horizontal, vertical=vertical,
                     envelope=envelope, record=record, record_component=gm["record_component"],
                     record_scale=gm["record_scale"], model=gm["model"])
+
+
+#: the largest seed of a run's random generator (seeds are 0 to SEED_MAX)
+SEED_MAX = 2 ** 62
 
 
 class GroundSource(Protocol):

@@ -25,6 +25,9 @@ them into the schema: a default lives in exactly one place, beside its meaning.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import reprlib
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Iterable, Iterator, Mapping
 
@@ -32,8 +35,8 @@ from building_vibration.errors import BuildingVibrationError
 from building_vibration.units import UNITS, UnitError, si_unit, to_si
 
 __all__ = ["Config", "Section", "ConfigError", "Check", "Field", "between", "optional", "choice",
-           "flag", "positive", "nonnegative", "poisson", "damping_ratio", "above_one",
-           "fraction", "at_least_two", "text", "validate_value"]
+           "flag", "bounded", "positive", "nonnegative", "poisson", "damping_ratio", "above_one",
+           "fraction", "at_least_two", "text", "validate_value", "show"]
 
 
 #: a validated configuration: section -> key -> value (SI); at run time a frozen
@@ -72,17 +75,38 @@ class Check:
     """
     An allowed range: ``check(x)`` is None for an allowed SI value, else why not.
 
-    ``allowed`` is the range as users read it ("> 0", "in [1, 5000]").
+    ``allowed`` is the range as users read it ("> 0", "in [1, 5000]"); ``low`` and
+    ``high`` add a physically sensible bound (:meth:`within`), so that a value the
+    model cannot represent (1e-300 m, 1e308 m) is refused where it enters.
     """
 
     allowed: str
     ok: Callable[[Any], bool]
+    low: float | None = None
+    high: float | None = None
+
+    def within(self, low: float | None = None, high: float | None = None) -> Check:
+        """The same check with a sensible least and greatest value."""
+        return dataclasses.replace(self, low=low, high=high)
 
     def __call__(self, x: Any) -> str | None:
         try:
-            return None if self.ok(x) else f"must be {self.allowed}"
+            if not self.ok(x):
+                return f"must be {self.allowed}"
+            if self.low is not None and x < self.low:
+                return f"must be at least {self.low:g}"
+            if self.high is not None and x > self.high:
+                return f"must be at most {self.high:g}"
         except TypeError:
             return f"must be {self.allowed}"
+        return None
+
+    def describe(self) -> str:
+        """The range with its sensible bounds, as users read it."""
+        bounds = [f"at least {self.low:g}" if self.low is not None else "",
+                  f"at most {self.high:g}" if self.high is not None else ""]
+        extra = ", ".join(b for b in bounds if b)
+        return f"{self.allowed}{', ' + extra if extra else ''}"
 
 
 def between(low: float, high: float) -> Check:
@@ -137,7 +161,7 @@ class Field:
             return "true or false"
         if self.dimension == "text":
             return "a text (file path)"
-        probe = self.check.allowed
+        probe = self.check.describe()
         unit = si_unit(self.dimension) if self.dimension in UNITS else ""
         return f"{probe}{' ' + unit if unit else ''}"
 
@@ -146,6 +170,21 @@ def optional(dimension: str, description: str, check: Check = positive,
              default: Any = None) -> Field:
     """An optional key (``default`` when absent; None: not given)."""
     return Field(dimension, description, check, required=False, default=default)
+
+
+def bounded(fields: dict[str, Field],
+            bounds: Mapping[str, tuple[float | None, float | None]]) -> dict[str, Field]:
+    """
+    The fields with physically sensible (least, greatest) SI values added to their checks.
+
+    A value outside is refused where it enters, with the bound in the message: the model
+    cannot represent a 1e-300 m building or a 1e308 N/m spring.
+    """
+    unknown = set(bounds) - set(fields)
+    if unknown:
+        raise KeyError(f"bounds for unknown keys {sorted(unknown)}")
+    return {key: dataclasses.replace(field, check=field.check.within(*bounds[key]))
+            if key in bounds else field for key, field in fields.items()}
 
 
 def choice(description: str, choices: Iterable[str], default: str) -> Field:
@@ -159,6 +198,16 @@ def flag(description: str, default: bool) -> Field:
     return Field("boolean", description, required=False, default=default)
 
 
+_SHOW = reprlib.Repr()
+_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict, _SHOW.maxlevel = 50, 50, 4, 4, 2
+
+
+def show(value: Any, limit: int = 60) -> str:
+    """A value as a message shows it: a short repr (never the whole of a huge value)."""
+    text = _SHOW.repr(value)
+    return text if len(text) <= limit else text[:limit - 4] + " ..."
+
+
 def validate_value(section: str, key: str, field: Field, value: Any) -> Any:
     """
     Check one value of ``section.key`` and return it in SI.
@@ -168,32 +217,36 @@ def validate_value(section: str, key: str, field: Field, value: Any) -> Any:
     where = f"{section}.{key}"
     if field.dimension == "choice":
         if not isinstance(value, str) or value not in field.choices:
-            raise ConfigError(f"{where} = {value!r}: {field.describe_allowed()}")
+            raise ConfigError(f"{where} = {show(value)}: {field.describe_allowed()}")
         return value
     if field.dimension == "boolean":
         if not isinstance(value, bool):
-            raise ConfigError(f"{where} = {value!r}: must be true or false")
+            raise ConfigError(f"{where} = {show(value)}: must be true or false")
         return value
     if field.dimension == "text":
         problem = field.check(value)
         if problem:
-            raise ConfigError(f"{where} = {value!r}: {problem}")
+            raise ConfigError(f"{where} = {show(value)}: {problem}")
         return value
     if field.dimension == "integer":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where} = {value!r}: must be an integer "
+            raise ConfigError(f"{where} = {show(value)}: must be an integer "
                               f"({field.describe_allowed()})")
         problem = field.check(value)
         if problem:
-            raise ConfigError(f"{where} = {value!r}: {problem}")
+            raise ConfigError(f"{where} = {show(value)}: {problem}")
         return value
     try:
         si = to_si(value, field.dimension)
     except UnitError as exc:
-        raise ConfigError(f"{where} = {value!r}: {exc}") from None
+        raise ConfigError(f"{where} = {show(value)}: {exc}") from None
+    unit = si_unit(field.dimension)
+    if not math.isfinite(si):  # e.g. "1e308 km": finite as given, not in SI
+        raise ConfigError(f"{where} = {show(value)}: is {si} {unit} in SI, not a finite "
+                          f"number ({field.describe_allowed()})")
     problem = field.check(si)
     if problem:
-        unit = si_unit(field.dimension)
-        raise ConfigError(f"{where} = {value!r}: {problem}{' ' + unit if unit else ''}"
-                          f" ({field.description})")
+        bound = "a physically sensible bound; " if problem.startswith("must be at ") else ""
+        raise ConfigError(f"{where} = {show(value)}: {problem}{' ' + unit if unit else ''}"
+                          f" ({bound}{field.description})")
     return si

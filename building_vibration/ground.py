@@ -49,6 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 from building_vibration.fields import (
     Field,
     Section,
+    bounded,
     choice,
     damping_ratio,
     nonnegative,
@@ -118,6 +119,14 @@ GROUND_MOTION_FIELDS: dict[str, Field] = {
                                "horizontal"),
     "record_scale": optional("dimensionless", "factor on the record", positive, 1.0),
 }
+# physically sensible (least, greatest) SI values of the ground_motion keys
+GROUND_MOTION_FIELDS = bounded(GROUND_MOTION_FIELDS, {
+    "omega_g": (0.1, 200.0), "omega_f": (0.01, 100.0), "pga": (0.0001, 50.0),
+    "s0": (1e-12, 10.0), "peak_factor": (1.0, 10.0), "vertical_ratio": (None, 2.0),
+    "start": (None, 1000000.0), "rise": (0.01, 600.0), "plateau_end": (0.01, 3600.0),
+    "decay": (0.001, 100.0), "sh_b": (0.1, 20.0), "sh_c": (0.001, 100.0),
+    "record_scale": (0.001, 100.0)
+})
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from building_vibration.excitation import SEED_MAX
 from building_vibration.recorder import RecorderSettings
 from building_vibration.topics import TOPICS
 
@@ -78,7 +79,7 @@ EXCITATION = (
               config_key="excitation.rate"),
     Parameter("real_time_factor", 1.0, "simulated seconds per wall-clock second; not 1: "
               "publish /clock, run the others with use_sim_time", 0.01, 1000.0),
-    Parameter("seed", 0, "seed of the random generator [-]", 0, 2 ** 62),
+    Parameter("seed", 0, "seed of the random generator [-]", 0, SEED_MAX),
     Parameter("duration", 0.0, "simulated time to stream [s]; 0: until stopped", 0.0, 1e9),
     Parameter("input_csv", "", "replay this input CSV (columns t,Uz,dUz,Uy,dUy,W,Mw, SI) "
               "instead of the stochastic model"),

@@ -45,6 +45,7 @@ from building_vibration.fields import (
     Field,
     Section,
     above_one,
+    bounded,
     choice,
     damping_ratio,
     fraction,
@@ -75,6 +76,10 @@ BUILDING_FIELDS: dict[str, Field] = {
     "density_ratio": optional("dimensionless", "tower density / foundation density "
                               "(paper assumption 9: 0.1)", fraction, 0.1),
 }
+# physically sensible (least, greatest) SI values of the building keys
+BUILDING_FIELDS = bounded(BUILDING_FIELDS, {
+    "a": (1.0, 500.0), "b": (1.0, 500.0), "c": (5.0, 1000.0), "density_ratio": (0.001, None)
+})
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,10 @@ FOUNDATION_FIELDS: dict[str, Field] = {
     "d": Field("length", "foundation block thickness"),
     "rho_1": Field("density", "foundation density"),
 }
+# physically sensible (least, greatest) SI values of the foundation keys
+FOUNDATION_FIELDS = bounded(FOUNDATION_FIELDS, {
+    "a_F": (1.0, 1000.0), "e": (1.0, 1000.0), "d": (0.1, 100.0), "rho_1": (100.0, 20000.0)
+})
 
 
 @dataclass(frozen=True)
@@ -122,6 +131,14 @@ SOIL_FIELDS: dict[str, Field] = {
     "r_EK": optional("rotational_damping", "rocking soil dashpot (model: direct)",
                      nonnegative),
 }
+# physically sensible (least, greatest) SI values of the soil keys
+SOIL_FIELDS = bounded(SOIL_FIELDS, {
+    "unit_weight": (1000.0, 50000.0), "E_d": (100000.0, 1000000000000.0),
+    "v_S": (10.0, 10000.0), "k_EV": (1000.0, 100000000000000.0),
+    "k_EH": (1000.0, 100000000000000.0), "k_EK": (1000.0, 1e+18),
+    "r_EV": (None, 100000000000000.0), "r_EH": (None, 100000000000000.0),
+    "r_EK": (None, 1e+18)
+})
 
 
 @dataclass(frozen=True)
@@ -162,6 +179,12 @@ CONNECTION_FIELDS: dict[str, Field] = {
     "r_H": optional("damping", "horizontal connection dashpot per point "
                     "(model: direct)", nonnegative),
 }
+# physically sensible (least, greatest) SI values of the connection keys
+CONNECTION_FIELDS = bounded(CONNECTION_FIELDS, {
+    "sway_frequency": (0.01, 50.0), "shear_frequency_ratio": (None, 100.0),
+    "k_V": (1000.0, 100000000000000.0), "k_H": (1000.0, 100000000000000.0),
+    "r_V": (None, 100000000000000.0), "r_H": (None, 100000000000000.0)
+})
 
 
 @dataclass(frozen=True)

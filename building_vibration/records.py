@@ -43,6 +43,8 @@ INPUT_COLUMNS = ("t",) + INPUT_NAMES
 #: columns ``excite`` also writes: the ground accelerations [m/s^2] (read and ignored)
 ACCELERATION_COLUMNS = ("ddUz", "ddUy")
 _UNIFORM_TOLERANCE = 1e-6  # relative deviation of a time step from the mean step
+#: the time steps a record may have [s]: 1 MHz to one sample per 100 s
+STEP_RANGE = (1e-6, 100.0)
 
 
 class RecordError(BuildingVibrationError, ValueError):
@@ -74,6 +76,9 @@ def uniform_step(path: str | os.PathLike, t: NDArray[np.float64], lines: Sequenc
         raise error(f"{path}:{lines[k + 1]}: time {float(t[k + 1]):g} s does not increase "
                     f"(previous {float(t[k]):g} s)")
     dt = float(steps[0])
+    if not STEP_RANGE[0] <= dt <= STEP_RANGE[1]:
+        raise error(f"{path}:{lines[1]}: time step {dt:g} s; allowed {STEP_RANGE[0]:g} to "
+                    f"{STEP_RANGE[1]:g} s")
     off = np.abs(steps - dt) > _UNIFORM_TOLERANCE * dt
     if off.any():
         k = int(np.argmax(off))
@@ -133,6 +138,9 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
     if unknown:
         raise RecordError(f"{path}:1: unknown column {unknown[0]!r} (allowed: "
                           f"{', '.join(INPUT_COLUMNS + ACCELERATION_COLUMNS)})")
+    if not any(line.strip() for line in lines[1:]):
+        raise RecordError(f"{path}: needs at least 2 rows of samples, found 0 (only a "
+                          f"header)")
     if "t" not in header:
         raise RecordError(f"{path}:1: the time column 't' is missing")
     if len(set(header)) != len(header):

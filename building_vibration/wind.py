@@ -58,6 +58,7 @@ from building_vibration.fields import (
     Field,
     Section,
     at_least_two,
+    bounded,
     choice,
     flag,
     optional,
@@ -101,6 +102,13 @@ WIND_FIELDS: dict[str, Field] = {
     "coherence_kernel_duration": optional("time", "length of the coherence FIR "
                                           "kernels", default=120.0),
 }
+# physically sensible (least, greatest) SI values of the wind keys
+WIND_FIELDS = bounded(WIND_FIELDS, {
+    "mean_speed": (0.1, 100.0), "alpha": (0.01, 1.0), "surface_drag": (0.0001, 0.1),
+    "roughness_length": (1e-05, 10.0), "coherence_decay": (0.1, 100.0),
+    "heights": (None, 200), "air_density": (0.5, 2.0), "pressure_coefficient": (0.1, 5.0),
+    "spectrum_kernel_duration": (1.0, 3600.0), "coherence_kernel_duration": (1.0, 3600.0)
+})
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,129 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Hostile input: every configuration key with extreme and garbage values, bad files."""
+
+import contextlib
+import io
+import json
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from building_vibration.cli import main
+from building_vibration.config import SCHEMA
+
+KEYS = [f"{section}.{key}" for section, fields in SCHEMA.items() for key in fields
+        if key != "record"]
+EXTREMES = ["0", "-1", "1e-300", "1e308", "-1e308", "1e308 km", "nan", "inf", "-inf", "",
+            "null", "abc", "true", "[1, 2]", "{a: 1}", "1e-10", "1e10", "'30 parsec'",
+            "&a 1", "*a", "x" * 2000]
+
+
+def run(*argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+def finite(value):
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, dict):
+        return all(finite(v) for v in value.values())
+    if isinstance(value, list):
+        return all(finite(v) for v in value)
+    return True
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(key=st.sampled_from(KEYS), value=st.sampled_from(EXTREMES))
+def test_every_key_with_an_extreme_value_is_refused_in_one_line_or_gives_finite_output(
+        key, value):
+    code, out, err = run("model", "--json", "--set", f"{key}={value}")
+    if code == 0:
+        assert finite(json.loads(out)), (key, value)
+    else:
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, (key, value, err)
+        assert lines[0].startswith("building-vibration: error: ")
+        assert key.split(".")[1] in lines[0] or "--set" in lines[0], (key, value, err)
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"\x89PNG\r\n\x1a\n\x00\x00binary", "not a text file"),
+    (b"[" * 3000 + b"]" * 3000, "nested too deeply"),
+    (b"building: &a {a: 40}\nfoundation: *a\n", "aliases are not allowed"),
+    (b"a: &x [1,2]\nb: &y [*x,*x,*x,*x,*x,*x,*x,*x,*x]\nc: [*y,*y,*y,*y,*y,*y,*y,*y,*y]\n",
+     "aliases are not allowed"),
+    (b"building:\n  a: 40\n  a: 41\n", "'a' is given twice"),
+    (b"building:\n  a: 40\nbuilding:\n  b: 30\n", "'building' is given twice"),
+    (b"building: [1, 2\n", "is not valid YAML"),
+])
+def test_garbage_configuration_files_are_refused_in_one_line(tmp_path, content, message):
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(content)
+    code, _, err = run("model", "--config", str(path))
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, err[:500]
+    assert message in lines[0] and str(path) in lines[0]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["excite", "--duration", "1e9", "--output", "{tmp}/x.csv"], "GB allowed"),
+    (["excite", "--duration", "10", "--rate", "1e9", "--output", "{tmp}/x.csv"],
+     "allowed 1 to 5000 Hz"),
+    (["excite", "--duration", "1", "--seed", "-1", "--output", "{tmp}/x.csv"],
+     "--seed -1: allowed 0 to"),
+    (["spectra", "--f-max", "1e-4"], "--f-max 0.0001: allowed"),
+    (["spectra", "--f-max", "1e300"], "--f-max 1e+300: allowed"),
+    (["model", "--set", "wind.heights=1000000"], "must be at most 200"),
+    (["model", "--set", "wind.spectrum_kernel_duration=1e9"], "must be at most 3600"),
+    (["model", "--set", "wind.mean_speed="], "no value after '='"),
+    (["model", "--set", "wind.mean_speed=null"], "no value after '='"),
+])
+def test_resource_bombs_and_empty_values_are_refused_before_any_work(tmp_path, argv,
+                                                                     message):
+    code, _, err = run(*[a.format(tmp=tmp_path) for a in argv])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and message in lines[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("content, suffix, message", [
+    ("t,W\n0,1\n1e300,2\n", ".csv", "time step 1e+300 s; allowed"),
+    ("t,W\n", ".csv", "only a header"),
+    ("\xff\xfe binary", ".csv", "not a text file"),
+])
+def test_malformed_input_records_are_refused_in_one_line(tmp_path, content, suffix,
+                                                          message):
+    path = tmp_path / f"in{suffix}"
+    path.write_bytes(content.encode("latin-1"))
+    code, _, err = run("simulate", "--input", str(path), "--output",
+                       str(tmp_path / "out.csv"))
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and message in lines[0], err
+    assert not (tmp_path / "out.csv").exists()
+
+
+@pytest.mark.parametrize("dt, message", [("1e-300", "allowed DT"), ("1e300", "allowed DT")])
+def test_accelerograms_with_absurd_steps_are_refused(tmp_path, dt, message):
+    path = tmp_path / "rec.AT2"
+    path.write_text(f"a\nb\nc\nNPTS= 3, DT= {dt} SEC\n0.1 0.2 0.3\n")
+    code, _, err = run("excite", "--set", "excitation.earthquake=true", "--set",
+                       f"ground_motion.record={path}", "--output", str(tmp_path / "x.csv"))
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
