@@ -256,10 +256,12 @@ def _model_report(args: argparse.Namespace) -> dict:
 def _print_model_table(report: dict) -> None:
     print("building_vibration model (SI units)\n")
     print("mode  f [Hz]    damping [-]  f damped-complex [Hz]  damping complex [-]")
-    for n, (f, z, fc, zc) in enumerate(zip(report["frequencies_hz"], report["damping_ratios"],
-                                           report["complex_frequencies_hz"],
-                                           report["complex_damping_ratios"]), 1):
-        print(f"{n:>4}  {f:8.4f}  {z:11.4f}  {fc:21.4f}  {zc:19.4f}")
+    for n, (f, z, fc, zc, over) in enumerate(zip(
+            report["frequencies_hz"], report["damping_ratios"],
+            report["complex_frequencies_hz"], report["complex_damping_ratios"],
+            report["complex_overdamped"]), 1):
+        print(f"{n:>4}  {f:8.4f}  {z:11.4f}  {fc:21.4f}  {zc:19.4f}"
+              + ("  overdamped (two real eigenvalues)" if over else ""))
     print(f"\ndamping non-proportionality ||offdiag||/||diag|| of chi^T R chi: "
           f"{report['damping_nonproportionality']:.3f}")
     print("\nmode shapes (columns, mass-normalised):")

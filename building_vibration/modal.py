@@ -44,20 +44,26 @@ class ComplexModes:
     Attributes
     ----------
     eigenvalues : (6,) complex ndarray
-        lambda_n with positive imaginary part (one of each conjugate pair) [1/s].
+        lambda_n with positive imaginary part (one of each conjugate pair) [1/s]; for an
+        overdamped mode its slower real root.
     frequencies_hz : (6,) ndarray
-        Undamped-equivalent natural frequencies |lambda_n| / 2 pi [Hz].
+        Undamped-equivalent natural frequencies |lambda_n| / 2 pi [Hz] (overdamped:
+        sqrt(l1 l2) / 2 pi of its two real roots).
     damping_ratios : (6,) ndarray
-        -Re(lambda_n) / |lambda_n| [-].
+        -Re(lambda_n) / |lambda_n| [-] (overdamped: -(l1 + l2) / (2 sqrt(l1 l2)) >= 1).
     shapes : (6, 6) complex ndarray
         Displacement part of each eigenvector (columns), scaled so the component of
         largest modulus is 1.
+    overdamped : (6,) bool ndarray
+        Modes whose two eigenvalues are real (no oscillation): heavily damped, physics,
+        not an error.
     """
 
     eigenvalues: NDArray[np.complex128]
     frequencies_hz: NDArray[np.float64]
     damping_ratios: NDArray[np.float64]
     shapes: NDArray[np.complex128]
+    overdamped: NDArray[np.bool_]
 
 
 class ModalSummary(TypedDict):
@@ -75,6 +81,7 @@ class ModalSummary(TypedDict):
     mode_shapes: list[list[float]]
     complex_frequencies_hz: list[float]
     complex_damping_ratios: list[float]
+    complex_overdamped: list[bool]
     damping_nonproportionality: float
 
 
@@ -127,6 +134,7 @@ class ModalAnalysis:
             damping_ratios=self.damping_ratios.tolist(), mode_shapes=self.shapes.tolist(),
             complex_frequencies_hz=self.complex.frequencies_hz.tolist(),
             complex_damping_ratios=self.complex.damping_ratios.tolist(),
+            complex_overdamped=self.complex.overdamped.tolist(),
             damping_nonproportionality=self.nonproportionality)
 
 
@@ -147,22 +155,57 @@ def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] 
     ComplexModes
     """
     a, _ = model.state_space()
-    lam, vec = np.linalg.eig(a)
-    upper = np.nonzero(lam.imag > 0)[0]
-    if upper.size != 6:
-        raise ValueError("the damped system has an overdamped mode; complex modes need "
-                         "6 oscillatory pairs")
-    lam, shapes = lam[upper], vec[:6, upper]
-    if reference_shapes is None:
-        order = np.argsort(np.abs(lam))
-    else:
-        mac = np.abs(reference_shapes.T @ shapes) ** 2 / np.outer(
-            np.sum(reference_shapes ** 2, axis=0), np.sum(np.abs(shapes) ** 2, axis=0))
-        order = _assign(mac)
-    lam, shapes = lam[order], shapes[:, order]
+    lam_all, vec_all = np.linalg.eig(a)
+    real = np.abs(lam_all.imag) <= 1e-9 * np.abs(lam_all).max()
+    upper = np.nonzero(~real & (lam_all.imag > 0))[0]
+    reals = np.nonzero(real)[0]
+    if len(upper) + len(reals) // 2 != 6 or len(reals) % 2:
+        raise ValueError(f"the state matrix has {len(upper)} oscillatory pairs and "
+                         f"{len(reals)} real eigenvalues; expected 6 modes")
+    by_frequency = reference_shapes is None
+    ref: NDArray[np.float64] = (scipy.linalg.eigh(model.K, model.M)[1]
+                                if reference_shapes is None else reference_shapes)
+
+    def mac(rows: NDArray[np.intp], modes: list[int]) -> NDArray[np.float64]:
+        shapes, r = vec_all[:6, rows], ref[:, modes]
+        return np.abs(r.T @ shapes).T ** 2 / np.outer(np.sum(np.abs(shapes) ** 2, axis=0),
+                                                      np.sum(r ** 2, axis=0))
+
+    # Each oscillatory pair (one of each conjugate pair) takes a mode; the modes left
+    # take the real eigenvalues two each - an overdamped mode (damping ratio >= 1) has
+    # two real roots l1, l2 with l1 l2 = omega_n^2 and l1 + l2 = -2 zeta omega_n.  Both
+    # by the modal assurance criterion against the real mode shapes.
+    members: dict[int, list[int]] = {}
+    rows, cols = scipy.optimize.linear_sum_assignment(-mac(upper, list(range(6))))
+    for r, c in zip(rows, cols):
+        members[int(c)] = [int(upper[r])]
+    left = [m for m in range(6) if m not in members]
+    if left:
+        rows, cols = scipy.optimize.linear_sum_assignment(-mac(reals, left * 2))
+        for r, c in zip(rows, cols):
+            members.setdefault(left[c % len(left)], []).append(int(reals[r]))
+    lam = np.zeros(6, dtype=complex)
+    shapes = np.zeros((6, 6), dtype=complex)
+    omega, zeta = np.zeros(6), np.zeros(6)
+    overdamped = np.zeros(6, dtype=bool)
+    for m, idx in members.items():
+        if len(idx) == 1:
+            lam[m], shapes[:, m] = lam_all[idx[0]], vec_all[:6, idx[0]]
+            omega[m] = abs(lam[m])
+            zeta[m] = -lam[m].real / omega[m]
+        else:
+            slow, fast = sorted(idx, key=lambda i: abs(lam_all[i]))
+            l1, l2 = lam_all[slow].real, lam_all[fast].real
+            lam[m], shapes[:, m], overdamped[m] = l1, vec_all[:6, slow], True
+            omega[m] = np.sqrt(l1 * l2)
+            zeta[m] = -(l1 + l2) / (2.0 * omega[m])
+    if by_frequency:
+        order = np.argsort(omega)
+        lam, shapes, omega, zeta = lam[order], shapes[:, order], omega[order], zeta[order]
+        overdamped = overdamped[order]
     peak = shapes[np.argmax(np.abs(shapes), axis=0), np.arange(6)]
-    return ComplexModes(eigenvalues=lam, frequencies_hz=np.abs(lam) / (2 * np.pi),
-                        damping_ratios=-lam.real / np.abs(lam), shapes=shapes / peak)
+    return ComplexModes(eigenvalues=lam, frequencies_hz=omega / (2 * np.pi),
+                        damping_ratios=zeta, shapes=shapes / peak, overdamped=overdamped)
 
 
 def _assign(score: NDArray[np.float64]) -> NDArray[np.intp]:

@@ -66,3 +66,36 @@ def test_complex_modes_are_eigenvalues_of_the_state_matrix(model, modal):
     # The paper's diagonal approximation is close for the lightly damped fundamental.
     assert modal.complex.frequencies_hz[0] == pytest.approx(modal.frequencies_hz[0], rel=1e-3)
     assert modal.complex.damping_ratios[0] == pytest.approx(modal.damping_ratios[0], rel=1e-2)
+
+
+@pytest.mark.parametrize("override", ["building.c=800", "connection.sway_damping_ratio=0.2",
+                                      "building.b=1"])
+def test_overdamped_modes_are_physics_reported_from_their_real_eigenvalue_pairs(override):
+    from building_vibration.config import load_config
+    from building_vibration.integrate import discretise, simulate
+    from building_vibration.parameters import resolve
+    from building_vibration.structure import assemble
+    model = assemble(resolve(load_config(None, [override])))
+    result = modal_analysis(model)
+    modes = result.complex
+    assert modes.overdamped.any()  # these plausible buildings have one
+    eig = np.linalg.eigvals(model.state_space()[0])
+    used = []
+    for m in range(6):
+        w, z = 2 * np.pi * modes.frequencies_hz[m], modes.damping_ratios[m]
+        if modes.overdamped[m]:
+            # the two real roots of s^2 + 2 z w s + w^2 are eigenvalues of the system
+            roots = np.roots([1.0, 2 * z * w, w * w])
+            assert z >= 1.0 and np.all(np.abs(roots.imag) < 1e-6 * w)
+        else:
+            roots = np.array([complex(-z * w, w * np.sqrt(1 - z * z))])
+            roots = np.concatenate([roots, roots.conj()])
+        for r in roots:
+            k = int(np.argmin(np.abs(eig - r)))
+            assert abs(eig[k] - r) <= 1e-6 * abs(r), (m, r, eig[k])
+            used.append(k)
+    assert sorted(used) == list(range(12))  # every eigenvalue is one mode's, once
+    summary = result.summary()
+    assert summary["complex_overdamped"] == modes.overdamped.tolist()
+    y = simulate(discretise(model, 0.01), np.tile([0, 0, 0, 0, 1e5, 1e7], (500, 1)))
+    assert np.all(np.isfinite(y)) and np.abs(y[:, 4]).max() > 0  # and the model runs
