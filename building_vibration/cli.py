@@ -295,18 +295,28 @@ def _is_mcap(path: str) -> bool:
     return path.endswith(".mcap") or not Path(path).suffix
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (also through symbolic or hard links)."""
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and
+                                              os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
 @contextlib.contextmanager
-def _atomic_output(path: str, inputs: Sequence[str] = ()) -> Iterator[str]:
+def _atomic_output(path: str, inputs: Sequence[str | None] = ()) -> Iterator[str]:
     """
     Yield a temporary sibling of ``path``, moved into place on success.
 
     It replaces ``path`` only when the block ends without an error (never a
-    half-written output); an output that is one of the inputs is refused.
+    half-written output); an output that is one of the inputs (the input record, the
+    configuration, an accelerogram it names) is refused.
     """
     target = Path(path)
     for given in inputs:
-        if target.resolve() == Path(given).resolve():
-            raise CliError(f"--output {path}: is the input; choose another name")
+        if given and _same_file(target, Path(given)):
+            raise CliError(f"--output {path}: is an input ({given}); choose another name")
     if _is_mcap(path) and target.exists():
         raise CliError(f"--output {path}: exists already; MCAP outputs are never "
                        f"overwritten")
@@ -316,6 +326,10 @@ def _atomic_output(path: str, inputs: Sequence[str] = ()) -> Iterator[str]:
     try:
         yield str(tmp)
         os.replace(tmp, target)
+    except OSError as exc:  # a full disk, a lost directory: the old output stays whole
+        reason = exc.strerror or str(exc)
+        kept = " (the previous file is unchanged)" if target.exists() else ""
+        raise CliError(f"--output {path}: not written: {reason}{kept}") from None
     finally:
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
@@ -344,7 +358,7 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     t, u, payloads = _read_input(args.input)
     dt = (t[-1] - t[0]) / (len(t) - 1)
     y = simulate(discretise(model, dt), u)
-    with _atomic_output(args.output, [args.input]) as tmp:
+    with _atomic_output(args.output, [args.input, args.config]) as tmp:
         if not _is_mcap(args.output):
             write_csv(tmp, ("t",) + OUTPUT_NAMES, np.column_stack([t, y]))
             return
@@ -411,7 +425,7 @@ def _cmd_excite(args: argparse.Namespace) -> None:
                   "node (building-vibration run), which streams without holding the record")
     excitation = Excitation(scenario, np.random.default_rng(args.seed), rate=rate)
     u = excitation.next_block(n)
-    with _atomic_output(args.output) as tmp:
+    with _atomic_output(args.output, [args.config, scenario.record]) as tmp:
         if not _is_mcap(args.output):
             write_csv(tmp, INPUT_COLUMNS + ACCELERATION_COLUMNS,
                       np.column_stack([np.arange(n) / rate, u,
@@ -519,7 +533,8 @@ def _cmd_spectra(args: argparse.Namespace) -> None:
             + [report["inputs"]["W_Mw"]]
             + [report["responses_exact"][d] for d in DOF_NAMES]
             + [report["responses_modal"][d] for d in DOF_NAMES])
-        write_csv(args.output, columns, data)
+        with _atomic_output(args.output, [args.config]) as tmp:
+            write_csv(tmp, columns, data)
     if args.json:
         json.dump(report, sys.stdout)
         sys.stdout.write("\n")

@@ -127,3 +127,39 @@ def test_accelerograms_with_absurd_steps_are_refused(tmp_path, dt, message):
     code, _, err = run("excite", "--set", "excitation.earthquake=true", "--set",
                        f"ground_motion.record={path}", "--output", str(tmp_path / "x.csv"))
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_an_output_that_is_an_input_is_refused_also_through_links(tmp_path):
+    from building_vibration.config import default_config_path
+    config = tmp_path / "b.yaml"
+    config.write_bytes(default_config_path().read_bytes())
+    (tmp_path / "hard.yaml").hardlink_to(config)
+    (tmp_path / "soft.yaml").symlink_to(config)
+    before = config.read_bytes()
+    for output in ("b.yaml", "hard.yaml", "soft.yaml"):
+        for argv in (["excite", "--duration", "1"], ["spectra"]):
+            code, _, err = run(*argv, "--config", str(config), "--output",
+                               str(tmp_path / output))
+            assert code == 2 and "is an input" in err, (argv, output, err)
+    assert config.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.yaml", "hard.yaml",
+                                                          "soft.yaml"]
+
+
+def test_a_full_disk_leaves_the_previous_output_whole_and_says_why(tmp_path, monkeypatch):
+    import errno
+
+    import numpy as np
+    out = tmp_path / "exc.csv"
+    out.write_text("the previous output\n")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savetxt", full)  # the write fails as on a full disk
+    code, _, err = run("excite", "--duration", "1", "--output", str(out))
+    assert code == 2 and err.strip().splitlines() == [
+        f"building-vibration: error: --output {out}: not written: No space left on "
+        "device (the previous file is unchanged)"]
+    assert out.read_text() == "the previous output\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exc.csv"]

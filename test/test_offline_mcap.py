@@ -222,7 +222,7 @@ def test_offline_outputs_never_overwrite_and_never_remain_half_written(tmp_path,
     same = offline_run / "exc.csv"
     before = sha(same)
     proc = run_cli("simulate", "--input", same, "--output", same)
-    assert proc.returncode == 2 and "is the input" in proc.stderr
+    assert proc.returncode == 2 and "is an input" in proc.stderr
     assert sha(same) == before
     proc = run_cli("simulate", "--input", tmp_path / "missing.mcap", "--output",
                    tmp_path / "o.mcap")
