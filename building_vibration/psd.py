@@ -38,6 +38,26 @@ __all__ = ["RunningWelch", "identify_peaks", "fidelity", "AVERAGING"]
 AVERAGING = ("cumulative", "exponential")
 
 
+def _window(spec: str, length: int) -> NDArray[np.float64]:
+    """A scipy.signal window from "name" or "name,parameter,..." (e.g. "kaiser,8.6")."""
+    name, *given = [part.strip() for part in str(spec).split(",")]
+    try:
+        params = [float(v) for v in given]
+    except ValueError:
+        raise ValueError(f"window {spec!r}: the parameters after the name must be numbers "
+                         f"(e.g. kaiser,8.6)") from None
+    try:
+        return np.asarray(scipy.signal.get_window((name, *params) if params else name,
+                                                  length), dtype=np.float64)
+    except (ValueError, TypeError) as exc:
+        if "must have parameters" in str(exc) or "needs one or more parameters" in str(exc):
+            raise ValueError(f"window {name!r} needs a parameter: give it as "
+                             f"'{name},<value>' (e.g. kaiser,8.6)") from None
+        raise ValueError(f"window {spec!r} is not a scipy.signal window (a name such as "
+                         f"hann, hamming, boxcar, or name,parameter such as kaiser,8.6)"
+                         ) from None
+
+
 class RunningWelch:
     """
     Welch PSD of several channels, updated as samples arrive.
@@ -53,7 +73,8 @@ class RunningWelch:
     overlap : float
         Fraction of a segment shared with the next, in [0, 1).
     window : str
-        A ``scipy.signal.get_window`` name ("hann", "hamming", "boxcar", ...).
+        A ``scipy.signal.get_window`` name ("hann", "hamming", "boxcar", ...), or a name
+        and its parameters separated by commas ("kaiser,8.6", "tukey,0.25").
     averaging : str
         "cumulative" or "exponential".
     forgetting : float
@@ -79,11 +100,7 @@ class RunningWelch:
                              f"{averaging!r}")
         if not 0 < forgetting < 1:
             raise ValueError(f"forgetting must be in (0, 1), got {forgetting}")
-        try:
-            self._window = scipy.signal.get_window(window, int(segment_length))
-        except ValueError:
-            raise ValueError(f"window {window!r} is not a scipy.signal window name "
-                             f"(e.g. hann, hamming, boxcar)") from None
+        self._window = _window(window, int(segment_length))
         self.rate, self.channels = float(rate), int(channels)
         self.segment_length = int(segment_length)
         self.step = max(1, int(round(self.segment_length * (1 - overlap))))

@@ -327,6 +327,15 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
      "zstd, lz4, none"),
     ("monitor", [("record_topics", "['state', 'nonsense']")], "parameter record_topics: "
      "unknown topic 'nonsense'"),
+    ("simulator", [("overrides", "['building.c=1e308']")], "building.c = '1e308': must be "
+     "at most 1000 m"),
+    ("simulator", [("use_sim_time", "maybe")], "parameter: Trying to set parameter "
+     "'use_sim_time' to 'maybe'"),
+    ("monitor", [("window", "kaiser")], "window 'kaiser' needs a parameter: give it as "
+     "'kaiser,<value>'"),
+    ("excitation", [("input_csv", "/proc/self/status")], "parameter input_csv: "),
+    ("simulator", [("building_config", "/nonexistent/b.yaml")], "cannot read "
+     "configuration /nonexistent/b.yaml"),
 ])
 def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
     node = start(name, params)
@@ -336,6 +345,19 @@ def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, messa
     assert code == 2, log
     assert message in log
     assert "Traceback" not in log
+
+
+@pytest.mark.parametrize("ros_args, message", [
+    (["--params-file", "/nonexistent.yaml"], "cannot start: Couldn't parse params file"),
+    (["--log-level", "nonsense"], "cannot start: Couldn't parse log level"),
+    (["-r", "badremap"], "cannot start: Couldn't parse remap rule"),
+], ids=["params-file", "log-level", "remap"])
+def test_bad_ros_arguments_end_the_node_with_exit_2_and_no_traceback(start, ros_args,
+                                                                     message):
+    node = start("simulator", ros_args=ros_args)
+    code = node.proc.wait(timeout=60)
+    log = node.log()
+    assert code == 2 and message in log and "Traceback" not in log, log
 
 
 def test_shipped_parameter_files_apply_under_a_namespace_and_integers_are_doubles(probe,

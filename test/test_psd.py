@@ -162,3 +162,16 @@ def test_the_gyro_is_the_derivative_of_the_published_orientation(model):
         # about 0.3 % of the rate's scale; a sign or factor error would be 100 % or more
         np.testing.assert_allclose(rate_x, gyro[1:-1, 0], atol=1e-2 * scale)
         np.testing.assert_array_equal(gyro[:, 1:], 0)
+
+
+def test_windows_with_parameters_are_given_by_name_and_value():
+    import scipy.signal
+    welch = RunningWelch(100.0, 1, segment_length=256, window="kaiser,8.6")
+    np.testing.assert_array_equal(welch._window, scipy.signal.get_window(("kaiser", 8.6), 256))
+    with pytest.raises(ValueError, match="'kaiser' needs a parameter: give it as "
+                                         "'kaiser,<value>'"):
+        RunningWelch(100.0, 1, segment_length=256, window="kaiser")
+    with pytest.raises(ValueError, match="must be numbers"):
+        RunningWelch(100.0, 1, segment_length=256, window="kaiser,wide")
+    with pytest.raises(ValueError, match="is not a scipy.signal window"):
+        RunningWelch(100.0, 1, segment_length=256, window="nonsense")

@@ -37,12 +37,14 @@ import importlib
 import json
 import math
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
+import rclpy.exceptions
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -349,6 +351,12 @@ class TolerantExecutor(SingleThreadedExecutor):
             return None
 
 
+def _rcl_reason(exc: BaseException) -> str:
+    """Rcl's error text without its prefix and source locations (one line)."""
+    text = " ".join(str(exc).split()).removeprefix("failed to initialize rcl: ")
+    return text.split(", at /")[0]
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              until: Callable[[Node], bool] | None = None) -> int:
     """
@@ -363,14 +371,21 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
     """
-    rclpy.init(args=None if args is None else list(args),
-               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=None if args is None else list(args),
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:  # rcl refuses the arguments: params file, remap, log level
+        print(f"building_vibration: cannot start: {_rcl_reason(exc)}", file=sys.stderr)
+        return 2
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except rclpy.exceptions.ParameterException as exc:  # e.g. use_sim_time:=maybe
+            raise NodeStartError(f"parameter: {exc}") from None
         executor = TolerantExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
