@@ -71,6 +71,8 @@ SIMULATOR = (
     Parameter("initial_state", [0.0] * 12, "initial [z1, y1, phi1, z2, y2, phi2, and their "
               "velocities] [m, rad, m/s, rad/s]"),
     Parameter("duration", 0.0, "free vibration length [s]; 0: until stopped", 0.0, 1e9),
+    Parameter("max_gap", 1.0, "longest gap in the excitation stamps filled by interpolation "
+              "[s]; a larger jump restarts the stream (counted, reported)", 0.0, 60.0),
     _SUMMARY, _DIAGNOSTICS,
 )
 

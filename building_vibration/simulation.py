@@ -38,7 +38,11 @@ from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 from building_vibration.synchronise import Synchroniser
 from building_vibration.topics import IMU_FRAMES
 
-__all__ = ["StepOutput", "LiveSimulation", "LatencyLog"]
+__all__ = ["StepOutput", "LiveSimulation", "LatencyLog", "INPUT_BOUNDS"]
+
+#: the largest magnitude of each input a live stream may carry [m, m/s, m, m/s, N, N m]:
+#: far beyond any earthquake or storm, small enough that the response stays finite
+INPUT_BOUNDS = np.array([10.0, 10.0, 10.0, 10.0, 1e12, 1e15])
 
 
 @dataclass(frozen=True)
@@ -70,17 +74,26 @@ class LiveSimulation:
         Sample rate of the stream [Hz].
     x0 : (12,) array_like
         Initial [q, q'] (also the state :meth:`reset` restores) [m, rad, m/s, rad/s].
+    max_gap : float
+        The longest gap in the stamps filled by interpolation [s]; a larger jump
+        restarts the stream (counted in ``sync.restarts``).
+
+    Inputs outside :data:`INPUT_BOUNDS` are refused (reason "range"); a step whose
+    state is not finite is never returned: the state is reset and ``diverged`` counted.
     """
 
-    def __init__(self, params: PhysicalParameters, rate: float, x0: ArrayLike) -> None:
+    def __init__(self, params: PhysicalParameters, rate: float, x0: ArrayLike,
+                 max_gap: float = 1.0) -> None:
         self.rate = float(rate)
         self.x0 = np.array(x0, dtype=float)
         self.c = params.c
         self.model = assemble(params)
         self.stepper = Stepper(discretise(self.model, 1.0 / self.rate), self.x0)
         self.reactions = reaction_model(params)
-        self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=len(INPUT_NAMES))
+        self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=len(INPUT_NAMES),
+                                 max_fill=max(1, int(round(max_gap * self.rate))))
         self.steps = 0
+        self.diverged = 0
 
     @property
     def state(self) -> NDArray[np.float64]:
@@ -101,8 +114,20 @@ class LiveSimulation:
             self.sync.refuse(f"layout: {len(names)} names {list(names)[:6]}... with "
                              f"{len(values)} values; expected names starting "
                              f"{list(INPUT_NAMES)}, one value each")
-        return [self.step(k_stamp, u) for k_stamp, u in self.sync.accept(stamp_ns,
-                                                                           values[:6])]
+        u = np.asarray(values[:6], dtype=float)
+        if u.shape == (6,) and np.all(np.isfinite(u)) and np.any(np.abs(u) > INPUT_BOUNDS):
+            k = int(np.argmax(np.abs(u) > INPUT_BOUNDS))
+            self.sync.refuse(f"{INPUT_NAMES[k]} = {u[k]:g} is beyond the physical bound "
+                             f"{INPUT_BOUNDS[k]:g}", "range")
+        out = []
+        for k_stamp, uk in self.sync.accept(stamp_ns, u):
+            step = self.step(k_stamp, uk)
+            if not np.all(np.isfinite(step.y)):
+                self.diverged += 1
+                self.reset()
+                break
+            out.append(step)
+        return out
 
     def step(self, stamp_ns: int, u: ArrayLike) -> StepOutput:
         """One exact step with the input u (6,) held over the step."""

@@ -53,6 +53,8 @@ class SimulatorSummary(TypedDict):
     gaps: int
     rejected: int
     rejected_by_reason: dict[str, int]
+    stream_restarts: int  # stamp jumps beyond max_gap: restarts, nothing filled
+    diverged: int  # steps whose state was not finite (reset, not published)
     step_latency_p50_ms: float
     step_latency_p99_ms: float
     final_state: list[float]

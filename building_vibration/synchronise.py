@@ -41,7 +41,7 @@ __all__ = ["Synchroniser", "Rejected", "REASONS"]
 
 
 #: why a sample is rejected: the keys of :attr:`Synchroniser.reasons`
-REASONS = ("layout", "length", "non_finite", "stamp")
+REASONS = ("layout", "length", "non_finite", "range", "stamp")
 
 
 class Rejected(BuildingVibrationError, ValueError):
@@ -67,10 +67,17 @@ class Synchroniser:
         Sample interval [ns].
     width : int
         Number of values per sample.
+    max_fill : int
+        The longest gap filled by interpolation [samples].  A larger jump of the
+        stamps (forwards or backwards, e.g. a switch between wall and simulated time) is
+        a restart of the stream: nothing is filled, the sample starts afresh and the
+        jump is counted in :attr:`restarts`.
     """
 
     dt_ns: int
     width: int
+    max_fill: int = 1_000_000
+    restarts: int = 0
     last_stamp: int | None = None
     last_values: NDArray[np.float64] | None = None
     accepted: int = 0
@@ -88,10 +95,10 @@ class Synchroniser:
         self.rejected += 1
         self.reasons[kind] = self.reasons.get(kind, 0) + 1
 
-    def refuse(self, reason: str) -> None:
-        """Count a sample rejected by its sender's message layout, and raise."""
-        self._count("layout")
-        raise Rejected(reason, "layout")
+    def refuse(self, reason: str, kind: str = "layout") -> None:
+        """Count a sample rejected before synchronisation (its layout, its range), raise."""
+        self._count(kind)
+        raise Rejected(reason, kind)
 
     def accept(self, stamp_ns: int, values) -> list[tuple[int, NDArray[np.float64]]]:
         """
@@ -108,14 +115,18 @@ class Synchroniser:
                 raise Rejected(f"expected {self.width} values, got {v.size}", "length")
             if not np.all(np.isfinite(v)):
                 raise Rejected("a value is NaN or infinite", "non_finite")
-            if self.last_stamp is not None and stamp_ns <= self.last_stamp:
+            jump = (self.last_stamp is not None and
+                    abs(stamp_ns - self.last_stamp) > (self.max_fill + 1) * self.dt_ns)
+            if self.last_stamp is not None and stamp_ns <= self.last_stamp and not jump:
                 raise Rejected(f"stamp {stamp_ns} ns does not advance past "
                                f"{self.last_stamp} ns", "stamp")
         except Rejected as exc:
             self._count(exc.kind)
             raise
         out: list[tuple[int, NDArray[np.float64]]] = []
-        if self.last_stamp is not None and self.last_values is not None:
+        if jump:
+            self.restarts += 1  # a discontinuity: never a loop over the gap
+        elif self.last_stamp is not None and self.last_values is not None:
             steps = (stamp_ns - self.last_stamp) / self.dt_ns
             missing = int(math.floor(steps + 0.5)) - 1
             if missing > 0:

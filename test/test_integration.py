@@ -31,7 +31,7 @@ pytest.importorskip("rclpy", reason="rclpy is not importable: ROS 2 tests skippe
 
 # isort: split
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
@@ -277,6 +277,52 @@ def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, start, tmp_pat
     offline = simulate(discretise(assemble(resolve(load_config())), 1 / rate), good)
     np.testing.assert_allclose(streamed, offline[:, :6], rtol=1e-9,
                                atol=1e-12 * np.abs(offline[:, :6]).max())
+
+
+def test_a_far_stamp_and_an_absurd_sample_neither_block_nor_poison_the_simulator(
+        probe, start, tmp_path):
+    rate = 200.0
+    dt_ns = round(1e9 / rate)
+    state_box = probe.collect(JointState, "state")
+    diag_box = probe.collect(DiagnosticArray, "/diagnostics", 10)
+    pub = probe.node.create_publisher(JointState, "excitation", STREAM_QOS)
+    sim = start("simulator", [("rate", rate), ("diagnostics_period", 0.2),
+                              ("summary_file", tmp_path / "sim.json")])
+    assert wait_for(lambda: pub.get_subscription_count() >= 1, 30), sim.log()
+    time.sleep(0.5)
+
+    def send(k, values):
+        m = JointState(name=list(INPUT_NAMES), position=[float(v) for v in values])
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(10 ** 9 + k * dt_ns, 10 ** 9)
+        pub.publish(m)
+        time.sleep(0.002)
+
+    wind = [0.0, 0.0, 0.0, 0.0, 1e6, 1e8]
+    for k in range(20):
+        send(k, wind)
+    assert wait_for(lambda: len(state_box) >= 20, 20)
+    far = 10 ** 7  # 14 hours of samples ahead (a switch from simulated to wall time)
+    sent = time.monotonic()
+    send(far, wind)
+    assert wait_for(lambda: len(state_box) >= 21, 5)
+    assert state_box[20][0] - sent < 1.0  # answered at once: nothing was filled
+    send(far + 1, [0.0, 0.0, 0.0, 0.0, 1e308, 0.0])  # finite but absurd: refused
+    for k in range(far + 2, far + 22):
+        send(k, wind)
+    assert wait_for(lambda: len(state_box) >= 42, 20)
+    wait_for(lambda: any(kv.key == "stream_restarts" and kv.value == "1"
+                         for _, d in diag_box for s in d.status for kv in s.values), 10)
+    stop_all(sim)
+    summary = json.loads((tmp_path / "sim.json").read_text())
+    assert summary["stream_restarts"] == 1 and summary["gap_samples_filled"] == 1
+    assert summary["rejected_by_reason"] == {"range": 1} and summary["diverged"] == 0
+    # 20 + the far sample + the refused one filled from its neighbours + 20
+    assert len(state_box) == 42
+    states = np.array([list(m.position) + list(m.velocity) for _, m in state_box])
+    assert np.all(np.isfinite(states)) and np.abs(states).max() < 1.0
+    warned = [s for _, d in diag_box for s in d.status
+              if any(kv.key == "stream_restarts" and kv.value == "1" for kv in s.values)]
+    assert warned and warned[-1].level == DiagnosticStatus.WARN
 
 
 def test_live_parameters_and_earthquake_trigger(probe, start):

@@ -146,3 +146,36 @@ def test_the_live_simulation_steps_as_the_offline_one_and_reads_every_output(par
     assert log.max == 0.005 and log.count_above(0.0025) == 3  # the oldest half dropped
     assert log.percentile_ms(50) == pytest.approx(4.0)
     assert np.isnan(LatencyLog().percentile_ms(50, empty=np.nan))
+
+
+def test_a_far_jump_restarts_the_stream_at_once_and_absurd_inputs_are_refused(params):
+    from building_vibration.simulation import INPUT_BOUNDS, LiveSimulation
+    from building_vibration.structure import INPUT_NAMES
+    from building_vibration.synchronise import Rejected
+    sim = LiveSimulation(params, 100.0, np.zeros(12), max_gap=1.0)
+    names, u = list(INPUT_NAMES), [0.0, 0.0, 0.0, 0.0, 1e5, 1e7]
+    assert len(sim.accept(0, names, u)) == 1
+    assert len(sim.accept(50 * 10_000_000, names, u)) == 50  # a 0.49 s gap is filled
+    start = time.perf_counter()
+    far = sim.accept(10 ** 7 * 10_000_000, names, u)  # 1e7 samples ahead: a restart
+    assert time.perf_counter() - start < 0.5 and len(far) == 1
+    assert sim.sync.restarts == 1 and sim.sync.filled == 49
+    back = sim.accept(0, names, u)  # back to sim time from wall time: a restart too
+    assert len(back) == 1 and sim.sync.restarts == 2
+    with pytest.raises(Rejected, match="does not advance"):
+        sim.accept(0, names, u)  # a repeat is still refused
+    for k, bound in enumerate(INPUT_BOUNDS):
+        bad = list(u)
+        bad[k] = 1e308
+        with pytest.raises(Rejected, match=f"{INPUT_NAMES[k]} = 1e\\+308 is beyond"):
+            sim.accept(10 ** 9, names, bad)
+    assert sim.sync.reasons["range"] == 6 and sim.steps == 53
+
+
+def test_a_step_that_is_not_finite_is_never_returned(params, monkeypatch):
+    from building_vibration.simulation import LiveSimulation
+    from building_vibration.structure import INPUT_NAMES
+    sim = LiveSimulation(params, 100.0, np.zeros(12))
+    monkeypatch.setattr(sim.stepper, "step", lambda u: np.full(18, np.nan))
+    assert sim.accept(0, list(INPUT_NAMES), [0.0] * 6) == []
+    assert sim.diverged == 1 and np.all(sim.state == 0.0)

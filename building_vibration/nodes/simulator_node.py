@@ -82,7 +82,7 @@ class SimulatorNode(Node):
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
                                  f"{list(x0)}")
-        self.sim = LiveSimulation(params, self.rate, x0)
+        self.sim = LiveSimulation(params, self.rate, x0, max_gap=p["max_gap"])
 
         # Reliable (REP 2003), keep-last: a slow reader never holds the simulator up.
         # qos_overriding_options lets users set reliability, depth, history by parameter
@@ -210,6 +210,7 @@ class SimulatorNode(Node):
                 "steps": self.sim.steps, "accepted": sync.accepted,
                 "gap_samples_filled": sync.filled, "gaps": sync.gaps,
                 "rejected": sync.rejected, "rejected_by_reason": sync.reasons,
+                "stream_restarts": sync.restarts, "diverged": self.sim.diverged,
                 "step_latency_p50_ms": lat.percentile_ms(50),
                 "step_latency_p99_ms": lat.percentile_ms(99),
                 "final_state": self.sim.state.tolist()}
@@ -217,16 +218,17 @@ class SimulatorNode(Node):
     def _publish_diagnostics(self) -> None:
         sync, lat = self.sim.sync, self.latency
         level = OK
-        if sync.filled or sync.rejected:
+        if sync.filled or sync.rejected or sync.restarts:
             level = WARN
-        if not np.all(np.isfinite(self.sim.state)):
+        if self.sim.diverged or not np.all(np.isfinite(self.sim.state)):
             level = ERROR
         values = {"rate_achieved_hz": self.meter.rate, "steps": self.sim.steps,
                   "step_latency_p50_ms": lat.percentile_ms(50, last=1000),
                   "step_latency_p99_ms": lat.percentile_ms(99, last=1000),
                   "step_latency_max_ms": 1e3 * lat.max,
                   "samples_missing": sync.filled, "gaps": sync.gaps,
-                  "messages_rejected": sync.rejected,
+                  "messages_rejected": sync.rejected, "stream_restarts": sync.restarts,
+                  "diverged": self.sim.diverged,
                   "overruns": lat.count_above(1.0 / self.rate, last=1000)}
         self.diag_pub.publish(diagnostic_array(self, level, "simulating", values))
 
