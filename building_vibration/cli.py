@@ -27,6 +27,7 @@ import contextlib
 import json
 import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -547,7 +548,7 @@ def _cmd_spectra(args: argparse.Namespace) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     _check_seed(args.seed)
-    from building_vibration.runner import RunOptions, format_summary, run_pipeline
+    from building_vibration.runner import RunOptions, format_summary, run_pipeline, run_problems
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     if not (np.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
@@ -587,6 +588,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       record_dir=record_dir, record_name=record_name)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
+    signum = codes.pop("interrupted", None)
     if record_dir is not None:
         run_dir = Path(record_dir) / record_name
         print(f"recording: {run_dir}  (ros2 bag info {run_dir}; building-vibration replay "
@@ -597,11 +599,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 print(write_report(run_dir, run_dir / "report", config))
             except BagError as exc:
                 print(f"building-vibration: report not written: {exc}", file=sys.stderr)
+    if signum is not None:
+        print(f"building-vibration: interrupted by {signal.Signals(signum).name}; the "
+              f"summary above is of the run so far", file=sys.stderr)
+        return 128 + signum
     failed = {n: c for n, c in codes.items() if c != 0}
     if failed or any(s is None for s in summaries.values()):
         print(f"building-vibration: error: node exit statuses {codes}; see the logs"
-              + (f" in {args.log_dir}" if args.log_dir else " (use --log-dir to keep them)"),
+              + (f" in {args.log_dir}" if args.log_dir else " named above"),
               file=sys.stderr)
+        return 1
+    problems = run_problems(summaries)
+    if problems:
+        print(f"building-vibration: error: {'; '.join(problems)}", file=sys.stderr)
         return 1
     return 0
 

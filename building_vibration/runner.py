@@ -39,7 +39,8 @@ from typing import Any
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
 from building_vibration.summaries import RunSummaries
 
-__all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary"]
+__all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary",
+           "run_problems", "LOSS_LIMIT"]
 
 NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
 PACKAGE = "building_vibration"
@@ -108,7 +109,15 @@ def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> li
 
 
 def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None], RunSummaries]:
-    """Run the three nodes until the stream ends; return (exit codes, summaries)."""
+    """
+    Run the three nodes until the stream ends; return (exit codes, summaries).
+
+    SIGINT and SIGTERM to the runner end the run early: they are forwarded to the nodes
+    (by pid), which finish and write their summaries; what does not stop is killed.  The
+    temporary directory the runner made is removed, except that without ``log_dir`` the
+    logs are kept (and named) when a node failed.  ``interrupted`` in the returned codes
+    names the signal that ended the run early, if any.
+    """
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -121,8 +130,13 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     building.write_text(config_yaml(load_config() if opts.config is None else opts.config,
                                     "the resolved configuration of this run (SI units)"),
                         encoding="utf-8")
+    interrupted: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, _: interrupted.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         for name in NODES:
+            if interrupted:
+                break
             cmd = node_command(name) + _arguments(name, opts, summaries[name], building)
             with open(logs / f"{name}.log", "w") as log:  # the child keeps its own handle
                 procs[name] = subprocess.Popen(cmd, env=env, stdout=log,
@@ -130,20 +144,30 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
             print(f"started {name} (pid {procs[name].pid})", file=out)
         expected = opts.duration / opts.real_time_factor
         deadline = time.monotonic() + expected + opts.grace
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not interrupted:
             if summaries["excitation"].exists():
                 break
             if any(p.poll() is not None for p in procs.values()):
                 break
             time.sleep(0.2)
-        time.sleep(0.5)  # let the last samples reach the simulator and the monitor
+        if not interrupted:
+            time.sleep(0.5)  # let the last samples reach the simulator and the monitor
     finally:
-        codes = _stop(procs, out)
+        codes: dict[str, int | None] = dict(_stop(procs, out))
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     result: RunSummaries = {"excitation": _read(summaries["excitation"]),
                             "simulator": _read(summaries["simulator"]),
                             "monitor": _read(summaries["monitor"])}
-    if not opts.log_dir:
+    failed = any(c != 0 for c in codes.values()) or len(procs) < len(NODES)
+    if interrupted:
+        codes["interrupted"] = interrupted[0]
+    if opts.log_dir or not failed or interrupted:
         shutil.rmtree(workdir, ignore_errors=True)
+    else:
+        for path in [*summaries.values(), building]:
+            path.unlink(missing_ok=True)
+        print(f"node logs kept in {workdir}", file=out)
     return codes, result
 
 
@@ -171,6 +195,26 @@ def _stop(procs: dict[str, subprocess.Popen], out) -> dict[str, int | None]:
     return codes
 
 
+#: the largest share of samples a run may miss (filled by interpolation) and still pass
+LOSS_LIMIT = 0.01
+
+
+def run_problems(summaries: RunSummaries) -> list[str]:
+    """Why a run's results cannot be trusted (empty: they can)."""
+    exc, sim = summaries.get("excitation"), summaries.get("simulator")
+    if not exc or exc["samples_published"] == 0:
+        return ["nothing was streamed"]
+    if not sim or sim["accepted"] == 0:
+        return ["the simulator received no sample"]
+    problems = []
+    missing = sim["gap_samples_filled"]
+    if missing > LOSS_LIMIT * sim["steps"]:
+        problems.append(f"{missing} of {sim['steps']} simulated samples were missing and "
+                        f"filled by interpolation (more than {LOSS_LIMIT:.0%}): the machine "
+                        f"did not keep up; lower --rate or --real-time-factor")
+    return problems
+
+
 def format_summary(summaries: RunSummaries) -> str:
     """The demo's closing report."""
     lines = []
@@ -181,9 +225,10 @@ def format_summary(summaries: RunSummaries) -> str:
                      f"at {exc['rate_hz']:g} Hz, real-time factor {exc['real_time_factor']:g}"
                      f", {exc['overruns']} overruns)")
     if sim:
-        lines.append(f"samples simulated: {sim['steps']} (missing filled: "
-                     f"{sim['gap_samples_filled']}, rejected: {sim['rejected']}; step "
-                     f"latency p50 {sim['step_latency_p50_ms']:.3f} ms, p99 "
+        lines.append(f"samples simulated: {sim['steps']} ({sim['accepted']} received, "
+                     f"{sim['gap_samples_filled']} missing and filled by interpolation, "
+                     f"{sim['rejected']} rejected, {sim.get('stream_restarts', 0)} stream "
+                     f"restarts; step latency p50 {sim['step_latency_p50_ms']:.3f} ms, p99 "
                      f"{sim['step_latency_p99_ms']:.3f} ms)")
     if mon:
         lines.append(f"samples monitored: {mon['samples_received']} (dropped: "

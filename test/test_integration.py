@@ -20,6 +20,7 @@ a test node subscribing.
 """
 
 import json
+import signal
 import time
 from pathlib import Path
 
@@ -546,3 +547,44 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
     for png in ("time_histories.png", "psd.png", "peaks.png", "summary.json"):
         assert (run_dir / "report" / png).exists()
     assert "ISO 6897" in out
+
+
+def _runner(tmp_path, *args):
+    import subprocess
+    import sys
+    env = dict(node_environment(), TMPDIR=str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    return subprocess.Popen([sys.executable, "-m", "building_vibration", "run", *args],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_to_the_runner_stops_every_node_reports_and_leaves_nothing(tmp_path, sig):
+    import re
+    proc = _runner(tmp_path, "--duration", "60", "--no-record")
+    time.sleep(12.0)  # the nodes are up and streaming
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 128 + sig, out + err
+    assert "Traceback" not in err and f"interrupted by {sig.name}" in err
+    assert "samples streamed:" in out  # the summary of the run so far
+    pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", out)]
+    assert len(pids) == 3
+    for pid in pids:  # every node it started has exited
+        assert not Path(f"/proc/{pid}").exists() or \
+            Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
+    proc = _runner(tmp_path, "--duration", "1e-3", "--no-record")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "nothing was streamed" in err, out + err
+    proc = _runner(tmp_path, "--duration", "20", "--rate", "2000", "--real-time-factor",
+                   "10", "--no-record")
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 1, out + err
+    assert "missing and filled by interpolation (more than 1%)" in err, err
+    assert "received," in out and "missing and filled" in out
+    assert list((tmp_path / "tmp").iterdir()) == []
