@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from building_vibration.excitation import Excitation
 from building_vibration.topics import EXCITATION_CHANNELS
 
-__all__ = ["SampleSource", "Pacer", "WIND_CHUNK_S"]
+__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 
@@ -205,3 +205,36 @@ class Pacer:
                 self.published += 1
                 k += 1
         return not stop.is_set()
+
+
+class InputWatch:
+    """
+    When an input stream last delivered, and whether it has gone stale.
+
+    ``seen()`` on each message; :meth:`problem` gives a one-line reason once the
+    stream has been silent for more than ``timeout`` wall seconds (or has never
+    delivered after ``timeout`` from the start), None while it flows.
+    """
+
+    def __init__(self, topic: str, timeout: float = 2.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.topic, self.timeout, self._clock = topic, float(timeout), clock
+        self.started = clock()
+        self.last: float | None = None
+
+    def seen(self) -> None:
+        """A message arrived now."""
+        self.last = self._clock()
+
+    def age(self) -> float:
+        """Seconds since the last message (since the start before the first)."""
+        return self._clock() - (self.started if self.last is None else self.last)
+
+    def problem(self) -> str | None:
+        """Why the input is stale, or None."""
+        age = self.age()
+        if age <= self.timeout:
+            return None
+        if self.last is None:
+            return f"{self.topic}: no message received in {age:.1f} s"
+        return f"{self.topic}: no message for {age:.1f} s (stale input)"

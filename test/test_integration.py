@@ -358,6 +358,15 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
     assert wait_for(lambda: len(exc_box) > before + 400, 30)
     assert np.abs([m.position[2] for _, m in exc_box[before:]]).max() > 0  # Uy moves
     assert exc.proc.poll() is None  # still running after the refused sets
+    clock = probe.node.create_client(SetParameters, "/simulator/set_parameters")
+    assert clock.wait_for_service(timeout_sec=10)
+    fut = clock.call_async(SetParameters.Request(parameters=[ParameterMsg(
+        name="use_sim_time", value=ParameterValue(type=ParameterType.PARAMETER_BOOL,
+                                                  bool_value=True))]))
+    assert wait_for(fut.done, 10)
+    refused = fut.result().results[0]
+    assert not refused.successful and "use_sim_time is fixed when the node starts" in \
+        refused.reason
     stop_all(exc, sim)
 
 
@@ -588,3 +597,25 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     assert "missing and filled by interpolation (more than 1%)" in err, err
     assert "received," in out and "missing and filled" in out
     assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_a_killed_simulator_is_reported_stale_by_the_monitor(probe, start, tmp_path):
+    diag_box = probe.collect(DiagnosticArray, "/diagnostics", 50)
+    state_box = probe.collect(JointState, "state")
+    sim = start("simulator", [])
+    mon = start("monitor", [("record", False), ("publish_period", 0.5)])
+    time.sleep(2.0)
+    exc = start("excitation", [("wait_for_subscribers", 2)])
+    assert wait_for(lambda: len(state_box) > 200, 60), exc.log()
+    sim.proc.kill()  # kill -9: no goodbye
+    killed = time.monotonic()
+
+    def stale():
+        return [s for _, d in diag_box for s in d.status if s.name.endswith("/monitor")
+                and "state: no message for" in s.message]
+
+    assert wait_for(lambda: bool(stale()), 10), [s.message for _, d in diag_box
+                                                 for s in d.status][-5:]
+    assert time.monotonic() - killed < 6.0  # within 2 s of silence plus a publish period
+    assert stale()[-1].level == DiagnosticStatus.WARN
+    stop_all(exc, mon)

@@ -179,3 +179,17 @@ def test_a_step_that_is_not_finite_is_never_returned(params, monkeypatch):
     monkeypatch.setattr(sim.stepper, "step", lambda u: np.full(18, np.nan))
     assert sim.accept(0, list(INPUT_NAMES), [0.0] * 6) == []
     assert sim.diverged == 1 and np.all(sim.state == 0.0)
+
+
+def test_an_input_watch_says_when_a_stream_went_silent():
+    from building_vibration.streaming import InputWatch
+    now = [100.0]
+    watch = InputWatch("state", timeout=2.0, clock=lambda: now[0])
+    assert watch.problem() is None
+    now[0] = 103.0
+    assert watch.problem() == "state: no message received in 3.0 s"
+    watch.seen()
+    now[0] = 104.5
+    assert watch.problem() is None and watch.age() == 1.5
+    now[0] = 106.25
+    assert watch.problem() == "state: no message for 3.2 s (stale input)"

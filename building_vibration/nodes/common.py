@@ -214,14 +214,32 @@ def _check_sets(specs: dict, params) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
+_CLOCK_FIXED = "_building_vibration_clock_fixed"
+
+
+def _refuse_clock_change(params) -> SetParametersResult:
+    """use_sim_time is chosen at start: a live switch would silently stop the timers."""
+    for p in params:
+        if p.name == "use_sim_time":
+            return SetParametersResult(
+                successful=False, reason="use_sim_time is fixed when the node starts (its "
+                "timers, stamps and diagnostics follow that clock); restart the node with "
+                "-p use_sim_time:=true or false")
+    return SetParametersResult(successful=True)
+
+
 def declare_all(node: Node, table: Sequence[Parameter],
                 config: Config | None = None) -> dict[str, Any]:
     """
     Declare a node's parameter table (building_vibration.node_parameters); the values.
 
     A parameter whose default is a type takes it from ``config`` (its ``config_key``).
-    Raises :class:`NodeStartError` for a value of the wrong type or out of range.
+    Raises :class:`NodeStartError` for a value of the wrong type or out of range.  The
+    node's ``use_sim_time`` is fixed from then on (a live change is refused).
     """
+    if not getattr(node, _CLOCK_FIXED, False):
+        setattr(node, _CLOCK_FIXED, True)
+        node.add_on_set_parameters_callback(_refuse_clock_change)
     values: dict[str, Any] = {}
     for p in table:
         default = p.default

@@ -122,6 +122,7 @@ class ExcitationNode(Node):
         self.pacer = Pacer(1.0 / (self.rate * self.rtf), chunk=round(0.01 * self.rate))
         self.meter = RateMeter()
         self.finished = False
+        self._had_readers = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._stream, daemon=True)
         self.source.start()
@@ -228,12 +229,17 @@ class ExcitationNode(Node):
     def _publish_diagnostics(self) -> None:
         pacer = self.pacer
         level = OK if pacer.overruns == 0 else WARN
+        message = "streaming" if not self.finished else "finished"
+        readers = self.pub.get_subscription_count()
+        self._had_readers = self._had_readers or readers > 0
+        if self._had_readers and readers == 0 and not self.finished:
+            level, message = max(level, WARN), "excitation: no subscriber left (stale output)"
         values = {"rate_achieved_hz": self.meter.rate / self.rtf,
                   "messages_per_s": self.meter.rate, "samples_published": pacer.published,
                   "overruns": pacer.overruns, "max_lateness_ms": 1e3 * pacer.max_lateness,
                   "prefetched_s": self.source.prefetched_s, "finished": self.finished}
-        self.diag_pub.publish(diagnostic_array(self, level, "streaming" if not self.finished
-                                               else "finished", values))
+        values["subscribers"] = readers
+        self.diag_pub.publish(diagnostic_array(self, level, message, values))
 
     def destroy_node(self) -> None:
         """Stop the threads and write the summary, then destroy the node."""

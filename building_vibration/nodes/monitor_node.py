@@ -68,6 +68,7 @@ from building_vibration.nodes.common import (
 )
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
+from building_vibration.streaming import InputWatch
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
 from building_vibration.topics import TOPICS, absolute
@@ -113,6 +114,7 @@ class MonitorNode(Node):
                                        self.peak_count)
         self.recorder = None
         self.undecodable = 0
+        self.state_watch = InputWatch("state", timeout=max(2.0, 20.0 / self.rate))
         self._record_error: str | None = None
         self._reported_error = False
         if settings is not None:
@@ -206,6 +208,7 @@ class MonitorNode(Node):
         return on_message
 
     def _on_state(self, data: bytes) -> None:
+        self.state_watch.seen()
         msg = decode_joint_state(data)
         self.monitor.add_state(msg.stamp_ns, msg.position)
 
@@ -226,6 +229,9 @@ class MonitorNode(Node):
         self.stats_pub.publish(multi_array(labels, "|".join(DOF_NAMES), table))
         level = OK if mon.lost == 0 and mon.repeated == 0 else WARN
         message = "monitoring"
+        stale = self.state_watch.problem()
+        if stale is not None:
+            level, message = max(level, WARN), stale
         values = {"samples_received": mon.received, "samples_missing": mon.lost,
                   "messages_rejected": mon.repeated, "messages_undecodable": self.undecodable,
                   "segments": mon.welch.segments, "dof": s["dof"],

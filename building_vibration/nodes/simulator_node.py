@@ -62,6 +62,7 @@ from building_vibration.nodes.common import (
 )
 from building_vibration.runlog import modal_json
 from building_vibration.simulation import LatencyLog, LiveSimulation, StepOutput
+from building_vibration.streaming import InputWatch
 from building_vibration.structure import DOF_NAMES
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected
@@ -111,6 +112,7 @@ class SimulatorNode(Node):
         modal_pub.publish(self._modal_msg)
 
         self.meter = RateMeter()
+        self.input_watch = InputWatch("excitation", timeout=max(2.0, 20.0 / self.rate))
         self.latency = LatencyLog()  # wall s from message receipt to the last publish
         self.stream_latency = LatencyLog()  # s from a sample's stamp to its publication
         self._wall_stamps = not self.get_parameter("use_sim_time").value
@@ -139,6 +141,7 @@ class SimulatorNode(Node):
     # -- stepping -------------------------------------------------------------------------
     def _on_excitation(self, msg: JointState) -> None:
         received = time.perf_counter()
+        self.input_watch.seen()
         stamp = stamp_ns(msg)
         with self._lock:
             try:
@@ -230,7 +233,11 @@ class SimulatorNode(Node):
                   "messages_rejected": sync.rejected, "stream_restarts": sync.restarts,
                   "diverged": self.sim.diverged,
                   "overruns": lat.count_above(1.0 / self.rate, last=1000)}
-        self.diag_pub.publish(diagnostic_array(self, level, "simulating", values))
+        message = "simulating"
+        stale = None if self.free else self.input_watch.problem()
+        if stale is not None:
+            level, message = max(level, WARN), stale
+        self.diag_pub.publish(diagnostic_array(self, level, message, values))
 
     def destroy_node(self) -> None:
         """Stop the free-vibration thread and write the summary, then destroy the node."""
