@@ -186,16 +186,18 @@ class ResponseMonitor:
         identified = sorted({float(x) for p in s["peaks"] for x in p})
         modes: list[ModeCheck] = []
         for fn, zn in zip(self.modal.frequencies_hz, self.modal.damping_ratios):
-            near = min(identified, key=lambda x: abs(x - fn)) if identified else math.nan
+            near = min(identified, key=lambda x: abs(x - fn)) if identified else None
             modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),
                           "nearest_identified_hz": near,
-                          "within_one_bin": bool(abs(near - fn) <= bin_hz)})
+                          "within_one_bin": near is not None and abs(near - fn) <= bin_hz})
         return {"samples_received": self.received, "samples_missing": self.lost,
                 "repeated": self.repeated, "segments": self.welch.segments,
                 "bin_hz": bin_hz,
                 "rms": dict(zip(DOF_NAMES, s["rms"].tolist())),
                 "rms_exact": dict(zip(DOF_NAMES, self.rms_exact.tolist())),
-                "fidelity": dict(zip(DOF_NAMES, s["fidelity"].tolist())),
+                # null where there is nothing to compare yet (no samples): never NaN
+                "fidelity": {d: (v if math.isfinite(v) else None)
+                             for d, v in zip(DOF_NAMES, s["fidelity"].tolist())},
                 "identified_hz": {d: p.tolist() for d, p in zip(DOF_NAMES, s["peaks"])},
                 "modes": modes, "imu_peak_y_m_s2": dict(self.imu_peak),
                 "excitation_received": self.excitation_received,

@@ -241,8 +241,9 @@ def format_summary(summaries: RunSummaries) -> str:
             lines.append(f"  {dof:<5} {value:12.4e}  {exact:12.4e}  ratio {ratio}")
         lines.append("eigenfrequencies vs nearest identified PSD peak:")
         for k, mode in enumerate(mon["modes"], 1):
+            near = mode["nearest_identified_hz"]
+            found = f"{near:7.4f} Hz" if near is not None else "none yet"
             lines.append(f"  mode {k}: {mode['eigenfrequency_hz']:7.4f} Hz (damping "
-                         f"{mode['damping_ratio']:.3f})  identified "
-                         f"{mode['nearest_identified_hz']:7.4f} Hz"
+                         f"{mode['damping_ratio']:.3f})  identified {found}"
                          f"{'  within one bin' if mode['within_one_bin'] else ''}")
     return "\n".join(lines)

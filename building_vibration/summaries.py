@@ -65,7 +65,7 @@ class ModeCheck(TypedDict):
 
     eigenfrequency_hz: float
     damping_ratio: float
-    nearest_identified_hz: float
+    nearest_identified_hz: float | None  # None: no peak identified yet
     within_one_bin: bool
 
 
@@ -79,7 +79,7 @@ class ResponseSummary(TypedDict):
     bin_hz: float
     rms: dict[str, float]
     rms_exact: dict[str, float]
-    fidelity: dict[str, float]
+    fidelity: dict[str, float | None]  # None: nothing to compare yet
     identified_hz: dict[str, list[float]]
     modes: list[ModeCheck]
     imu_peak_y_m_s2: dict[str, float]

@@ -193,3 +193,23 @@ def test_an_input_watch_says_when_a_stream_went_silent():
     assert watch.problem() is None and watch.age() == 1.5
     now[0] = 106.25
     assert watch.problem() == "state: no message for 3.2 s (stale input)"
+
+
+def test_a_monitor_without_samples_summarises_without_nan(params):
+    import json
+
+    from building_vibration.config import load_config
+    from building_vibration.excitation import build_scenario
+    from building_vibration.monitor import ResponseMonitor
+    from building_vibration.psd import RunningWelch
+    from building_vibration.runner import format_summary, run_problems
+    from building_vibration.structure import assemble
+    config = load_config()
+    monitor = ResponseMonitor(assemble(params), build_scenario(config, params), 200.0,
+                              RunningWelch(200.0, 6, segment_length=1024))
+    summary = monitor.summary()
+    text = json.dumps(summary, allow_nan=False)  # raises on NaN or infinity
+    assert summary["samples_received"] == 0 and "none yet" in format_summary(
+        {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
+    assert all(v is None for v in summary["fidelity"].values()) and text
+    assert run_problems({"excitation": None}) == ["nothing was streamed"]
