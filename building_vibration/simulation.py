@@ -94,6 +94,8 @@ class LiveSimulation:
                                  max_fill=max(1, int(round(max_gap * self.rate))))
         self.steps = 0
         self.diverged = 0
+        self._first: tuple[int, int] | None = None  # (stamp, accepted) at a (re)start
+        self._last_stamp = 0
 
     @property
     def state(self) -> NDArray[np.float64]:
@@ -119,8 +121,13 @@ class LiveSimulation:
             k = int(np.argmax(np.abs(u) > INPUT_BOUNDS))
             self.sync.refuse(f"{INPUT_NAMES[k]} = {u[k]:g} is beyond the physical bound "
                              f"{INPUT_BOUNDS[k]:g}", "range")
+        restarts = self.sync.restarts
+        todo = self.sync.accept(stamp_ns, u)
+        if self._first is None or self.sync.restarts != restarts:
+            self._first = (stamp_ns, self.sync.accepted)
+        self._last_stamp = stamp_ns
         out = []
-        for k_stamp, uk in self.sync.accept(stamp_ns, u):
+        for k_stamp, uk in todo:
             step = self.step(k_stamp, uk)
             if not np.all(np.isfinite(step.y)):
                 self.diverged += 1
@@ -145,6 +152,25 @@ class LiveSimulation:
         """Back to the initial state; the stream's next sample starts afresh."""
         self.stepper.reset(self.x0)
         self.sync.reset()
+        self._first = None
+
+    def stream_rate(self) -> float | None:
+        """The rate the excitation arrives at [Hz], from its stamps (None: too few)."""
+        if self._first is None:
+            return None
+        stamp0, count0 = self._first
+        count = self.sync.accepted - count0
+        if count < 20 or self._last_stamp <= stamp0:
+            return None
+        return count / (1e-9 * (self._last_stamp - stamp0))
+
+    def rate_problem(self) -> str | None:
+        """A one-line reason when the excitation's rate is not the simulator's."""
+        measured = self.stream_rate()
+        if measured is None or abs(measured / self.rate - 1.0) < 0.1:
+            return None
+        return (f"excitation arrives at {measured:.4g} Hz but the simulator runs at "
+                f"{self.rate:g} Hz: give both the same rate")
 
 
 class LatencyLog:

@@ -619,3 +619,21 @@ def test_a_killed_simulator_is_reported_stale_by_the_monitor(probe, start, tmp_p
     assert time.monotonic() - killed < 6.0  # within 2 s of silence plus a publish period
     assert stale()[-1].level == DiagnosticStatus.WARN
     stop_all(exc, mon)
+
+
+def test_two_simulators_and_a_rate_mismatch_are_named_on_diagnostics(probe, start):
+    diag_box = probe.collect(DiagnosticArray, "/diagnostics", 50)
+    first = start("simulator", [("rate", 200.0), ("diagnostics_period", 0.5)])
+    second = start("simulator", [("rate", 200.0), ("diagnostics_period", 0.5)],
+                   ros_args=["-r", "__node:=simulator_two"])
+    exc = start("excitation", [("rate", 100.0), ("wait_for_subscribers", 2)])
+
+    def messages():
+        return [s.message for _, d in diag_box for s in d.status
+                if s.name.endswith("/simulator")]
+
+    assert wait_for(lambda: any("excitation arrives at 100 Hz but the simulator runs at "
+                                "200 Hz" in m for m in messages()), 40), messages()[-3:]
+    assert any("state: 2 publishers on this domain" in m for m in messages()), \
+        messages()[-3:]
+    stop_all(exc, first, second)

@@ -213,3 +213,18 @@ def test_a_monitor_without_samples_summarises_without_nan(params):
         {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
     assert all(v is None for v in summary["fidelity"].values()) and text
     assert run_problems({"excitation": None}) == ["nothing was streamed"]
+
+
+def test_the_live_simulation_names_a_rate_mismatch(params):
+    from building_vibration.simulation import LiveSimulation
+    from building_vibration.structure import INPUT_NAMES
+    sim = LiveSimulation(params, 200.0, np.zeros(12))
+    right = LiveSimulation(params, 200.0, np.zeros(12))
+    for k in range(100):
+        sim.accept(k * 10_000_000, list(INPUT_NAMES), [0.0] * 6)  # 100 Hz stamps
+        right.accept(k * 5_000_000, list(INPUT_NAMES), [0.0] * 6)  # 200 Hz stamps
+    assert sim.stream_rate() == pytest.approx(100.0, rel=0.02)
+    assert sim.rate_problem() == ("excitation arrives at 100 Hz but the simulator runs at "
+                                  "200 Hz: give both the same rate")
+    assert right.rate_problem() is None and right.stream_rate() == pytest.approx(200.0,
+                                                                                 rel=0.02)

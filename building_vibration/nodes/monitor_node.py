@@ -229,9 +229,13 @@ class MonitorNode(Node):
         self.stats_pub.publish(multi_array(labels, "|".join(DOF_NAMES), table))
         level = OK if mon.lost == 0 and mon.repeated == 0 else WARN
         message = "monitoring"
-        stale = self.state_watch.problem()
-        if stale is not None:
-            level, message = max(level, WARN), stale
+        publishers = self.count_publishers("state")
+        found = [p for p in (self.state_watch.problem(),
+                             f"state: {publishers} publishers on this domain (two "
+                             f"simulators mixed? give each its own ROS_DOMAIN_ID or "
+                             f"namespace)" if publishers > 1 else None) if p]
+        if found:
+            level, message = max(level, WARN), "; ".join(found)
         values = {"samples_received": mon.received, "samples_missing": mon.lost,
                   "messages_rejected": mon.repeated, "messages_undecodable": self.undecodable,
                   "segments": mon.welch.segments, "dof": s["dof"],

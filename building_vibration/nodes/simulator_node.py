@@ -234,10 +234,23 @@ class SimulatorNode(Node):
                   "diverged": self.sim.diverged,
                   "overruns": lat.count_above(1.0 / self.rate, last=1000)}
         message = "simulating"
-        stale = None if self.free else self.input_watch.problem()
-        if stale is not None:
-            level, message = max(level, WARN), stale
+        problems = [] if self.free else [
+            self.input_watch.problem(), self.sim.rate_problem(),
+            self._duplicates("excitation", self.count_publishers("excitation")),
+            self._duplicates("state", self.count_publishers("state"))]
+        found = [p for p in problems if p]
+        if found:
+            level, message = max(level, WARN), "; ".join(found)
+        rate_in = self.sim.stream_rate()
+        values["excitation_rate_hz"] = rate_in if rate_in is not None else float("nan")
         self.diag_pub.publish(diagnostic_array(self, level, message, values))
+
+    @staticmethod
+    def _duplicates(topic: str, count: int) -> str | None:
+        if count <= 1:
+            return None
+        return (f"{topic}: {count} publishers on this domain (two pipelines mixed? give "
+                f"each its own ROS_DOMAIN_ID or namespace)")
 
     def destroy_node(self) -> None:
         """Stop the free-vibration thread and write the summary, then destroy the node."""
