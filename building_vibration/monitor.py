@@ -189,7 +189,8 @@ class ResponseMonitor:
             near = min(identified, key=lambda x: abs(x - fn)) if identified else None
             modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),
                           "nearest_identified_hz": near,
-                          "within_one_bin": near is not None and abs(near - fn) <= bin_hz})
+                          "within_one_bin": bool(near is not None and
+                                                 abs(near - fn) <= bin_hz)})
         return {"samples_received": self.received, "samples_missing": self.lost,
                 "repeated": self.repeated, "segments": self.welch.segments,
                 "bin_hz": bin_hz,

@@ -37,12 +37,16 @@ from pathlib import Path
 from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
+from building_vibration.streaming import STREAM_STARTED
 from building_vibration.summaries import RunSummaries
 
 __all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary",
            "run_problems", "LOSS_LIMIT"]
 
 NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
+#: the longest the nodes may take to start streaming [s]
+SETUP_LIMIT = 180.0
+
 PACKAGE = "building_vibration"
 
 
@@ -142,11 +146,18 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
                 procs[name] = subprocess.Popen(cmd, env=env, stdout=log,
                                                stderr=subprocess.STDOUT)
             print(f"started {name} (pid {procs[name].pid})", file=out)
+        # The deadline follows the run: the set-up (imports, discovery, the wind field
+        # generated ahead) may take up to SETUP_LIMIT; the stream then takes its
+        # expected wall time plus the grace.
         expected = opts.duration / opts.real_time_factor
-        deadline = time.monotonic() + expected + opts.grace
+        deadline = time.monotonic() + SETUP_LIMIT
+        streaming = False
         while time.monotonic() < deadline and not interrupted:
             if summaries["excitation"].exists():
                 break
+            if not streaming and STREAM_STARTED in _text(logs / "excitation.log"):
+                streaming = True
+                deadline = time.monotonic() + expected + opts.grace
             if any(p.poll() is not None for p in procs.values()):
                 break
             time.sleep(0.2)
@@ -169,6 +180,13 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
             path.unlink(missing_ok=True)
         print(f"node logs kept in {workdir}", file=out)
     return codes, result
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""
 
 
 def _read(path: Path) -> Any:

@@ -41,9 +41,11 @@ from numpy.typing import NDArray
 from building_vibration.excitation import Excitation
 from building_vibration.topics import EXCITATION_CHANNELS
 
-__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S"]
+__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
+#: what the excitation node logs at its first sample (the runner's deadline starts there)
+STREAM_STARTED = "stream started"
 
 
 class SampleSource:

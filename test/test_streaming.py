@@ -213,6 +213,13 @@ def test_a_monitor_without_samples_summarises_without_nan(params):
         {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
     assert all(v is None for v in summary["fidelity"].values()) and text
     assert run_problems({"excitation": None}) == ["nothing was streamed"]
+    rng = np.random.default_rng(5)
+    for k in range(5000):  # with samples, the summary is plain JSON too (no numpy types)
+        monitor.add_state(k * 5_000_000, rng.normal(size=6) * 1e-3)
+    summary = monitor.summary()
+    assert summary["samples_received"] == 5000
+    json.dumps(summary, allow_nan=False)
+    assert all(type(m["within_one_bin"]) is bool for m in summary["modes"])
 
 
 def test_the_live_simulation_names_a_rate_mismatch(params):

@@ -62,7 +62,7 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.records import RecordError, read_input_csv
-from building_vibration.streaming import Pacer, SampleSource
+from building_vibration.streaming import STREAM_STARTED, Pacer, SampleSource
 from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import OUTPUT, WIND_LOAD_FRAME
 
@@ -178,6 +178,8 @@ class ExcitationNode(Node):
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         self._wait_for_subscribers()
+        self.get_logger().info(f"{STREAM_STARTED} ({self.pub.get_subscription_count()} "
+                               f"subscribers)")
         total = (self.source.length if self.source.replay is not None else
                  (int(round(self.duration * self.rate)) if self.duration > 0 else None))
         try:
