@@ -119,12 +119,14 @@ def response_summary(record: RunRecord, config: Config, segment_length: int | No
         e, g = expected[3:top, i], estimate[3:top, i]
         ok = e > 0
         inside.append(float(np.mean((g[ok] >= lo * e[ok]) & (g[ok] <= hi * e[ok])))
-                      if ok.any() else math.nan)
+                      if ok.any() else None)  # None: a DOF the excitation does not move
     return {
         "samples": int(len(q)), "rate_hz": record.rate,
         "duration_s": float(len(q) / record.rate),
         "dof": {d: {"unit": u, "rms": float(rms[i]), "peak": float(peak[i]),
-                    "peak_factor": float(factor[i]), "fraction_in_99_band": inside[i],
+                    # None where the DOF does not move (no NaN in the JSON)
+                    "peak_factor": float(factor[i]) if std[i] > 0 else None,
+                    "fraction_in_99_band": inside[i],
                     "identified_hz": peaks[i]}
                 for i, (d, u) in enumerate(zip(DOF_NAMES, DOF_UNITS))},
         "roof_acceleration": {
@@ -208,8 +210,9 @@ def report_figures(record: RunRecord, summary: dict) -> dict:
                             label=f"{CONFIDENCE:.0%} chi-square band")
         for fn in summary["eigenfrequencies_hz"]:
             ax.axvline(fn, color="C2", lw=0.5, ls=":")
-        ax.set_title(f"{name}: {summary['dof'][name]['fraction_in_99_band']:.0%} of bins in "
-                     f"band", fontsize=9)
+        share = summary["dof"][name]["fraction_in_99_band"]
+        ax.set_title(f"{name}: {share:.0%} of bins in band" if share is not None else
+                     f"{name}: not excited", fontsize=9)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(f"PSD [{unit}^2/Hz]")
         ax.grid(True, which="both", alpha=0.2)
@@ -246,8 +249,12 @@ def format_report(summary: dict, out_dir: str) -> str:
              f"(bins up to {summary['welch']['checked_up_to_hz']:.3g} Hz)"]
     for name, d in summary["dof"].items():
         peaks = ", ".join(f"{p:.3f}" for p in d["identified_hz"]) or "-"
+        factor = (f"{d['peak_factor']:11.2f}" if d["peak_factor"] is not None
+                  else f"{'-':>11}")
+        band = (f"{d['fraction_in_99_band']:10.0%}" if d["fraction_in_99_band"] is not None
+                else f"{'-':>10}")
         lines.append(f"{name:<5} {d['unit']:<5} {d['rms']:12.4e} {d['peak']:12.4e} "
-                     f"{d['peak_factor']:11.2f}  {d['fraction_in_99_band']:10.0%}   {peaks}")
+                     f"{factor}  {band}   {peaks}")
     roof = summary["roof_acceleration"]
     lines.append(f"roof acceleration: RMS {roof['rms_milli_g']:.3f} milli-g, peak "
                  f"{roof['peak_milli_g']:.3f} milli-g; {roof['criterion']} at "
@@ -287,5 +294,5 @@ def write_report(source: str | os.PathLike, out_dir: str | os.PathLike, config: 
         fig.savefig(out / name, dpi=90)
         plt.close(fig)
     public = {k: v for k, v in summary.items() if not k.startswith("_")}
-    (out / "summary.json").write_text(json.dumps(public, indent=1))
+    (out / "summary.json").write_text(json.dumps(public, indent=1, allow_nan=False))
     return format_report(public, str(out))

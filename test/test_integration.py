@@ -556,6 +556,11 @@ def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
     for png in ("time_histories.png", "psd.png", "peaks.png", "summary.json"):
         assert (run_dir / "report" / png).exists()
     assert "ISO 6897" in out
+    # wind only: z1 and z2 do not move; the report says so, never NaN
+    report = json.loads((run_dir / "report" / "summary.json").read_text(),
+                        parse_constant=lambda c: pytest.fail(f"{c} in summary.json"))
+    assert report["dof"]["z1"]["peak_factor"] is None
+    assert "nan" not in out.lower()
 
 
 def _runner(tmp_path, *args):
