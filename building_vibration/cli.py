@@ -388,7 +388,7 @@ def memory_limit() -> int:
         return 4 << 30
 
 
-def _check_memory(request: str, samples: int, per_sample: int, alternative: str) -> None:
+def _check_memory(request: str, samples: float, per_sample: int, alternative: str) -> None:
     """Refuse a request whose memory estimate exceeds :func:`memory_limit`, before allocating."""
     need, limit = samples * per_sample, memory_limit()
     if need > limit:
@@ -420,10 +420,11 @@ def _cmd_excite(args: argparse.Namespace) -> None:
             RECORD_TAIL_S
     if not (np.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
-    n = int(round(args.duration * rate)) + 1
-    _check_memory(f"excite --duration {args.duration:g} at {rate:g} Hz", n,
+    samples = args.duration * rate + 1.0  # checked as a float: 1e308 s overflows an int
+    _check_memory(f"excite --duration {args.duration:g} at {rate:g} Hz", samples,
                   EXCITE_BYTES_PER_SAMPLE, "a shorter --duration, or the live excitation "
                   "node (building-vibration run), which streams without holding the record")
+    n = int(round(args.duration * rate)) + 1
     excitation = Excitation(scenario, np.random.default_rng(args.seed), rate=rate)
     u = excitation.next_block(n)
     with _atomic_output(args.output, [args.config, scenario.record]) as tmp:

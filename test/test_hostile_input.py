@@ -163,3 +163,32 @@ def test_a_full_disk_leaves_the_previous_output_whole_and_says_why(tmp_path, mon
         "device (the previous file is unchanged)"]
     assert out.read_text() == "the previous output\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exc.csv"]
+
+
+NUMBERS = ["0", "-1", "1e-300", "1e-10", "0.5", "3", "1e308", "-1e308", "nan", "inf",
+           "1e9"]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[
+    HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(command=st.sampled_from([("excite", "--duration"), ("excite", "--rate"),
+                                ("excite", "--seed"), ("spectra", "--f-max")]),
+       value=st.sampled_from(NUMBERS))
+def test_every_numeric_option_with_an_extreme_value_is_refused_or_gives_finite_output(
+        tmp_path, command, value):
+    name, option = command
+    out_file = tmp_path / f"{name}-{option}-{value}.csv"
+    argv = [name, f"{option}={value}", "--output", str(out_file)]  # "=": -1e308 is a value
+    if name == "excite" and option != "--duration":
+        argv += ["--duration", "2"]
+    if option == "--seed" and value not in ("0", "3", "-1"):
+        return  # argparse takes integers only: its own usage error, exit 2
+    code, _, err = run(*argv)
+    if code == 0:
+        import numpy as np
+        data = np.loadtxt(out_file, delimiter=",", skiprows=1, ndmin=2)
+        assert data.size and np.all(np.isfinite(data)), (argv, data[:3])
+    else:
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, (argv, err)
+        assert option in lines[0], (argv, err)
