@@ -239,6 +239,16 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     assert table[0, y2] == pytest.approx(table[1, y2], rel=0.35)
 
 
+def _sender(pub, dt_ns):
+    """Publish excitation sample k (stamp 1 s + k dt) with the given values and names."""
+    def send(k, values, names=INPUT_NAMES):
+        m = JointState(name=list(names), position=[float(v) for v in values])
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(10 ** 9 + k * dt_ns, 10 ** 9)
+        pub.publish(m)
+        time.sleep(0.002)
+    return send
+
+
 def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, start, tmp_path, rng):
     rate = 200.0
     dt_ns = round(1e9 / rate)
@@ -250,12 +260,7 @@ def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, start, tmp_pat
     assert wait_for(lambda: pub.get_subscription_count() >= 1, 30), sim.log()
     time.sleep(0.5)
     good = rng.normal(size=(200, 6)) * [1e-3, 1e-3, 1e-3, 1e-3, 1e6, 1e7]
-
-    def send(k, values, names=INPUT_NAMES):
-        m = JointState(name=list(names), position=[float(v) for v in values])
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(10 ** 9 + k * dt_ns, 10 ** 9)
-        pub.publish(m)
-        time.sleep(0.002)
+    send = _sender(pub, dt_ns)
 
     for k in range(100):
         send(k, good[k])
@@ -291,12 +296,7 @@ def test_a_far_stamp_and_an_absurd_sample_neither_block_nor_poison_the_simulator
                               ("summary_file", tmp_path / "sim.json")])
     assert wait_for(lambda: pub.get_subscription_count() >= 1, 30), sim.log()
     time.sleep(0.5)
-
-    def send(k, values):
-        m = JointState(name=list(INPUT_NAMES), position=[float(v) for v in values])
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(10 ** 9 + k * dt_ns, 10 ** 9)
-        pub.publish(m)
-        time.sleep(0.002)
+    send = _sender(pub, dt_ns)
 
     wind = [0.0, 0.0, 0.0, 0.0, 1e6, 1e8]
     for k in range(20):

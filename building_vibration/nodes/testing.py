@@ -150,6 +150,9 @@ class Probe:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        # The test node stays on loopback too, unless the user chose otherwise (rmw reads
+        # the variable when the context is initialised).
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self.context = Context()
         rclpy.init(context=self.context,
                    domain_id=session_domain_id() if domain_id is None else domain_id)
