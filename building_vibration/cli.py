@@ -35,7 +35,13 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from building_vibration.bag import BagError
-from building_vibration.config import ConfigError, config_yaml, load_config, with_values
+from building_vibration.config import (
+    Config,
+    ConfigError,
+    config_yaml,
+    load_config,
+    with_values,
+)
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
@@ -232,6 +238,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _with_rate(config: Config, rate: float | None) -> Config:
+    """The configuration with ``--rate`` applied, checked by the schema (one place)."""
+    if rate is None:
+        return config
+    try:
+        return with_values(config, {"excitation.rate": rate})
+    except ConfigError as exc:  # named as the user gave it
+        raise CliError(f"--rate {rate:g}: {str(exc).split(': ', 1)[1]}") from None
+
+
 def _load(args: argparse.Namespace):
     """Configuration, physical parameters and excitation scenario of the arguments."""
     config = load_config(args.config, args.overrides)
@@ -404,12 +420,9 @@ def _check_seed(seed: int) -> None:
 
 def _cmd_excite(args: argparse.Namespace) -> None:
     _check_seed(args.seed)
-    _, _, scenario = _load(args)
-    rate = scenario.rate if args.rate is None else args.rate
-    if not (np.isfinite(rate) and rate > 0):
-        raise CliError(f"--rate {rate}: must be a positive number of Hz")
-    if not 1.0 <= rate <= 5000.0:
-        raise CliError(f"--rate {rate:g}: allowed 1 to 5000 Hz")
+    config = _with_rate(load_config(args.config, args.overrides), args.rate)
+    scenario = build_scenario(config, resolve(config))
+    rate = scenario.rate
     if args.duration is None:
         if scenario.record is None:
             raise CliError("--duration S is required (a record length in seconds), except "
@@ -425,7 +438,7 @@ def _cmd_excite(args: argparse.Namespace) -> None:
                   EXCITE_BYTES_PER_SAMPLE, "a shorter --duration, or the live excitation "
                   "node (building-vibration run), which streams without holding the record")
     n = int(round(args.duration * rate)) + 1
-    excitation = Excitation(scenario, np.random.default_rng(args.seed), rate=rate)
+    excitation = Excitation(scenario, np.random.default_rng(args.seed))
     u = excitation.next_block(n)
     with _atomic_output(args.output, [args.config, scenario.record]) as tmp:
         if not _is_mcap(args.output):
@@ -564,11 +577,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # file: a bad one is refused before any process starts.
     config = load_config(args.config, [*args.overrides, *(
         ["excitation.earthquake=true"] if args.earthquake else [])])
-    if args.rate is not None:
-        try:
-            config = with_values(config, {"excitation.rate": args.rate})
-        except ConfigError as exc:  # checked by the schema; named as the user gave it
-            raise CliError(f"--rate {args.rate:g}: {str(exc).split(': ', 1)[1]}") from None
+    config = _with_rate(config, args.rate)
     build_scenario(config, resolve(config))
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor

@@ -25,7 +25,6 @@ that the response spectra need.  Ground components and the wind are independent.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Protocol
@@ -243,18 +242,14 @@ class Excitation:
         The only source of randomness.  Each component draws from its own child
         generator (spawned in a fixed order), so the output does not depend on the
         block sizes requested.
-    rate : float, optional
-        Overrides the scenario's sample rate [Hz].
     earthquake_active : bool
         Whether the ground motion starts active (see :meth:`set_earthquake`).
     """
 
     def __init__(self, scenario: Scenario, rng: np.random.Generator,
-                 rate: float | None = None, earthquake_active: bool = True) -> None:
+                 earthquake_active: bool = True) -> None:
         self.scenario = scenario
-        self.rate = float(scenario.rate if rate is None else rate)
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise ValueError(f"sample rate must be a positive number of Hz, got {self.rate}")
+        self.rate = scenario.rate  # checked where it entered (the schema)
         wind_rng, h_rng, v_rng, self._spare_rng = rng.spawn(4)
         self.wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
                                                                 wind_rng)

@@ -89,8 +89,6 @@ class RunningWelch:
     def __init__(self, rate: float, channels: int, *, segment_length: int = 1024,
                  overlap: float = 0.5, window: str = "hann", averaging: str = "cumulative",
                  forgetting: float = 0.98) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
         if int(segment_length) != segment_length or segment_length < 8:
             raise ValueError(f"segment_length must be an integer >= 8, got {segment_length}")
         if not 0 <= overlap < 1:

@@ -224,13 +224,18 @@ def run_problems(summaries: RunSummaries) -> list[str]:
         return ["nothing was streamed"]
     if not sim or sim["accepted"] == 0:
         return ["the simulator received no sample"]
-    problems = []
+    invented = _invented(sim)
+    return [] if invented is None else [invented]
+
+
+def _invented(sim) -> str | None:
+    """Why the simulated response is not the response to the stream (None: it is)."""
     missing = sim["gap_samples_filled"]
-    if missing > LOSS_LIMIT * sim["steps"]:
-        problems.append(f"{missing} of {sim['steps']} simulated samples were missing and "
-                        f"filled by interpolation (more than {LOSS_LIMIT:.0%}): the machine "
-                        f"did not keep up; lower --rate or --real-time-factor")
-    return problems
+    if missing <= LOSS_LIMIT * sim["steps"]:
+        return None
+    return (f"{missing} of {sim['steps']} simulated samples were missing and filled by "
+            f"interpolation (more than {LOSS_LIMIT:.0%}): the machine did not keep up; "
+            f"lower --rate or --real-time-factor")
 
 
 def format_summary(summaries: RunSummaries) -> str:
@@ -252,6 +257,11 @@ def format_summary(summaries: RunSummaries) -> str:
         lines.append(f"samples monitored: {mon['samples_received']} (dropped: "
                      f"{mon['samples_missing']}), {mon['segments']} Welch segments, bin "
                      f"{mon['bin_hz']:.4g} Hz")
+        invented = _invented(sim) if sim else None
+        if invented is not None:
+            # Statistics of a response to invented input would look like results.
+            lines.append(f"RMS and identified modes withheld: {invented}")
+            return "\n".join(lines)
         lines.append("RMS of each DOF, simulated vs analytic (SI):")
         for dof, value in mon["rms"].items():
             exact = mon["rms_exact"][dof]

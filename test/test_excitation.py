@@ -15,6 +15,7 @@
 """The combined excitation stream and its CLI: determinism, channels, CSV."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -33,22 +34,24 @@ def scenario(params, *overrides):
 
 def test_wind_and_earthquake_stream_is_block_size_independent(params):
     sc = scenario(params, "excitation.earthquake=true")
-    one = Excitation(sc, np.random.default_rng(9), rate=20.0).next_block(10000)
-    exc = Excitation(sc, np.random.default_rng(9), rate=20.0)
+    one = Excitation(replace(sc, rate=20.0), np.random.default_rng(9)).next_block(10000)
+    exc = Excitation(replace(sc, rate=20.0), np.random.default_rng(9))
     many = np.concatenate([exc.next_block(100) for _ in range(100)])
     np.testing.assert_array_equal(one, many)
     assert np.all(np.abs(one).max(axis=0) > 0)  # every channel is driven
-    again = Excitation(sc, np.random.default_rng(9), rate=20.0).next_block(10000)
+    again = Excitation(replace(sc, rate=20.0), np.random.default_rng(9)).next_block(10000)
     np.testing.assert_array_equal(one, again)
-    other = Excitation(sc, np.random.default_rng(10), rate=20.0).next_block(10000)
+    other = Excitation(replace(sc, rate=20.0), np.random.default_rng(10)).next_block(10000)
     assert not np.allclose(one, other)
 
 
 def test_channels_follow_the_configuration(params):
-    wind_only = Excitation(scenario(params), np.random.default_rng(1), rate=20.0).next_block(500)
+    wind_only = Excitation(replace(scenario(params), rate=20.0),
+                           np.random.default_rng(1)).next_block(500)
     assert np.all(wind_only[:, :4] == 0) and np.all(wind_only[:, 4:] != 0)
-    quake = Excitation(scenario(params, "excitation.wind=false", "excitation.earthquake=true"),
-                       np.random.default_rng(1), rate=20.0)
+    quake = Excitation(replace(scenario(params, "excitation.wind=false",
+                                        "excitation.earthquake=true"), rate=20.0),
+                       np.random.default_rng(1))
     u = quake.next_block(500)
     assert np.all(u[:, 4:] == 0) and np.all(u[:, :4] != 0)
     assert quake.last_ground_acceleration.shape == (500, 2)
@@ -61,7 +64,7 @@ def test_channels_follow_the_configuration(params):
 def test_recorded_motion_drives_the_chosen_component(params):
     sc = scenario(params, "excitation.wind=false", "excitation.earthquake=true",
                   f"ground_motion.record={SHIPPED}", "ground_motion.record_component=vertical")
-    u = Excitation(sc, np.random.default_rng(0), rate=100.0).next_block(2500)
+    u = Excitation(replace(sc, rate=100.0), np.random.default_rng(0)).next_block(2500)
     assert np.all(u[:, 2:] == 0)
     t = np.arange(2001) / 100.0
     pulse = 0.05 * np.sin(np.pi * t / 20) ** 4 * np.sin(2 * np.pi * t)
@@ -88,14 +91,14 @@ def test_excite_cli_writes_what_simulate_reads(tmp_path, params):
     t, u = read_input_csv(out)
     assert len(t) == 501 and t[-1] == pytest.approx(10.0)
     sc = scenario(params, "excitation.earthquake=true")
-    np.testing.assert_allclose(u, Excitation(sc, np.random.default_rng(4), rate=50.0)
+    np.testing.assert_allclose(u, Excitation(replace(sc, rate=50.0), np.random.default_rng(4))
                                .next_block(501), rtol=1e-15)
     assert main(["simulate", "--input", str(out), "--output", str(tmp_path / "r.csv")]) == 0
 
 
 @pytest.mark.parametrize("args, message", [
     (["--duration", "-1"], "--duration -1.0: must be a positive number of seconds"),
-    (["--duration", "5", "--rate", "0"], "--rate 0.0: must be a positive number of Hz"),
+    (["--duration", "5", "--rate", "0"], "--rate 0: must be in [1, 5000] Hz"),
 ])
 def test_excite_cli_refuses_bad_arguments(tmp_path, capsys, args, message):
     assert main(["excite", *args, "--output", str(tmp_path / "x.csv")]) == 2
@@ -134,7 +137,7 @@ def test_model_json_reports_the_excitation(capsys):
 def test_live_wind_change_cross_fades_without_a_jump_or_dip(params):
     import dataclasses
     sc = scenario(params)
-    exc = Excitation(sc, np.random.default_rng(2), rate=10.0)
+    exc = Excitation(replace(sc, rate=10.0), np.random.default_rng(2))
     before = exc.wind_block(3000)[:, 0]
     exc.change_wind(dataclasses.replace(sc.wind, mean_speed=40.0), fade_duration=60.0)
     fade = exc.wind_block(600)[:, 0]
@@ -150,7 +153,7 @@ def test_live_wind_change_cross_fades_without_a_jump_or_dip(params):
 
 def test_earthquake_switches_on_and_off_in_the_core(params):
     sc = scenario(params, "excitation.wind=false", "excitation.earthquake=true")
-    exc = Excitation(sc, np.random.default_rng(5), rate=50.0, earthquake_active=False)
+    exc = Excitation(replace(sc, rate=50.0), np.random.default_rng(5), earthquake_active=False)
     quiet = exc.next_block(500)
     assert np.all(quiet == 0.0)  # starts at rest, not from a stationary state
     exc.set_earthquake(True)

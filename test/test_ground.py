@@ -14,6 +14,8 @@
 
 """Stochastic ground motion: spectra, variances, drift, envelopes, and bad input."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.integrate
@@ -96,7 +98,7 @@ def test_excitation_streams_uy_and_uz_with_their_target_spectra(params):
     sc = build_scenario(load_config(overrides=["excitation.wind=false",
                                                "excitation.earthquake=true"]), params)
     fs = 20.0
-    exc = Excitation(sc, np.random.default_rng(8), rate=fs)
+    exc = Excitation(replace(sc, rate=fs), np.random.default_rng(8))
     u = exc.next_block(int(6 * 3600 * fs))
     acc = exc.last_ground_acceleration
     f, g, nu = welch(np.column_stack([u[:, 0], u[:, 2], acc]), fs, 2048)

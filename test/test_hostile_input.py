@@ -86,7 +86,7 @@ def test_garbage_configuration_files_are_refused_in_one_line(tmp_path, content, 
 @pytest.mark.parametrize("argv, message", [
     (["excite", "--duration", "1e9", "--output", "{tmp}/x.csv"], "GB allowed"),
     (["excite", "--duration", "10", "--rate", "1e9", "--output", "{tmp}/x.csv"],
-     "allowed 1 to 5000 Hz"),
+     "--rate 1e+09: must be in [1, 5000] Hz"),
     (["excite", "--duration", "1", "--seed", "-1", "--output", "{tmp}/x.csv"],
      "--seed -1: allowed 0 to"),
     (["spectra", "--f-max", "1e-4"], "--f-max 0.0001: allowed"),
@@ -192,3 +192,39 @@ def test_every_numeric_option_with_an_extreme_value_is_refused_or_gives_finite_o
         lines = err.strip().splitlines()
         assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, (argv, err)
         assert option in lines[0], (argv, err)
+
+
+class _Started(Exception):
+    """Raised by the stand-in for the node pipeline: the options were accepted."""
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[
+    HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(option=st.sampled_from(["--duration", "--rate", "--real-time-factor", "--seed"]),
+       value=st.sampled_from(NUMBERS))
+def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_starts(
+        monkeypatch, option, value):
+    """`run` refuses in one line, or hands the pipeline finite options in range."""
+    from building_vibration import runner
+    started = []
+
+    def pipeline(opts):
+        started.append(opts)
+        raise _Started
+
+    monkeypatch.setattr(runner, "run_pipeline", pipeline)
+    if option == "--seed" and value not in ("0", "3", "-1"):
+        return  # argparse takes integers only: its own usage error, exit 2
+    argv = ["run", "--no-record", f"{option}={value}"]
+    try:
+        code, _, err = run(*argv)
+    except _Started:
+        opts = started[0]
+        assert math.isfinite(opts.duration) and opts.duration > 0, argv
+        assert 0.01 <= opts.real_time_factor <= 1000, argv
+        assert 1 <= opts.config["excitation"]["rate"] <= 5000, argv
+        return
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, (argv, err)
+    assert option in lines[0], (argv, err)
+    assert not started

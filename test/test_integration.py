@@ -601,6 +601,8 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     assert proc.returncode == 1, out + err
     assert "missing and filled by interpolation (more than 1%)" in err, err
     assert "received," in out and "missing and filled" in out
+    assert "RMS and identified modes withheld" in out and "identified" not in out.split(
+        "withheld")[1]
     assert list((tmp_path / "tmp").iterdir()) == []
 
 

@@ -22,6 +22,7 @@ first-order hold of the sampled inputs and the FIR truncation of the wind field.
 """
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -91,7 +92,7 @@ def test_rms_from_spectra_matches_a_long_simulation(case):
     model = assemble(params)
     f = frequency_grid(modal_analysis(model), f_max=rate / 2)
     psd = np.einsum("kii->ki", response_psd(frf(model, f), input_spectra(scenario, f))).real
-    u = Excitation(scenario, np.random.default_rng(31), rate=rate).next_block(
+    u = Excitation(replace(scenario, rate=rate), np.random.default_rng(31)).next_block(
         int(duration * rate))
     y = simulate(discretise(model, 1 / rate), u)[:, :6]
     expected = np.trapezoid(psd, f, axis=0)

@@ -16,6 +16,7 @@
 
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -45,10 +46,10 @@ def collect(source, pacer, total, stop=None):
 
 def test_the_stream_equals_the_excitation_whatever_the_producer_does():
     sc = scenario("excitation.earthquake=true")
-    reference = Excitation(sc, np.random.default_rng(3), rate=50.0)
+    reference = Excitation(replace(sc, rate=50.0), np.random.default_rng(3))
     expected = reference.next_block(400)
     expected_acc = reference.last_ground_acceleration
-    source = SampleSource(50.0, Excitation(sc, np.random.default_rng(3), rate=50.0),
+    source = SampleSource(50.0, Excitation(replace(sc, rate=50.0), np.random.default_rng(3)),
                           prefetch=2.0)
     source.start()
     try:
@@ -87,7 +88,7 @@ def test_a_stop_ends_the_stream_early_and_says_so():
 
 def test_a_live_earthquake_request_acts_at_the_next_block():
     sc = scenario("excitation.earthquake=true")
-    source = SampleSource(50.0, Excitation(sc, np.random.default_rng(8), rate=50.0,
+    source = SampleSource(50.0, Excitation(replace(sc, rate=50.0), np.random.default_rng(8),
                                            earthquake_active=False), prefetch=1.0)
     source.start()
     try:
@@ -235,3 +236,30 @@ def test_the_live_simulation_names_a_rate_mismatch(params):
                                   "200 Hz: give both the same rate")
     assert right.rate_problem() is None and right.stream_rate() == pytest.approx(200.0,
                                                                                  rel=0.02)
+
+
+def test_the_run_summary_withholds_statistics_of_invented_input(params):
+    from building_vibration.monitor import ResponseMonitor
+    from building_vibration.psd import RunningWelch
+    from building_vibration.runner import LOSS_LIMIT, format_summary, run_problems
+    from building_vibration.structure import assemble
+    monitor = ResponseMonitor(assemble(params), build_scenario(load_config(), params), 200.0,
+                              RunningWelch(200.0, 6, segment_length=256))
+    rng = np.random.default_rng(6)
+    for k in range(2000):
+        monitor.add_state(k * 5_000_000, rng.normal(size=6) * 1e-3)
+    mon = {"node": "monitor", "messages_undecodable": 0, **monitor.summary()}
+    sim = {"steps": 2000, "accepted": 1000, "gap_samples_filled": 1000, "gaps": 3,
+           "rejected": 0, "stream_restarts": 0, "step_latency_p50_ms": 0.1,
+           "step_latency_p99_ms": 0.2}
+    exc = {"samples_published": 2000, "simulated_s": 10.0, "rate_hz": 200.0,
+           "real_time_factor": 1.0, "overruns": 0}
+    text = format_summary({"excitation": exc, "simulator": sim, "monitor": mon})
+    assert "RMS and identified modes withheld: 1000 of 2000" in text
+    assert "ratio" not in text and "identified " not in text.split("withheld")[1]
+    assert run_problems({"excitation": exc, "simulator": sim, "monitor": mon})
+    # at the limit the statistics are shown and the run passes
+    sim["gap_samples_filled"] = int(LOSS_LIMIT * sim["steps"])
+    text = format_summary({"excitation": exc, "simulator": sim, "monitor": mon})
+    assert "withheld" not in text and "ratio" in text and "mode 1:" in text
+    assert run_problems({"excitation": exc, "simulator": sim, "monitor": mon}) == []

@@ -98,7 +98,7 @@ class ExcitationNode(Node):
                                      f"match rate = {self.rate} Hz (step {1 / self.rate:.9g} s)")
             self.source = SampleSource(self.rate, replay=u)
         else:
-            excitation = Excitation(scenario, np.random.default_rng(seed), rate=self.rate,
+            excitation = Excitation(scenario, np.random.default_rng(seed),
                                     earthquake_active=quake_on)
             if quake_on and not excitation.has_ground_motion:
                 raise NodeStartError("earthquake = true but the configuration has no ground "
