@@ -115,14 +115,18 @@ class ResponseMonitor:
 
         Returns False for a sample
         whose stamp does not advance (counted in :attr:`repeated`); a gap in the stamps
-        is counted in :attr:`lost`.
+        is counted in :attr:`lost`, and no Welch segment spans it: the PSD is estimated
+        from runs of consecutive received samples only.
         """
         if self._last_stamp is not None:
             steps = round((stamp_ns - self._last_stamp) / self._dt_ns)
             if steps <= 0:
                 self.repeated += 1
                 return False
-            self.lost += steps - 1
+            if steps > 1:
+                self.lost += steps - 1
+                self._absorb()
+                self.welch.restart()
         self._last_stamp = stamp_ns
         self.received += 1
         self._pending.append(np.asarray(position[:6], dtype=float))

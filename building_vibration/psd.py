@@ -148,6 +148,14 @@ class RunningWelch:
         self._pending = data[start:]
         return done
 
+    def restart(self) -> None:
+        """
+        Drop the samples of the segment in progress (a gap in the stream).
+
+        The next segment starts with the next sample, so no segment spans a gap.
+        """
+        self._pending = np.zeros((0, self.channels))
+
     def estimate(self) -> NDArray[np.float64]:
         """Current PSD estimate, shape (bins, channels) [unit^2/Hz] (zeros before any)."""
         if self._weight == 0:

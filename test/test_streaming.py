@@ -263,3 +263,27 @@ def test_the_run_summary_withholds_statistics_of_invented_input(params):
     text = format_summary({"excitation": exc, "simulator": sim, "monitor": mon})
     assert "withheld" not in text and "ratio" in text and "mode 1:" in text
     assert run_problems({"excitation": exc, "simulator": sim, "monitor": mon}) == []
+
+
+def test_the_monitor_estimates_the_psd_from_received_runs_only(params):
+    """A gap in the state stamps ends the Welch segment in progress: none spans it."""
+    import scipy.signal
+
+    from building_vibration.monitor import ResponseMonitor
+    from building_vibration.psd import RunningWelch
+    from building_vibration.structure import assemble
+    monitor = ResponseMonitor(assemble(params), build_scenario(load_config(), params), 200.0,
+                              RunningWelch(200.0, 6, segment_length=256))
+    rng = np.random.default_rng(12)
+    first, second = rng.normal(size=(700, 6)), rng.normal(size=(500, 6))
+    stamps = [*range(700), *range(710, 1210)]  # 10 samples lost after the first run
+    for k, row in zip(stamps, np.vstack([first, second])):
+        monitor.add_state(k * 5_000_000, row)
+    s = monitor.statistics()
+    assert monitor.lost == 10 and monitor.received == 1200
+    # runs of 700 and 500 samples hold 4 and 2 half-overlapping segments: 6, not the 8 of
+    # one stream of 1200
+    assert monitor.welch.segments == 6
+    _, g1 = scipy.signal.welch(first, fs=200.0, nperseg=256, axis=0)
+    _, g2 = scipy.signal.welch(second, fs=200.0, nperseg=256, axis=0)
+    np.testing.assert_allclose(s["psd"], (4 * g1 + 2 * g2) / 6, rtol=1e-12)
