@@ -182,6 +182,18 @@ class ResponseMonitor:
                   *[f"peak_frequency_{k + 1}_hz" for k in range(self.peak_count)]]
         return labels, table
 
+    def health(self, s: dict) -> tuple[int, dict[str, float | int | str]]:
+        """
+        Severity (0 OK, 1 WARN: samples lost or repeated) and diagnostic values.
+
+        ``s`` is the current :meth:`statistics`.
+        """
+        level = 0 if self.lost == 0 and self.repeated == 0 else 1
+        return level, {"samples_received": self.received, "samples_missing": self.lost,
+                       "messages_rejected": self.repeated, "segments": self.welch.segments,
+                       "dof": s["dof"], **{f"fidelity_{d}": float(v)
+                                           for d, v in zip(DOF_NAMES, s["fidelity"])}}
+
     def summary(self) -> ResponseSummary:
         """The end-of-run summary: counts, RMS against exact, modes against peaks."""
         s = self.statistics()

@@ -25,6 +25,7 @@ latencies the node reports.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -35,6 +36,7 @@ from building_vibration.integrate import Stepper, discretise
 from building_vibration.parameters import PhysicalParameters
 from building_vibration.sensors import BODIES, body_accelerations, sensor_readings
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
+from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Synchroniser
 from building_vibration.topics import IMU_FRAMES
 
@@ -94,6 +96,8 @@ class LiveSimulation:
                                  max_fill=max(1, int(round(max_gap * self.rate))))
         self.steps = 0
         self.diverged = 0
+        self.latency = LatencyLog()  # wall s from a sample's receipt to its last publish
+        self.stream_latency = LatencyLog()  # s from a sample's stamp to its publication
         self._first: tuple[int, int] | None = None  # (stamp, accepted) at a (re)start
         self._last_stamp = 0
 
@@ -171,6 +175,41 @@ class LiveSimulation:
             return None
         return (f"excitation arrives at {measured:.4g} Hz but the simulator runs at "
                 f"{self.rate:g} Hz: give both the same rate")
+
+    def summary(self) -> SimulatorSummary:
+        """The end-of-run summary the simulator node writes (plain JSON types)."""
+        sync, lat, stream = self.sync, self.latency, self.stream_latency
+        return {"node": "simulator",
+                "stream_latency_p50_ms": stream.percentile_ms(50, empty=math.nan),
+                "stream_latency_p99_ms": stream.percentile_ms(99, empty=math.nan),
+                "steps": self.steps, "accepted": sync.accepted,
+                "gap_samples_filled": sync.filled, "gaps": sync.gaps,
+                "rejected": sync.rejected, "rejected_by_reason": sync.reasons,
+                "stream_restarts": sync.restarts, "diverged": self.diverged,
+                "step_latency_p50_ms": lat.percentile_ms(50),
+                "step_latency_p99_ms": lat.percentile_ms(99),
+                "final_state": self.state.tolist()}
+
+    def health(self) -> tuple[int, dict[str, float | int]]:
+        """
+        Severity and values of the simulator's diagnostics.
+
+        Severity 0 is OK, 1 WARN (samples filled, rejected or restarted), 2 ERROR
+        (diverged); the latencies are of the last 1,000 steps.
+        """
+        sync, lat = self.sync, self.latency
+        level = 1 if sync.filled or sync.rejected or sync.restarts else 0
+        if self.diverged or not np.all(np.isfinite(self.state)):
+            level = 2
+        rate_in = self.stream_rate()
+        return level, {
+            "steps": self.steps, "step_latency_p50_ms": lat.percentile_ms(50, last=1000),
+            "step_latency_p99_ms": lat.percentile_ms(99, last=1000),
+            "step_latency_max_ms": 1e3 * lat.max, "samples_missing": sync.filled,
+            "gaps": sync.gaps, "messages_rejected": sync.rejected,
+            "stream_restarts": sync.restarts, "diverged": self.diverged,
+            "overruns": lat.count_above(1.0 / self.rate, last=1000),
+            "excitation_rate_hz": rate_in if rate_in is not None else math.nan}
 
 
 class LatencyLog:

@@ -39,9 +39,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from building_vibration.excitation import Excitation
+from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS
 
-__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED"]
+__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED",
+           "duplicate_publishers", "stream_summary", "stream_health"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 #: what the excitation node logs at its first sample (the runner's deadline starts there)
@@ -240,3 +242,37 @@ class InputWatch:
         if self.last is None:
             return f"{self.topic}: no message received in {age:.1f} s"
         return f"{self.topic}: no message for {age:.1f} s (stale input)"
+
+
+def duplicate_publishers(topic: str, count: int, what: str = "pipelines") -> str | None:
+    """A one-line problem when more than one node publishes ``topic`` (None: one)."""
+    if count <= 1:
+        return None
+    return (f"{topic}: {count} publishers on this domain (two {what} mixed? give each its "
+            f"own ROS_DOMAIN_ID or namespace)")
+
+
+def stream_summary(pacer: Pacer, rate: float, real_time_factor: float,
+                   finished: bool) -> ExcitationSummary:
+    """The excitation node's end-of-run summary (plain JSON types)."""
+    return {"node": "excitation", "samples_published": pacer.published,
+            "simulated_s": pacer.published / rate, "rate_hz": rate,
+            "real_time_factor": real_time_factor, "overruns": pacer.overruns,
+            "max_lateness_ms": 1e3 * pacer.max_lateness, "finished": finished}
+
+
+def stream_health(pacer: Pacer, source: SampleSource, finished: bool,
+                  readers: int, had_readers: bool) -> tuple[int, str, dict]:
+    """
+    Severity (0 OK, 1 WARN), message and values of the excitation's diagnostics.
+
+    WARN for overruns, and when every subscriber has gone before the stream finished.
+    """
+    level = 0 if pacer.overruns == 0 else 1
+    message = "streaming" if not finished else "finished"
+    if had_readers and readers == 0 and not finished:
+        level, message = 1, "excitation: no subscriber left (stale output)"
+    return level, message, {
+        "samples_published": pacer.published, "overruns": pacer.overruns,
+        "max_lateness_ms": 1e3 * pacer.max_lateness, "prefetched_s": source.prefetched_s,
+        "finished": finished, "subscribers": readers}

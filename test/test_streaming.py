@@ -287,3 +287,49 @@ def test_the_monitor_estimates_the_psd_from_received_runs_only(params):
     _, g1 = scipy.signal.welch(first, fs=200.0, nperseg=256, axis=0)
     _, g2 = scipy.signal.welch(second, fs=200.0, nperseg=256, axis=0)
     np.testing.assert_allclose(s["psd"], (4 * g1 + 2 * g2) / 6, rtol=1e-12)
+
+
+def test_the_simulator_core_reports_its_health_and_summary(params):
+    """The values the simulator node puts on /diagnostics and in its summary."""
+    import json
+
+    from building_vibration.simulation import LiveSimulation
+    from building_vibration.structure import INPUT_NAMES
+    from building_vibration.synchronise import Rejected
+    sim = LiveSimulation(params, 100.0, np.zeros(12))
+    for k in [0, 1, 2, 5]:  # samples 3 and 4 missing: filled
+        sim.accept(k * 10_000_000, INPUT_NAMES, [0.0] * 6)
+    level, values = sim.health()
+    assert level == 1 and values["samples_missing"] == 2 and values["gaps"] == 1
+    assert values["steps"] == 6 and np.isnan(values["excitation_rate_hz"])  # < 20 samples
+    with pytest.raises(Rejected):
+        sim.accept(6 * 10_000_000, INPUT_NAMES, [float("nan")] * 6)
+    summary = sim.summary()
+    assert summary["accepted"] == 4 and summary["gap_samples_filled"] == 2
+    assert summary["rejected"] == 1 and summary["steps"] == 6
+    json.dumps({k: v for k, v in summary.items() if "stream_latency" not in k},
+               allow_nan=False)
+    clean = LiveSimulation(params, 100.0, np.zeros(12))
+    clean.accept(0, INPUT_NAMES, [0.0] * 6)
+    assert clean.health()[0] == 0
+    clean.diverged = 1
+    assert clean.health()[0] == 2
+
+
+def test_the_excitation_core_reports_a_lost_reader_and_duplicates_are_named():
+    from building_vibration.streaming import duplicate_publishers, stream_health
+    pacer = Pacer(0.01, chunk=1)
+
+    class Source:
+        prefetched_s = 3.0
+
+    level, message, values = stream_health(pacer, Source(), False, readers=0,
+                                           had_readers=True)
+    assert level == 1 and message == "excitation: no subscriber left (stale output)"
+    assert values["subscribers"] == 0 and values["prefetched_s"] == 3.0
+    assert stream_health(pacer, Source(), True, 0, True)[:2] == (0, "finished")
+    assert stream_health(pacer, Source(), False, 1, True)[:2] == (0, "streaming")
+    assert duplicate_publishers("state", 1) is None
+    assert duplicate_publishers("state", 2, "simulators") == (
+        "state: 2 publishers on this domain (two simulators mixed? give each its own "
+        "ROS_DOMAIN_ID or namespace)")

@@ -66,7 +66,7 @@ __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT
            "rclpy_qos", "qos_description", "message_class",
            "declare", "declare_all", "load_model_config", "build_model", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
-           "ERROR", "SetParametersResult"]
+           "ERROR", "LEVELS", "SetParametersResult"]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
 _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE,
@@ -113,6 +113,8 @@ SENSOR_QOS = rclpy_qos(topics.SENSOR)
 STATIC_QOS = rclpy_qos(topics.STATIC)
 OUTPUT_QOS = rclpy_qos(topics.OUTPUT)
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: the diagnostic level of the core's severities 0, 1, 2
+LEVELS = (OK, WARN, ERROR)
 
 
 class NodeStartError(BuildingVibrationError):

@@ -45,10 +45,9 @@ from std_srvs.srv import SetBool
 from building_vibration.excitation import Excitation
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
-    OK,
+    LEVELS,
     SENSOR_QOS,
     STREAM_QOS,
-    WARN,
     NodeStartError,
     RateMeter,
     SetParametersResult,
@@ -62,7 +61,13 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.records import RecordError, read_input_csv
-from building_vibration.streaming import STREAM_STARTED, Pacer, SampleSource
+from building_vibration.streaming import (
+    STREAM_STARTED,
+    Pacer,
+    SampleSource,
+    stream_health,
+    stream_summary,
+)
 from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import OUTPUT, WIND_LOAD_FRAME
 
@@ -222,26 +227,16 @@ class ExcitationNode(Node):
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> ExcitationSummary:
-        pacer = self.pacer
-        return {"node": "excitation", "samples_published": pacer.published,
-                "simulated_s": pacer.published / self.rate, "rate_hz": self.rate,
-                "real_time_factor": self.rtf, "overruns": pacer.overruns,
-                "max_lateness_ms": 1e3 * pacer.max_lateness, "finished": self.finished}
+        return stream_summary(self.pacer, self.rate, self.rtf, self.finished)
 
     def _publish_diagnostics(self) -> None:
-        pacer = self.pacer
-        level = OK if pacer.overruns == 0 else WARN
-        message = "streaming" if not self.finished else "finished"
         readers = self.pub.get_subscription_count()
         self._had_readers = self._had_readers or readers > 0
-        if self._had_readers and readers == 0 and not self.finished:
-            level, message = max(level, WARN), "excitation: no subscriber left (stale output)"
-        values = {"rate_achieved_hz": self.meter.rate / self.rtf,
-                  "messages_per_s": self.meter.rate, "samples_published": pacer.published,
-                  "overruns": pacer.overruns, "max_lateness_ms": 1e3 * pacer.max_lateness,
-                  "prefetched_s": self.source.prefetched_s, "finished": self.finished}
-        values["subscribers"] = readers
-        self.diag_pub.publish(diagnostic_array(self, level, message, values))
+        level, message, values = stream_health(self.pacer, self.source, self.finished,
+                                               readers, self._had_readers)
+        self.diag_pub.publish(diagnostic_array(self, LEVELS[level], message, {
+            "rate_achieved_hz": self.meter.rate / self.rtf,
+            "messages_per_s": self.meter.rate, **values}))
 
     def destroy_node(self) -> None:
         """Stop the threads and write the summary, then destroy the node."""

@@ -53,8 +53,7 @@ from building_vibration.monitor import ResponseMonitor, array_layout
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
     ERROR,
-    OK,
-    WARN,
+    LEVELS,
     NodeStartError,
     build_model,
     declare_all,
@@ -68,7 +67,7 @@ from building_vibration.nodes.common import (
 )
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
-from building_vibration.streaming import InputWatch
+from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
 from building_vibration.topics import TOPICS, absolute
@@ -227,19 +226,12 @@ class MonitorNode(Node):
         self.exact_pub.publish(multi_array(rows, "bin", np.vstack([f, mon.exact.T])))
         labels, table = mon.statistics_table(s)
         self.stats_pub.publish(multi_array(labels, "|".join(DOF_NAMES), table))
-        level = OK if mon.lost == 0 and mon.repeated == 0 else WARN
-        message = "monitoring"
-        publishers = self.count_publishers("state")
-        found = [p for p in (self.state_watch.problem(),
-                             f"state: {publishers} publishers on this domain (two "
-                             f"simulators mixed? give each its own ROS_DOMAIN_ID or "
-                             f"namespace)" if publishers > 1 else None) if p]
-        if found:
-            level, message = max(level, WARN), "; ".join(found)
-        values = {"samples_received": mon.received, "samples_missing": mon.lost,
-                  "messages_rejected": mon.repeated, "messages_undecodable": self.undecodable,
-                  "segments": mon.welch.segments, "dof": s["dof"],
-                  **{f"fidelity_{d}": float(v) for d, v in zip(DOF_NAMES, s["fidelity"])}}
+        severity, values = mon.health(s)
+        problems = [self.state_watch.problem(), duplicate_publishers(
+            "state", self.count_publishers("state"), "simulators")]
+        found = "; ".join(p for p in problems if p)
+        level, message = LEVELS[max(severity, 1 if found else 0)], found or "monitoring"
+        values["messages_undecodable"] = self.undecodable
         rec = self.recorder
         if self._record_error is not None:
             level, message = ERROR, self._record_error

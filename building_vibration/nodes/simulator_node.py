@@ -43,11 +43,9 @@ from std_srvs.srv import Trigger
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
 from building_vibration.nodes.common import (
-    ERROR,
-    OK,
+    LEVELS,
     STATIC_QOS,
     STREAM_QOS,
-    WARN,
     NodeStartError,
     RateMeter,
     build_model,
@@ -61,8 +59,8 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.runlog import modal_json
-from building_vibration.simulation import LatencyLog, LiveSimulation, StepOutput
-from building_vibration.streaming import InputWatch
+from building_vibration.simulation import LiveSimulation, StepOutput
+from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected
@@ -113,8 +111,6 @@ class SimulatorNode(Node):
 
         self.meter = RateMeter()
         self.input_watch = InputWatch("excitation", timeout=max(2.0, 20.0 / self.rate))
-        self.latency = LatencyLog()  # wall s from message receipt to the last publish
-        self.stream_latency = LatencyLog()  # s from a sample's stamp to its publication
         self._wall_stamps = not self.get_parameter("use_sim_time").value
         self._lock = threading.Lock()
         self._state = JointState(name=list(DOF_NAMES))
@@ -154,8 +150,8 @@ class SimulatorNode(Node):
                 self._publish(out)
         if self._wall_stamps:
             # Sample time (ROS time = system time here) to its state being published.
-            self.stream_latency.add(1e-9 * (time.time_ns() - stamp))
-        self.latency.add(time.perf_counter() - received)
+            self.sim.stream_latency.add(1e-9 * (time.time_ns() - stamp))
+        self.sim.latency.add(time.perf_counter() - received)
 
     def _publish(self, out: StepOutput) -> None:
         """Fill and publish the messages of one step."""
@@ -206,51 +202,18 @@ class SimulatorNode(Node):
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> SimulatorSummary:
-        sync, lat, stream = self.sim.sync, self.latency, self.stream_latency
-        return {"node": "simulator",
-                "stream_latency_p50_ms": stream.percentile_ms(50, empty=math.nan),
-                "stream_latency_p99_ms": stream.percentile_ms(99, empty=math.nan),
-                "steps": self.sim.steps, "accepted": sync.accepted,
-                "gap_samples_filled": sync.filled, "gaps": sync.gaps,
-                "rejected": sync.rejected, "rejected_by_reason": sync.reasons,
-                "stream_restarts": sync.restarts, "diverged": self.sim.diverged,
-                "step_latency_p50_ms": lat.percentile_ms(50),
-                "step_latency_p99_ms": lat.percentile_ms(99),
-                "final_state": self.sim.state.tolist()}
+        return self.sim.summary()
 
     def _publish_diagnostics(self) -> None:
-        sync, lat = self.sim.sync, self.latency
-        level = OK
-        if sync.filled or sync.rejected or sync.restarts:
-            level = WARN
-        if self.sim.diverged or not np.all(np.isfinite(self.sim.state)):
-            level = ERROR
-        values = {"rate_achieved_hz": self.meter.rate, "steps": self.sim.steps,
-                  "step_latency_p50_ms": lat.percentile_ms(50, last=1000),
-                  "step_latency_p99_ms": lat.percentile_ms(99, last=1000),
-                  "step_latency_max_ms": 1e3 * lat.max,
-                  "samples_missing": sync.filled, "gaps": sync.gaps,
-                  "messages_rejected": sync.rejected, "stream_restarts": sync.restarts,
-                  "diverged": self.sim.diverged,
-                  "overruns": lat.count_above(1.0 / self.rate, last=1000)}
-        message = "simulating"
+        level, values = self.sim.health()
         problems = [] if self.free else [
             self.input_watch.problem(), self.sim.rate_problem(),
-            self._duplicates("excitation", self.count_publishers("excitation")),
-            self._duplicates("state", self.count_publishers("state"))]
-        found = [p for p in problems if p]
-        if found:
-            level, message = max(level, WARN), "; ".join(found)
-        rate_in = self.sim.stream_rate()
-        values["excitation_rate_hz"] = rate_in if rate_in is not None else float("nan")
-        self.diag_pub.publish(diagnostic_array(self, level, message, values))
-
-    @staticmethod
-    def _duplicates(topic: str, count: int) -> str | None:
-        if count <= 1:
-            return None
-        return (f"{topic}: {count} publishers on this domain (two pipelines mixed? give "
-                f"each its own ROS_DOMAIN_ID or namespace)")
+            duplicate_publishers("excitation", self.count_publishers("excitation")),
+            duplicate_publishers("state", self.count_publishers("state"))]
+        found = "; ".join(p for p in problems if p)
+        self.diag_pub.publish(diagnostic_array(
+            self, LEVELS[max(level, 1 if found else 0)], found or "simulating",
+            {"rate_achieved_hz": self.meter.rate, **values}))
 
     def destroy_node(self) -> None:
         """Stop the free-vibration thread and write the summary, then destroy the node."""
