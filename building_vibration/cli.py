@@ -61,6 +61,7 @@ from building_vibration.structure import (
     assemble,
     reaction_model,
 )
+from building_vibration.wind_loads import discretisation
 
 __all__ = ["main", "build_parser"]
 
@@ -267,6 +268,9 @@ def _model_report(args: argparse.Namespace) -> dict:
         "B": model.B.tolist(),
         "parameters": params.as_dict(),
         "excitation": scenario.as_dict(),
+        # the load spectra's error at the eigenfrequencies (generated against converged)
+        "wind_load": None if scenario.wind is None else discretisation(
+            scenario.wind, scenario.rate, modal.frequencies_hz),
     }
 
 
@@ -288,6 +292,13 @@ def _print_model_table(report: dict) -> None:
     print("\nparameters:")
     for key, value in report["parameters"].items():
         print(f"  {key:<12} {value:.6g}")
+    wind = report["wind_load"]
+    if wind is not None:
+        print(f"\nwind load: {wind['description']}; error of its spectra against the "
+              f"converged integrals (estimated error {wind['converged_spectra_error']:.1e}):")
+        for row in wind["at_frequencies"]:
+            print(f"  {row['frequency_hz']:8.4f} Hz  G_WW {row['error_ww']:+.2e}  "
+                  f"G_MM {row['error_mm']:+.2e}  G_WM {row['error_wm']:+.2e}")
 
 
 def _cmd_config(args: argparse.Namespace) -> None:

@@ -54,7 +54,8 @@ from building_vibration.ground import (
     unit_acceleration_variance,
 )
 from building_vibration.parameters import PhysicalParameters
-from building_vibration.wind import WindLoad, WindParameters, force_spectra
+from building_vibration.wind import WindLoad, WindParameters
+from building_vibration.wind_loads import ConvergedWindLoad, load_spectra, wind_load
 
 __all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra", "EXCITATION_FIELDS",
            "GroundSource", "ExcitationSection", "SEED_MAX"]
@@ -251,7 +252,7 @@ class Excitation:
         self.scenario = scenario
         self.rate = scenario.rate  # checked where it entered (the schema)
         wind_rng, h_rng, v_rng, self._spare_rng = rng.spawn(4)
-        self.wind = None if scenario.wind is None else WindLoad(scenario.wind, self.rate,
+        self.wind = None if scenario.wind is None else wind_load(scenario.wind, self.rate,
                                                                 wind_rng)
         self._ground: dict[str, GroundSource] = {}
         if scenario.record is not None:
@@ -263,7 +264,8 @@ class Excitation:
                                ("vertical", scenario.vertical, v_rng)):
                 if f is not None:
                     self._ground[name] = GroundMotionFilter(f, scenario.envelope, self.rate, r)
-        self._fade: tuple[WindLoad, int, int] | None = None  # (new load, done, total)
+        # (the load faded in, samples done, total)
+        self._fade: tuple[ConvergedWindLoad | WindLoad, int, int] | None = None
         if not earthquake_active:
             for source in self._ground.values():
                 source.silence(at_rest=True)
@@ -326,7 +328,7 @@ class Excitation:
         ``fade_duration`` seconds with weights cos and sin, which keeps the variance
         of two independent fields (no dip).  Building it takes as long as a wind set-up.
         """
-        new = WindLoad(params, self.rate, self._spare_rng.spawn(1)[0])
+        new = wind_load(params, self.rate, self._spare_rng.spawn(1)[0])
         if self.wind is None:
             self.wind = new
             return
@@ -373,5 +375,5 @@ def input_spectra(scenario: Scenario, frequency_hz: ArrayLike) -> NDArray[np.com
         g[:, col + 1, col] = 1j * omega * gu
         g[:, col + 1, col + 1] = omega ** 2 * gu
     if scenario.wind is not None:
-        g[:, 4:, 4:] = force_spectra(scenario.wind, n)
+        g[:, 4:, 4:] = load_spectra(scenario.wind, n)  # converged (wind_loads)
     return g

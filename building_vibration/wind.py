@@ -64,9 +64,10 @@ from building_vibration.fields import (
     optional,
     positive,
 )
+from building_vibration.fir import OverlapSave, causal_kernel, kernel_length
 
 __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coherence",
-           "cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
+           "cross_spectral_matrix", "force_weights", "force_spectra", "admittances", "psd_at",
            "SPECTRA", "WIND_FIELDS", "WindSection"]
 
 SPECTRA = ("davenport", "kaimal")
@@ -101,13 +102,18 @@ WIND_FIELDS: dict[str, Field] = {
                                          "FIR kernels", default=600.0),
     "coherence_kernel_duration": optional("time", "length of the coherence FIR "
                                           "kernels", default=120.0),
+    "load_kernel_duration": optional("time", "length of the FIR kernel of the direct "
+                                     "W, M_W generator (its spectra are within 0.13 % "
+                                     "of the converged ones from 0.01 Hz up at 1200 s, "
+                                     "0.21 % from 0.003 Hz at 3600 s)", default=1200.0),
 }
 # physically sensible (least, greatest) SI values of the wind keys
 WIND_FIELDS = bounded(WIND_FIELDS, {
     "mean_speed": (0.1, 100.0), "alpha": (0.01, 1.0), "surface_drag": (0.0001, 0.1),
     "roughness_length": (1e-05, 10.0), "coherence_decay": (0.1, 100.0),
     "heights": (None, 200), "air_density": (0.5, 2.0), "pressure_coefficient": (0.1, 5.0),
-    "spectrum_kernel_duration": (1.0, 3600.0), "coherence_kernel_duration": (1.0, 3600.0)
+    "spectrum_kernel_duration": (1.0, 3600.0), "coherence_kernel_duration": (1.0, 3600.0),
+    "load_kernel_duration": (10.0, 3600.0),
 })
 
 
@@ -128,6 +134,7 @@ class WindSection(Section):
     include_quadratic: bool
     spectrum_kernel_duration: float
     coherence_kernel_duration: float
+    load_kernel_duration: float
 
 
 @dataclass(frozen=True)
@@ -164,7 +171,10 @@ class WindParameters:
     include_quadratic : bool
         Add the quadratic term C_p rho / 2 U'^2 (dropped by the paper).
     spectrum_kernel_duration, coherence_kernel_duration : float
-        FIR kernel lengths of the two stages [s].
+        FIR kernel lengths of the field's two stages [s].
+    load_kernel_duration : float
+        FIR kernel length of the direct W, M_W generator [s]
+        (:class:`~building_vibration.wind_loads.DirectWindLoad`).
     """
 
     mean_speed: float
@@ -182,6 +192,7 @@ class WindParameters:
     include_quadratic: bool = WIND_FIELDS["include_quadratic"].default
     spectrum_kernel_duration: float = WIND_FIELDS["spectrum_kernel_duration"].default
     coherence_kernel_duration: float = WIND_FIELDS["coherence_kernel_duration"].default
+    load_kernel_duration: float = WIND_FIELDS["load_kernel_duration"].default
 
     @property
     def z(self) -> NDArray[np.float64]:
@@ -209,18 +220,26 @@ def turbulence_psd(p: WindParameters, z: ArrayLike, n: ArrayLike) -> NDArray[np.
     f = n z / U(z), u* = 0.4 U(H) / ln(H / z0).
     """
     z = np.atleast_1d(np.asarray(z, float))
-    n = np.atleast_1d(np.asarray(n, float))[:, None]
+    n = np.atleast_1d(np.asarray(n, float))
+    return psd_at(p, z[None, :], n[:, None])
+
+
+def psd_at(p: WindParameters, z: ArrayLike, n: ArrayLike) -> NDArray[np.float64]:
+    """The PSD of U' (:func:`turbulence_psd`) at heights z and frequencies n broadcast."""
+    z, n = np.asarray(z, float), np.asarray(n, float)
+    shape = np.broadcast_shapes(z.shape, n.shape)
     if p.spectrum == "davenport":
         u10 = float(p.mean_profile(10.0))
         x = 1200.0 * n / u10
         with np.errstate(divide="ignore", invalid="ignore"):
             g = np.where(n > 0, 4.0 * p.surface_drag * u10 ** 2 * x ** 2
                          / (n * (1.0 + x ** 2) ** (4.0 / 3.0)), 0.0)
-        return np.broadcast_to(g, (n.shape[0], z.size)).copy()
+        return np.broadcast_to(g, shape).copy()
     ustar = 0.4 * p.mean_speed / math.log(p.height / p.roughness_length)
-    uz = p.mean_profile(z)[None, :]
-    f = n * z[None, :] / uz
-    return 105.0 * ustar ** 2 * (z[None, :] / uz) / (1.0 + 33.0 * f) ** (5.0 / 3.0)
+    uz = p.mean_profile(z)
+    f = n * z / uz
+    return np.broadcast_to(105.0 * ustar ** 2 * (z / uz) / (1.0 + 33.0 * f) ** (5.0 / 3.0),
+                           shape).copy()
 
 
 def coherence(p: WindParameters, z: ArrayLike, n: ArrayLike) -> NDArray[np.float64]:
@@ -279,59 +298,6 @@ def admittances(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     return np.einsum("ai,kij,bj->kab", g, coherence(p, z, n), g)
 
 
-def _kernel_length(duration: float, rate: float) -> int:
-    """Power-of-two number of samples covering ``duration`` seconds (at least 64)."""
-    return max(64, 1 << math.ceil(math.log2(max(duration * rate, 1.0))))
-
-
-def _taper(length: int) -> NDArray[np.float64]:
-    return scipy.signal.windows.tukey(length, 0.2)
-
-
-def _causal_kernel(response: NDArray[np.float64], length: int) -> NDArray[np.float64]:
-    """
-    Causal FIR kernel of ``length`` taps from a zero-phase amplitude response.
-
-    ``response`` holds the response on the rfft grid of ``length`` points along axis 0.
-    The zero-phase kernel is centred (a delay of length/2 samples) and tapered.
-    """
-    h = scipy.fft.irfft(response, n=length, axis=0, workers=-1)
-    h = np.roll(h, length // 2, axis=0)
-    return h * _taper(length).reshape((-1,) + (1,) * (h.ndim - 1))
-
-
-class _OverlapSave:
-    """
-    Stream y = h * x for a causal kernel of at most ``block`` + 1 taps.
-
-    ``apply(X, columns)`` multiplies the rfft (size 2 * block) of the input columns by
-    the kernel's rfft.  With ``per_column`` the columns are transformed one at a time,
-    which bounds the temporaries of a long diagonal kernel to one column.
-    """
-
-    def __init__(self, block: int, apply, history: NDArray[np.float64],
-                 per_column: bool = False) -> None:
-        self.block = block
-        self._apply = apply
-        self._history = history
-        self._per_column = per_column
-
-    def process(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        seg = np.concatenate([self._history, x], axis=0)
-        self._history = x
-        n = 2 * self.block
-        if not self._per_column:
-            spec = scipy.fft.rfft(seg, axis=0, workers=-1)
-            return scipy.fft.irfft(self._apply(spec, slice(None)), n=n, axis=0,
-                                   workers=-1)[self.block:]
-        out = np.empty_like(x)
-        for j in range(seg.shape[1]):
-            spec = scipy.fft.rfft(seg[:, j], workers=-1)
-            out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
-                                        n=n, workers=-1)[self.block:]
-        return out
-
-
 class WindField:
     """
     Continuous stream of the turbulent field U'(z_i, t) at the N heights [m/s].
@@ -355,14 +321,14 @@ class WindField:
         # the rate is checked where it enters (configuration, CLI, node, Excitation)
         self.params, self.rate, self._rng = params, float(rate), rng
         n_h = params.heights
-        self._k1 = _kernel_length(params.coherence_kernel_duration, rate)
-        self._k2 = max(_kernel_length(params.spectrum_kernel_duration, rate), self._k1)
+        self._k1 = kernel_length(params.coherence_kernel_duration, rate)
+        self._k2 = max(kernel_length(params.spectrum_kernel_duration, rate), self._k1)
         self._stage1 = self._coherence_stage()
         self._stage2 = self._spectrum_stage()
         self._buffer = np.zeros((0, n_h))
 
     # -- construction ---------------------------------------------------------------
-    def _coherence_stage(self) -> _OverlapSave:
+    def _coherence_stage(self) -> OverlapSave:
         p, k1, n_h = self.params, self._k1, self.params.heights
         f = np.fft.rfftfreq(k1, 1.0 / self.rate)
         u = p.mean_profile(p.z)
@@ -381,7 +347,7 @@ class WindField:
         keep = int(min(2 * n_low + 64, k1 + 1))
         low = np.empty((keep, n_h, n_h), dtype=complex)
         for i in range(n_h):
-            kernel = _causal_kernel(delta[:, i, :], k1)  # zero-padded above n_low
+            kernel = causal_kernel(delta[:, i, :], k1)  # zero-padded above n_low
             low[:, i, :] = scipy.fft.rfft(kernel, n=2 * k1, axis=0, workers=-1)[:keep]
         delay = np.exp(-2j * np.pi * np.arange(k1 + 1) * (k1 // 2) / (2 * k1))[:, None]
 
@@ -390,21 +356,21 @@ class WindField:
             y[:keep] += np.einsum("kij,kj->ki", low, x[:keep])
             return y
 
-        return _OverlapSave(k1, apply, self._rng.standard_normal((k1, n_h)))
+        return OverlapSave(k1, apply, self._rng.standard_normal((k1, n_h)))
 
-    def _spectrum_stage(self) -> _OverlapSave:
+    def _spectrum_stage(self) -> OverlapSave:
         p, k2 = self.params, self._k2
         f = np.fft.rfftfreq(k2, 1.0 / self.rate)
         z = p.z[:1] if p.spectrum == "davenport" else p.z  # Davenport: one shared kernel
         # Unit-variance white noise at rate fs has one-sided PSD 2 / fs.
         amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
-        spec = scipy.fft.rfft(_causal_kernel(amplitude, k2), n=2 * k2, axis=0, workers=-1)
+        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0, workers=-1)
         shared = spec.shape[1] == 1
 
         def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
             return x * (spec if shared else spec[:, columns])
 
-        return _OverlapSave(k2, apply, self._coherence_block(k2), per_column=True)
+        return OverlapSave(k2, apply, self._coherence_block(k2), per_column=True)
 
     # -- streaming --------------------------------------------------------------------
     def _coherence_block(self, n: int) -> NDArray[np.float64]:

@@ -51,6 +51,7 @@ wind:
   include_quadratic:         false            # add the quadratic turbulence term C_p rho/2 U'^2
   spectrum_kernel_duration:  600.0            # s, length of the turbulence-spectrum FIR kernels
   coherence_kernel_duration: 120.0            # s, length of the coherence FIR kernels
+  load_kernel_duration:      1200.0           # s, length of the FIR kernel of the direct W, M_W generator (its spectra are within 0.13 % of the converged ones from 0.01 Hz up at 1200 s, 0.21 % from 0.003 Hz at 3600 s)
 
 ground_motion:
   model:                     clough_penzien   # ground-motion spectrum: clough_penzien or kanai_tajimi (with a far high-pass so displacement stays finite) (clough_penzien, kanai_tajimi)

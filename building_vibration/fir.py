@@ -1,0 +1,87 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Streaming FIR filters of white noise: the seam-free generators of the wind.
+
+A stationary Gaussian process of a given (cross-)spectrum is white noise convolved
+with a kernel whose response is a square root of the spectrum.  :func:`causal_kernel`
+turns a zero-phase response into a causal, tapered kernel (a delay of half its
+length) and :class:`OverlapSave` convolves a stream with it block by block, exactly:
+consecutive blocks join without a seam and the output never repeats.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+from numpy.typing import NDArray
+
+__all__ = ["kernel_length", "causal_kernel", "OverlapSave"]
+
+
+def kernel_length(duration: float, rate: float) -> int:
+    """Power-of-two number of samples covering ``duration`` seconds (at least 64)."""
+    return max(64, 1 << math.ceil(math.log2(max(duration * rate, 1.0))))
+
+
+def _taper(length: int) -> NDArray[np.float64]:
+    return scipy.signal.windows.tukey(length, 0.2)
+
+
+def causal_kernel(response: NDArray[np.float64], length: int) -> NDArray[np.float64]:
+    """
+    Causal FIR kernel of ``length`` taps from a zero-phase amplitude response.
+
+    ``response`` holds the response on the rfft grid of ``length`` points along axis 0.
+    The zero-phase kernel is centred (a delay of length/2 samples) and tapered.
+    """
+    h = scipy.fft.irfft(response, n=length, axis=0, workers=-1)
+    h = np.roll(h, length // 2, axis=0)
+    return h * _taper(length).reshape((-1,) + (1,) * (h.ndim - 1))
+
+
+class OverlapSave:
+    """
+    Stream y = h * x for a causal kernel of at most ``block`` + 1 taps.
+
+    ``apply(X, columns)`` multiplies the rfft (size 2 * block) of the input columns by
+    the kernel's rfft.  With ``per_column`` the columns are transformed one at a time,
+    which bounds the temporaries of a long diagonal kernel to one column.
+    """
+
+    def __init__(self, block: int, apply, history: NDArray[np.float64],
+                 per_column: bool = False) -> None:
+        self.block = block
+        self._apply = apply
+        self._history = history
+        self._per_column = per_column
+
+    def process(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        seg = np.concatenate([self._history, x], axis=0)
+        self._history = x
+        n = 2 * self.block
+        if not self._per_column:
+            spec = scipy.fft.rfft(seg, axis=0, workers=-1)
+            return scipy.fft.irfft(self._apply(spec, slice(None)), n=n, axis=0,
+                                   workers=-1)[self.block:]
+        out = np.empty_like(x)
+        for j in range(seg.shape[1]):
+            spec = scipy.fft.rfft(seg[:, j], workers=-1)
+            out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
+                                        n=n, workers=-1)[self.block:]
+        return out
