@@ -15,10 +15,13 @@
 """
 Benchmark the excitation generators (run by hand; not part of the test suite).
 
-Samples per second of the wind field (N = 20 and N = 50 heights) and of the
-ground-motion filter, as multiples of real time at 200 Hz and 1 kHz.  The first block
-of the wind field includes filling both FIR stages; steady-state throughput is timed
-over whole internal blocks after that, and the set-up time is reported separately.
+Samples per second as multiples of real time at 200 Hz and 1 kHz, set-up time and peak
+memory, each case in its own process (so that its peak is its own): the direct
+two-channel W, M_W generator of the converged spectra (wind_loads.DirectWindLoad, the
+default), the wind field at N = 20 and N = 50 heights (wind.WindField, used with the
+quadratic term) and one ground-motion filter.  The set-up includes filling the FIR
+stages (and, for the direct generator, integrating the converged spectra); throughput
+is timed over the following ``--minutes`` of simulated time.
 
     python bench/bench_excitation.py [--minutes 30]
 """
@@ -27,9 +30,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import platform
 import resource
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -39,43 +45,60 @@ from building_vibration.excitation import build_scenario
 from building_vibration.ground import GroundMotionFilter
 from building_vibration.parameters import resolve
 from building_vibration.wind import WindField
+from building_vibration.wind_loads import DirectWindLoad
+
+CASES = [("direct W, M_W", 0), ("wind field", 20), ("wind field", 50), ("ground motion", 0)]
+
+
+def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
+    """Time one generator in this process."""
+    cfg = load_config(overrides=["excitation.earthquake=true"])
+    scenario = build_scenario(cfg, resolve(cfg))
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    start = time.perf_counter()
+    if name == "direct W, M_W":
+        gen = DirectWindLoad(scenario.wind, rate, np.random.default_rng(0))
+    elif name == "wind field":
+        gen = WindField(dataclasses.replace(scenario.wind, heights=heights), rate,
+                        np.random.default_rng(0))
+    else:
+        gen = GroundMotionFilter(scenario.horizontal, scenario.envelope, rate,
+                                 np.random.default_rng(0))
+    gen.next_block(1)
+    setup = time.perf_counter() - start
+    n = int(minutes * 60 * rate)
+    start = time.perf_counter()
+    gen.next_block(n)
+    per = (time.perf_counter() - start) / n
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {"setup_s": setup, "samples_per_s": 1 / per, "x_real_time": 1 / (per * rate),
+            "peak_mb": peak, "peak_above_start_mb": peak - base}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=30.0,
                         help="simulated minutes timed per case")
+    parser.add_argument("--case", nargs=3, metavar=("NAME", "HEIGHTS", "RATE"),
+                        help=argparse.SUPPRESS)  # one case, in a child process
     args = parser.parse_args()
-    cfg = load_config(overrides=["excitation.earthquake=true"])
-    scenario = build_scenario(cfg, resolve(cfg))
+    if args.case:
+        print(json.dumps(run_case(args.case[0], int(args.case[1]), float(args.case[2]),
+                                  args.minutes)))
+        return
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, numpy {np.__version__}")
-    print(f"{'generator':<28}{'rate':>7}{'set-up [s]':>12}{'samples/s':>14}"
-          f"{'x real time':>13}")
-    for heights in (20, 50):
-        wind = dataclasses.replace(scenario.wind, heights=heights)
+    print(f"{'generator':<24}{'rate':>7}{'set-up [s]':>12}{'samples/s':>14}"
+          f"{'x real time':>13}{'peak MB':>10}")
+    for name, heights in CASES:
         for rate in (200.0, 1000.0):
-            start = time.perf_counter()
-            field = WindField(wind, rate, np.random.default_rng(0))
-            field.next_block(1)
-            setup = time.perf_counter() - start
-            n = int(args.minutes * 60 * rate)
-            start = time.perf_counter()
-            field.next_block(n)
-            per = (time.perf_counter() - start) / n
-            print(f"{'wind field N=' + str(heights):<28}{rate:>7.0f}{setup:>12.2f}"
-                  f"{1 / per:>14,.0f}{1 / (per * rate):>13,.0f}")
-    for rate in (200.0, 1000.0):
-        gen = GroundMotionFilter(scenario.horizontal, scenario.envelope, rate,
-                                 np.random.default_rng(0))
-        n = int(args.minutes * 60 * rate)
-        start = time.perf_counter()
-        gen.next_block(n)
-        per = (time.perf_counter() - start) / n
-        print(f"{'ground motion (1 component)':<28}{rate:>7.0f}{0.0:>12.2f}"
-              f"{1 / per:>14,.0f}{1 / (per * rate):>13,.0f}")
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak resident memory: {peak:.0f} MB")
+            out = subprocess.run([sys.executable, __file__, "--minutes", str(args.minutes),
+                                  "--case", name, str(heights), str(rate)],
+                                 capture_output=True, text=True, check=True)
+            r = json.loads(out.stdout)
+            label = name + (f" N={heights}" if heights else "")
+            print(f"{label:<24}{rate:>7.0f}{r['setup_s']:>12.2f}{r['samples_per_s']:>14,.0f}"
+                  f"{r['x_real_time']:>13,.0f}{r['peak_mb']:>10,.0f}", flush=True)
 
 
 if __name__ == "__main__":
