@@ -17,7 +17,9 @@
 import os
 from pathlib import Path
 
-__all__ = ["REPO", "SHIPPED_RECORD", "ROSBAG2_FILES"]
+import numpy as np
+
+__all__ = ["REPO", "SHIPPED_RECORD", "ROSBAG2_FILES", "channel_scale"]
 
 #: the repository (the source tree under test)
 REPO = Path(__file__).resolve().parents[1]
@@ -38,3 +40,19 @@ def _rosbag2_files() -> Path:
 
 #: MCAP files written by rosbag2 itself (tests using them skip when absent)
 ROSBAG2_FILES = _rosbag2_files()
+
+
+def channel_scale(reference):
+    """
+    Per-channel peak, for comparisons to 1e-9 of each channel.
+
+    Channels the input does not drive (z1, z2 under wind) carry only the integrators'
+    rounding, a few eps of their group's peak; they are scaled by 1e-5 of their group's
+    peak (displacements, velocities, accelerations), so that 1e-9 of that (45 eps) is
+    above the rounding.
+    """
+    scale = np.abs(reference).max(axis=0)
+    for start in range(0, reference.shape[1], 6):
+        group = slice(start, start + 6)
+        scale[group] = np.maximum(scale[group], 1e-5 * scale[group].max())
+    return scale

@@ -51,7 +51,7 @@ from building_vibration.nodes.testing import wait_until as wait_for
 from building_vibration.parameters import resolve
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 
-REPO = Path(__file__).resolve().parents[1]
+from helpers import REPO, channel_scale
 
 
 @pytest.fixture
@@ -71,20 +71,6 @@ def stop_all(*nodes):
     for n in nodes:
         assert codes[n.name] == 0, f"{n.name} exited with {codes[n.name]}:\n{n.log()[-3000:]}"
     return codes
-
-
-def channel_scale(reference):
-    """
-    Per-channel peak, for comparisons to 1e-9 of each channel.
-
-    Channels the input does not drive (z1, z2 under wind: only rounding, ~1e-19) are
-    scaled by 1e-6 of their group's peak (displacements, velocities, accelerations).
-    """
-    scale = np.abs(reference).max(axis=0)
-    for start in range(0, reference.shape[1], 6):
-        group = slice(start, start + 6)
-        scale[group] = np.maximum(scale[group], 1e-6 * scale[group].max())
-    return scale
 
 
 def _stamp(message):

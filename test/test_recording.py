@@ -57,7 +57,7 @@ from building_vibration.sensors import body_accelerations
 from building_vibration.structure import assemble, reaction_model
 from building_vibration.topics import STATE_NAMES
 
-from helpers import ROSBAG2_FILES
+from helpers import ROSBAG2_FILES, channel_scale
 
 RATE = 200.0
 
@@ -71,14 +71,6 @@ def stop_all(*nodes, sig=signal.SIGINT):
         codes[n.name] = n.wait()
         assert codes[n.name] == 0, f"{n.name} exited with {codes[n.name]}:\n{n.log()[-3000:]}"
     return codes
-
-
-def channel_scale(reference):
-    scale = np.abs(reference).max(axis=0)
-    for start in range(0, reference.shape[1], 6):
-        group = slice(start, start + 6)
-        scale[group] = np.maximum(scale[group], 1e-6 * scale[group].max())
-    return scale
 
 
 @pytest.fixture(scope="module")
