@@ -17,9 +17,12 @@ Latency and jitter of the real-time pipeline (run by hand; not part of the test 
 
 Starts the simulator, monitor and excitation nodes as processes on a private domain
 (loopback only), subscribes to ``excitation`` and ``state`` from a probe process, and
-reports, for 200 Hz and 1 kHz in real time:
+reports, for 200 Hz and 1 kHz in real time and 200 Hz at 20x and 50x, with each of the
+executors the simulator and the excitation node can spin (``executor`` parameter:
+rclpy's SingleThreadedExecutor, the default, and rclpy.experimental.EventsExecutor),
+side by side in the same run:
 
-- excitation-to-state latency p50 / p99: arrival of a sample's state minus arrival of
+- excitation-to-state latency p50 / p99 / max: arrival of a sample's state minus arrival of
   the same sample's excitation, both in the probe (so it is the simulator's receive,
   step and publish time plus one DDS hop), and, measured inside the simulator, from the
   sample's time stamp (its scheduled publication) to its state being published;
@@ -27,7 +30,7 @@ reports, for 200 Hz and 1 kHz in real time:
 - lost samples (state stamps missing) and the excitation node's overruns;
 - CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat.
 
-    python bench/bench_latency.py [--seconds 30]
+    python bench/bench_latency.py [--seconds 30] [--executors single events]
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from pathlib import Path
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from building_vibration.node_parameters import EXECUTORS
 from building_vibration.nodes.common import stamp_ns
 from building_vibration.nodes.testing import NodeProcess, Probe
 from building_vibration.nodes.testing import wait_until as wait_for
@@ -55,60 +59,79 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
-def run(rate: float, seconds: float, tmp: Path) -> dict:
+def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
+        factor: float = 1.0) -> dict:
+    """One pipeline run streaming ``seconds`` of simulated time."""
+    tag = f"{executor}{rate:g}x{factor:g}"
     probe = Probe("latency_probe")
     exc_box = probe.collect(JointState, "excitation")
     state_box = probe.collect(JointState, "state")
-    common = [("rate", rate)]
-    sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{rate:g}.json")], tmp)
-    mon = NodeProcess("monitor", common, tmp)
+    common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
+    sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
+                                             ("executor", executor)], tmp)
+    mon = NodeProcess("monitor", common + [("record", False)], tmp)
     probe.wait_for_publisher("state")
-    exc = NodeProcess("excitation", common + [("duration", seconds), ("wait_for_subscribers", 3),
-                                              ("summary_file", tmp / f"exc{rate:g}.json")], tmp)
+    exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
+                                     ("duration", seconds), ("wait_for_subscribers", 3),
+                                     ("executor", executor),
+                                     ("summary_file", tmp / f"exc{tag}.json")], tmp)
     wait_for(lambda: len(exc_box) > 0, 60)
     start = time.monotonic()
     cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in (exc, sim, mon)}
-    wait_for(lambda: (tmp / f"exc{rate:g}.json").exists(), seconds + 60)
+    wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
     wall = time.monotonic() - start
     cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in (exc, sim, mon)}
     time.sleep(0.5)
     for n in (exc, sim, mon):
         n.stop()
-    summary = json.loads((tmp / f"exc{rate:g}.json").read_text())
-    sim_summary = json.loads((tmp / f"sim{rate:g}.json").read_text())
+    summary = json.loads((tmp / f"exc{tag}.json").read_text())
+    sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
     probe.close()
     exc_t = {stamp_ns(m): t for t, m in exc_box}
     state_t = {stamp_ns(m): t for t, m in state_box}
     common_stamps = sorted(set(exc_t) & set(state_t))
     latency = np.array([state_t[s] - exc_t[s] for s in common_stamps])
     arrivals = np.array([t for t, _ in exc_box])
-    jitter = np.abs(np.diff(arrivals) - 1.0 / rate)
+    jitter = np.abs(np.diff(arrivals) - 1.0 / (rate * factor))
     expected = int(round(seconds * rate))
-    return {"rate": rate, "latency_p50_ms": 1e3 * np.percentile(latency, 50),
+    return {"rate": rate, "factor": factor, "executor": executor,
+            "latency_p50_ms": 1e3 * np.percentile(latency, 50),
             "latency_p99_ms": 1e3 * np.percentile(latency, 99),
+            "latency_max_ms": 1e3 * latency.max(),
             "jitter_p99_ms": 1e3 * np.percentile(jitter, 99),
             "states_received": len(state_box), "expected": expected,
-            "lost": expected - len(state_t), "overruns": summary["overruns"], "cpu": cpu,
+            "lost": expected - len(state_t), "simulator_filled":
+            sim_summary["gap_samples_filled"], "overruns": summary["overruns"], "cpu": cpu,
             "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
             "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=30.0, help="streamed seconds per rate")
+    parser.add_argument("--seconds", type=float, default=30.0,
+                        help="streamed seconds of simulated time per case")
+    parser.add_argument("--executors", nargs="+", default=list(EXECUTORS),
+                        choices=EXECUTORS, help="executors compared (default: all)")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
+    cases = [(200.0, 1.0), (1000.0, 1.0), (200.0, 20.0), (200.0, 50.0)]
     with tempfile.TemporaryDirectory() as tmp:
-        for rate in (200.0, 1000.0):
-            r = run(rate, args.seconds, Path(tmp))
-            cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
-            print(f"{rate:6.0f} Hz: latency p50 {r['latency_p50_ms']:.3f} ms, p99 "
-                  f"{r['latency_p99_ms']:.3f} ms; period jitter p99 {r['jitter_p99_ms']:.3f} "
-                  f"ms; lost {r['lost']} of {r['expected']}; overruns {r['overruns']}; "
-                  f"CPU {cpu}")
-            print(f"{'':9}in the simulator, sample time to state published: p50 "
-                  f"{r['stream_p50_ms']:.3f} ms, p99 {r['stream_p99_ms']:.3f} ms")
+        for rate, factor in cases:
+            for executor in args.executors:  # side by side, case by case
+                r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
+                        executor, factor)
+                cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
+                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7}: probe latency p50 "
+                      f"{r['latency_p50_ms']:.3f} / p99 {r['latency_p99_ms']:.3f} / max "
+                      f"{r['latency_max_ms']:.1f} ms; jitter p99 {r['jitter_p99_ms']:.3f} ms;"
+                      f" lost {r['lost']} of {r['expected']} (filled "
+                      f"{r['simulator_filled']}); overruns {r['overruns']}; CPU {cpu}",
+                      flush=True)
+                if factor == 1.0:
+                    print(f"{'':24}in the simulator, sample time to state published: p50 "
+                          f"{r['stream_p50_ms']:.3f} ms, p99 {r['stream_p99_ms']:.3f} ms",
+                          flush=True)
 
 
 if __name__ == "__main__":

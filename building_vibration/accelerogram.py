@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.integrate
 from numpy.typing import NDArray
 
 from building_vibration.records import STEP_RANGE, RecordError, read_text, uniform_step
@@ -196,9 +195,16 @@ def integrate_record(record: Accelerogram, rate: float) -> NDArray[np.float64]:
     t = np.arange(int(math.floor(duration * rate + 1e-9)) + 1) / rate
     a = np.interp(t, np.arange(len(record.acceleration)) * record.dt, record.acceleration)
 
+    def cumulative(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        # the trapezoidal rule from t = 0 (as scipy.integrate.cumulative_trapezoid with
+        # initial=0, without importing scipy.integrate at start-up)
+        out = np.zeros_like(x)
+        np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t), out=out[1:])
+        return out
+
     def integrate(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        v = scipy.integrate.cumulative_trapezoid(x, t, initial=0.0)
-        return v, scipy.integrate.cumulative_trapezoid(v, t, initial=0.0)
+        v = cumulative(x)
+        return v, cumulative(v)
 
     v, d = integrate(a)
     # Baseline c0 + c1 t with zero final velocity and displacement after removal.

@@ -45,7 +45,6 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.structure import DOF_NAMES, StructuralModel
@@ -241,6 +240,7 @@ def simulate(disc: Discretisation, u: ArrayLike, x0: ArrayLike | None = None
         return xi @ disc.c_d.T + u @ disc.d_d.T
     # Modal coordinates eta_j[k+1] = lam_j eta_j[k] + (P_j b_d) u_k: one IIR filter each,
     # run over cache-sized chunks with the filter state carried across.
+    import scipy.signal  # here, not at start-up (0.3 s): only the block route needs it
     gain = np.vstack([modes.out_gain.real.T, -modes.out_gain.imag.T, disc.d_d.T])
     r = len(modes.eigenvalues)
     state = (modes.projector @ xi0)[:, None]

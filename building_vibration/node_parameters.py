@@ -33,7 +33,7 @@ from building_vibration.recorder import RecorderSettings
 from building_vibration.topics import TOPICS
 
 __all__ = ["Parameter", "BUILDING", "SIMULATOR", "EXCITATION", "MONITOR", "RECORDING",
-           "REPLAY", "TABLES"]
+           "REPLAY", "TABLES", "EXECUTORS"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,13 @@ BUILDING = (
 _SUMMARY = Parameter("summary_file", "", "write a JSON summary here at the end (used by "
                      "the runner)")
 _DIAGNOSTICS = Parameter("diagnostics_period", 1.0, "period of /diagnostics [s]", 0.05, 60.0)
+#: the executors a node can spin (run_node); the first is the default
+EXECUTORS = ("single", "events")
+_EXECUTOR = Parameter("executor", EXECUTORS[0], "the executor that runs the node: single "
+                      "(rclpy's SingleThreadedExecutor; survives a failed message "
+                      "conversion) or events (rclpy.experimental.EventsExecutor: less CPU "
+                      "per message, see the README's latency figures; not the monitor's, "
+                      "whose raw subscriptions it cannot take in rclpy 7.1.6)")
 _WAIT_TIMEOUT = Parameter("wait_timeout", 30.0, "longest wait for subscribers [s]", 0.0,
                           3600.0)
 
@@ -73,7 +80,7 @@ SIMULATOR = (
     Parameter("duration", 0.0, "free vibration length [s]; 0: until stopped", 0.0, 1e9),
     Parameter("max_gap", 1.0, "longest gap in the excitation stamps filled by interpolation "
               "[s]; a larger jump restarts the stream (counted, reported)", 0.0, 60.0),
-    _SUMMARY, _DIAGNOSTICS,
+    _SUMMARY, _DIAGNOSTICS, _EXECUTOR,
 )
 
 EXCITATION = (
@@ -91,9 +98,10 @@ EXCITATION = (
     Parameter("wait_for_subscribers", 1, "wait until this many subscribers of excitation "
               "are matched before streaming", 0, 100),
     _WAIT_TIMEOUT,
-    Parameter("prefetch", 10.0, "wind generated ahead [s] (must cover the wind field's "
-              "block bursts)", 1.0, 600.0),
-    _SUMMARY, _DIAGNOSTICS,
+    Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
+              "generators' block bursts at any real_time_factor; at most 600 s of "
+              "simulated wind)", 1.0, 600.0),
+    _SUMMARY, _DIAGNOSTICS, _EXECUTOR,
     Parameter("mean_wind_speed", float, "mean wind speed U(H) at the top [m/s] (live: "
               "cross-faded in after the prefetch horizon)", 0.1, 100.0, read_only=False,
               config_key="wind.mean_speed"),

@@ -29,8 +29,6 @@ import math
 from typing import Callable
 
 import numpy as np
-import scipy.signal
-import scipy.stats
 from numpy.typing import NDArray
 
 __all__ = ["RunningWelch", "identify_peaks", "fidelity", "AVERAGING"]
@@ -40,6 +38,7 @@ AVERAGING = ("cumulative", "exponential")
 
 def _window(spec: str, length: int) -> NDArray[np.float64]:
     """A scipy.signal window from "name" or "name,parameter,..." (e.g. "kaiser,8.6")."""
+    import scipy.signal  # (imports here, not at start-up: 0.3 s)
     name, *given = [part.strip() for part in str(spec).split(",")]
     try:
         params = [float(v) for v in given]
@@ -229,6 +228,7 @@ def identify_peaks(frequency_hz: NDArray[np.float64], psd: NDArray[np.float64], 
     if np.count_nonzero(g[sel] > 0) < 3:
         return np.zeros(0)
     logg = np.log(np.maximum(g, np.max(g) * 1e-300 + 1e-300))
+    import scipy.signal
     idx, props = scipy.signal.find_peaks(logg[sel], prominence=0.0)
     if idx.size == 0:
         return np.zeros(0)
@@ -249,6 +249,7 @@ def fidelity(estimate: NDArray[np.float64], exact: NDArray[np.float64], dof: flo
     ok = exact > 0
     if dof <= 0 or not ok.any():
         return math.nan
+    import scipy.stats
     lo, hi = scipy.stats.chi2.ppf([alpha / 2, 1 - alpha / 2], dof) / dof
     ratio = estimate[ok] / exact[ok]
     return float(np.mean((ratio >= lo) & (ratio <= hi)))

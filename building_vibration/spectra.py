@@ -23,7 +23,6 @@ G_qq = H G_uu H^H.
 from __future__ import annotations
 
 import numpy as np
-import scipy.integrate
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.modal import ModalAnalysis
@@ -114,7 +113,7 @@ def mean_square(frequency_hz: ArrayLike, psd: ArrayLike) -> NDArray[np.float64]:
     psd : (nf, ...) array_like
         One-sided PSD per Hz; the integral runs over the first axis.
     """
-    return scipy.integrate.trapezoid(np.real(psd), np.asarray(frequency_hz, float), axis=0)
+    return np.trapezoid(np.real(psd), np.asarray(frequency_hz, float), axis=0)
 
 
 def frequency_grid(modal: ModalAnalysis, *, f_min: float = 1e-3, f_max: float = 50.0,

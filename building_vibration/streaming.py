@@ -43,9 +43,12 @@ from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS
 
 __all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED",
-           "duplicate_publishers", "stream_summary", "stream_health"]
+           "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
+           "PREFETCH_MAX_S"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
+#: the most wind generated ahead [simulated s] (memory: 48 MB at 5 kHz)
+PREFETCH_MAX_S = 600.0
 #: what the excitation node logs at its first sample (the runner's deadline starts there)
 STREAM_STARTED = "stream started"
 
@@ -276,3 +279,14 @@ def stream_health(pacer: Pacer, source: SampleSource, finished: bool,
         "samples_published": pacer.published, "overruns": pacer.overruns,
         "max_lateness_ms": 1e3 * pacer.max_lateness, "prefetched_s": source.prefetched_s,
         "finished": finished, "subscribers": readers}
+
+
+def prefetch_horizon(wall_s: float, real_time_factor: float) -> float:
+    """
+    The wind to generate ahead [simulated s] to cover ``wall_s`` of wall time.
+
+    A generator's bursts last wall time, while the queue drains at real_time_factor
+    simulated seconds per wall second: at 75x, 10 s of simulated wind last 0.13 s.
+    Capped at :data:`PREFETCH_MAX_S`.
+    """
+    return min(wall_s * real_time_factor, PREFETCH_MAX_S)

@@ -47,7 +47,6 @@ import math
 
 import numpy as np
 import scipy.fft
-import scipy.interpolate
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import ConfigError
@@ -190,6 +189,7 @@ class LoadSpectra:
 
     def __init__(self, params: WindParameters, f_max: float = 2500.0, f_min: float = 1e-4,
                  per_decade: int = 24) -> None:
+        import scipy.interpolate  # here, not at start-up
         self.params = params
         self.f_min, self.f_max = float(f_min), float(f_max)
         count = int(math.ceil(per_decade * math.log10(f_max / f_min))) + 1

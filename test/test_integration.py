@@ -378,6 +378,8 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
     ("excitation", [("input_csv", "/proc/self/status")], "parameter input_csv: "),
     ("simulator", [("building_config", "/nonexistent/b.yaml")], "cannot read "
      "configuration /nonexistent/b.yaml"),
+    ("excitation", [("executor", "fast")], "parameter executor = 'fast': allowed single, "
+     "events"),
 ])
 def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
     node = start(name, params)
@@ -427,6 +429,23 @@ def test_sigint_during_free_vibration_and_before_any_subscriber_is_clean(start):
     for node in (sim, exc):
         log = node.log()
         assert "Traceback" not in log and "context is invalid" not in log, log
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_the_events_executor_streams_every_sample_and_stops_on_signals(probe, start, sig):
+    """The simulator and the excitation spun by rclpy's EventsExecutor (spin_once loop)."""
+    state_box = probe.collect(JointState, "state")
+    sim = start("simulator", [("rate", 200.0), ("executor", "events")])
+    assert probe.wait_for_publisher("state"), sim.log()
+    exc = start("excitation", [("rate", 200.0), ("executor", "events"), ("duration", 3.0),
+                               ("wait_for_subscribers", 1)])
+    assert wait_for(lambda: len(state_box) >= 600, 60), sim.log() + exc.log()
+    stamps = np.array([stamp_ns(m) for _, m in state_box])
+    assert len(stamps) == 600 and np.all(np.diff(stamps) == 5_000_000)  # none lost
+    for node in (exc, sim):
+        node.proc.send_signal(sig)
+        assert node.proc.wait(timeout=15) == 0, node.log()
+        assert "Traceback" not in node.log(), node.log()
 
 
 def test_a_default_qos_subscriber_receives_every_topic(probe, start, tmp_path):

@@ -333,3 +333,12 @@ def test_the_excitation_core_reports_a_lost_reader_and_duplicates_are_named():
     assert duplicate_publishers("state", 2, "simulators") == (
         "state: 2 publishers on this domain (two simulators mixed? give each its own "
         "ROS_DOMAIN_ID or namespace)")
+
+
+def test_the_wind_prefetch_is_sized_in_wall_time():
+    """10 wall s ahead: 10 s in real time, 750 s capped to 600 s at 75x, 0.5 s at 0.05x."""
+    from building_vibration.streaming import PREFETCH_MAX_S, prefetch_horizon
+    assert prefetch_horizon(10.0, 1.0) == 10.0
+    assert prefetch_horizon(10.0, 20.0) == 200.0
+    assert prefetch_horizon(10.0, 75.0) == PREFETCH_MAX_S == 600.0
+    assert prefetch_horizon(10.0, 0.05) == pytest.approx(0.5)

@@ -301,3 +301,10 @@ def test_model_json_states_the_wind_discretisation_and_its_error(capsys):
     assert field["at_frequencies"][1]["error_ww"] == pytest.approx(0.84, abs=0.03)
     assert main(["model", "--json", "--set", "excitation.wind=false"]) == 0
     assert json.loads(capsys.readouterr().out)["wind_load"] is None
+
+
+@pytest.mark.parametrize("length", [64, 65, 1000, 2 ** 17, 240_001])
+def test_the_numpy_taper_is_scipys_tukey_window(length):
+    from building_vibration.fir import _taper
+    np.testing.assert_allclose(_taper(length), scipy.signal.windows.tukey(length, 0.2),
+                               rtol=0, atol=1e-15)

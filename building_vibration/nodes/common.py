@@ -58,7 +58,7 @@ from building_vibration.config import Config, load_config, with_values
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import build_scenario
 from building_vibration.msgdefs import QosProfile
-from building_vibration.node_parameters import BUILDING, Parameter
+from building_vibration.node_parameters import BUILDING, EXECUTORS, Parameter
 from building_vibration.parameters import resolve
 
 __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
@@ -371,6 +371,24 @@ class TolerantExecutor(SingleThreadedExecutor):
             return None
 
 
+def _executor(node: Node):
+    """
+    The executor the node's ``executor`` parameter names (single when it has none).
+
+    Both are spun by ``run_node``'s ``spin_once`` loop, which is what keeps SIGINT and
+    SIGTERM working with the EventsExecutor (its own ``spin()`` does not return on them).
+    """
+    name = node.get_parameter("executor").value if node.has_parameter("executor") else \
+        EXECUTORS[0]
+    if name == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if name != "single":
+        raise NodeStartError(f"parameter executor = {name!r}: allowed "
+                             f"{', '.join(EXECUTORS)}")
+    return TolerantExecutor()
+
+
 def _rcl_reason(exc: BaseException) -> str:
     """Rcl's error text without its prefix and source locations (one line)."""
     text = " ".join(str(exc).split()).removeprefix("failed to initialize rcl: ")
@@ -406,7 +424,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             node = factory()
         except rclpy.exceptions.ParameterException as exc:  # e.g. use_sim_time:=maybe
             raise NodeStartError(f"parameter: {exc}") from None
-        executor = TolerantExecutor()
+        executor = _executor(node)
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
             executor.spin_once(timeout_sec=0.1)

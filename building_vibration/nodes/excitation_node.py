@@ -21,9 +21,9 @@ other factor the node publishes rosgraph_msgs/Clock on /clock (sim time starting
 and the other nodes run with use_sim_time, as under Gazebo.
 
 The wind, the expensive part, is generated ahead by a producer thread (``prefetch``
-seconds); the ground motion is generated as it is streamed, so switching the
-earthquake on or off acts on the next sample, while a change of the mean wind speed
-is cross-faded in after the prefetch horizon.
+wall seconds, at most 600 s of simulated wind); the ground motion is generated as it
+is streamed, so switching the earthquake on or off acts on the next sample, while a
+change of the mean wind speed is cross-faded in after the prefetch horizon.
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ from building_vibration.streaming import (
     STREAM_STARTED,
     Pacer,
     SampleSource,
+    prefetch_horizon,
     stream_health,
     stream_summary,
 )
@@ -108,7 +109,8 @@ class ExcitationNode(Node):
             if quake_on and not excitation.has_ground_motion:
                 raise NodeStartError("earthquake = true but the configuration has no ground "
                                      "motion")
-            self.source = SampleSource(self.rate, excitation, prefetch=self.prefetch,
+            self.source = SampleSource(self.rate, excitation,
+                                       prefetch=prefetch_horizon(self.prefetch, self.rtf),
                                        log=self.get_logger().info)
         self.scenario = scenario
         self.add_on_set_parameters_callback(self._on_parameters)
