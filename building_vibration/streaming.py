@@ -33,24 +33,30 @@ import math
 import queue
 import threading
 import time
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
 
-from building_vibration.excitation import Excitation
+from building_vibration.errors import BuildingVibrationError
+from building_vibration.excitation import Excitation, Scenario
+from building_vibration.records import RecordError, read_input_csv
 from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS
 
 __all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED",
            "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
-           "PREFETCH_MAX_S"]
+           "PREFETCH_MAX_S", "paced", "build_source", "SourceError"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 #: the most wind generated ahead [simulated s] (memory: 48 MB at 5 kHz)
 PREFETCH_MAX_S = 600.0
 #: what the excitation node logs at its first sample (the runner's deadline starts there)
 STREAM_STARTED = "stream started"
+
+
+class SourceError(BuildingVibrationError):
+    """A run's samples cannot be made as asked (one line naming the parameter)."""
 
 
 class SampleSource:
@@ -117,6 +123,17 @@ class SampleSource:
     def prefetched_s(self) -> float:
         """Wind generated ahead [s]."""
         return self._queue.qsize() * WIND_CHUNK_S
+
+    def change_problem(self, name: str, value) -> str | None:
+        """Why a live change of ``earthquake`` or ``mean_wind_speed`` is refused (None: ok)."""
+        if name == "earthquake":
+            if self.excitation is None:
+                return "replaying input_csv: the excitation is fixed"
+            if value is True and not self.excitation.has_ground_motion:
+                return "no ground motion is configured"
+        elif name == "mean_wind_speed" and not self._has_wind:
+            return "the wind is off or an input_csv is replayed"
+        return None
 
     def request_earthquake(self, active: bool) -> None:
         """Switch the ground motion on or off at the next block."""
@@ -290,3 +307,47 @@ def prefetch_horizon(wall_s: float, real_time_factor: float) -> float:
     Capped at :data:`PREFETCH_MAX_S`.
     """
     return min(wall_s * real_time_factor, PREFETCH_MAX_S)
+
+
+def paced(rate: float, stop: threading.Event, total: int | None = None) -> Iterator[int]:
+    """
+    Yield k = 0, 1, ... at start + k / rate of monotonic time.
+
+    Until ``stop`` is set or ``total`` samples are done (None: unbounded); a late
+    sample is yielded at once (no catching up by skipping).
+    """
+    start = time.monotonic()
+    k = 0
+    while not stop.is_set() and (total is None or k < total):
+        delay = start + k / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        yield k
+        k += 1
+
+
+def build_source(scenario: Scenario, rate: float, *, seed: int, input_csv: str = "",
+                 earthquake: bool = False, prefetch: float = 10.0,
+                 log: Callable[[str], None] | None = None) -> SampleSource:
+    """
+    The samples of a live run: a replayed ``simulate``-format CSV, or the scenario's.
+
+    A replayed file's time step must be 1 / rate.  ``earthquake`` starts the ground
+    motion active (the scenario must have one); ``prefetch`` is in simulated seconds.
+    Raises :class:`SourceError` naming the parameter.
+    """
+    if input_csv:
+        try:
+            t, u = read_input_csv(input_csv)
+        except RecordError as exc:
+            raise SourceError(f"parameter input_csv: {exc}") from None
+        dt = (t[-1] - t[0]) / (len(t) - 1)
+        if abs(dt * rate - 1.0) > 1e-6:
+            raise SourceError(f"parameter input_csv: time step {dt:.9g} s does not match "
+                              f"rate = {rate} Hz (step {1 / rate:.9g} s)")
+        return SampleSource(rate, replay=u)
+    excitation = Excitation(scenario, np.random.default_rng(seed),
+                            earthquake_active=earthquake)
+    if earthquake and not excitation.has_ground_motion:
+        raise SourceError("earthquake = true but the configuration has no ground motion")
+    return SampleSource(rate, excitation, prefetch=prefetch, log=log)

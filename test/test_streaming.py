@@ -342,3 +342,29 @@ def test_the_wind_prefetch_is_sized_in_wall_time():
     assert prefetch_horizon(10.0, 20.0) == 200.0
     assert prefetch_horizon(10.0, 75.0) == PREFETCH_MAX_S == 600.0
     assert prefetch_horizon(10.0, 0.05) == pytest.approx(0.5)
+
+
+def test_a_live_source_is_built_or_refused_in_one_line(params, tmp_path):
+    from building_vibration.streaming import SourceError, build_source
+    config = load_config(None, ["wind.heights=4"])
+    scenario = build_scenario(config, resolve(config))
+    source = build_source(scenario, 50.0, seed=1)
+    assert source.change_problem("mean_wind_speed", 20.0) is None
+    assert source.change_problem("earthquake", True) == "no ground motion is configured"
+    bad = tmp_path / "u.csv"
+    bad.write_text("t,Uz,dUz,Uy,dUy,W,Mw\n0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0\n0.2,0,0,0,0,0,0\n")
+    with pytest.raises(SourceError, match=r"parameter input_csv: time step 0.1 s does not "
+                       r"match rate = 50.0 Hz"):
+        build_source(scenario, 50.0, seed=1, input_csv=str(bad))
+    replay = build_source(scenario, 10.0, seed=1, input_csv=str(bad))
+    assert replay.length == 3
+    assert replay.change_problem("earthquake", False) == ("replaying input_csv: the "
+                                                           "excitation is fixed")
+    assert replay.change_problem("mean_wind_speed", 20.0) == ("the wind is off or an "
+                                                               "input_csv is replayed")
+    with pytest.raises(SourceError, match="earthquake = true but the configuration has no "
+                       "ground motion"):
+        build_source(replace(scenario, horizontal=None, vertical=None), 50.0, seed=1,
+                     earthquake=True)
+    with pytest.raises(SourceError, match="parameter input_csv: "):
+        build_source(scenario, 50.0, seed=1, input_csv=str(tmp_path / "missing.csv"))

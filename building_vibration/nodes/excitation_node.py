@@ -42,7 +42,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from building_vibration.excitation import Excitation
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
     LEVELS,
@@ -60,11 +59,11 @@ from building_vibration.nodes.common import (
     to_time,
     write_summary,
 )
-from building_vibration.records import RecordError, read_input_csv
 from building_vibration.streaming import (
     STREAM_STARTED,
     Pacer,
-    SampleSource,
+    SourceError,
+    build_source,
     prefetch_horizon,
     stream_health,
     stream_summary,
@@ -93,26 +92,12 @@ class ExcitationNode(Node):
         _, _, scenario = build_model(config, {"excitation.rate": self.rate,
                                               "excitation.wind": wind_on,
                                               "excitation.earthquake": True})
-        if csv_path:
-            try:
-                t, u = read_input_csv(csv_path)
-            except RecordError as exc:
-                raise NodeStartError(f"parameter input_csv: {exc}") from None
-            dt = (t[-1] - t[0]) / (len(t) - 1)
-            if abs(dt * self.rate - 1.0) > 1e-6:
-                raise NodeStartError(f"parameter input_csv: time step {dt:.9g} s does not "
-                                     f"match rate = {self.rate} Hz (step {1 / self.rate:.9g} s)")
-            self.source = SampleSource(self.rate, replay=u)
-        else:
-            excitation = Excitation(scenario, np.random.default_rng(seed),
-                                    earthquake_active=quake_on)
-            if quake_on and not excitation.has_ground_motion:
-                raise NodeStartError("earthquake = true but the configuration has no ground "
-                                     "motion")
-            self.source = SampleSource(self.rate, excitation,
-                                       prefetch=prefetch_horizon(self.prefetch, self.rtf),
-                                       log=self.get_logger().info)
-        self.scenario = scenario
+        try:
+            self.source = build_source(
+                scenario, self.rate, seed=seed, input_csv=csv_path, earthquake=quake_on,
+                prefetch=prefetch_horizon(self.prefetch, self.rtf), log=self.get_logger().info)
+        except SourceError as exc:
+            raise NodeStartError(str(exc)) from None
         self.add_on_set_parameters_callback(self._on_parameters)
         self.add_post_set_parameters_callback(self._after_parameters)
 
@@ -141,17 +126,9 @@ class ExcitationNode(Node):
     def _on_parameters(self, params) -> SetParametersResult:
         """Validate a live set (types and ranges are checked by ``declare``'s callback)."""
         for p in params:
-            if p.name == "earthquake":
-                if self.source.excitation is None:
-                    return SetParametersResult(successful=False, reason="replaying "
-                                               "input_csv: the excitation is fixed")
-                if p.value is True and not self.source.excitation.has_ground_motion:
-                    return SetParametersResult(successful=False, reason="no ground motion "
-                                               "is configured")
-            elif p.name == "mean_wind_speed":
-                if self.source.excitation is None or self.scenario.wind is None:
-                    return SetParametersResult(successful=False, reason="the wind is off or "
-                                               "an input_csv is replayed")
+            reason = self.source.change_problem(p.name, p.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _after_parameters(self, params) -> None:

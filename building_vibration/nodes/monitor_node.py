@@ -38,17 +38,14 @@ recording (what was written stays readable) and is reported as an ERROR on
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from building_vibration import topics
 from building_vibration.bag import BagError, BagWriteError
-from building_vibration.cdr import CdrError, decode_imu, decode_joint_state
+from building_vibration.cdr import decode_imu, decode_joint_state
 from building_vibration.monitor import ResponseMonitor, array_layout
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
@@ -59,18 +56,15 @@ from building_vibration.nodes.common import (
     declare_all,
     diagnostic_array,
     load_model_config,
-    message_class,
-    qos_description,
-    rclpy_qos,
     run_node,
     write_summary,
 )
+from building_vibration.nodes.raw_topics import offered_qos, subscribe_raw
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
-from building_vibration.topics import TOPICS, absolute
 
 
 def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:
@@ -118,7 +112,8 @@ class MonitorNode(Node):
         self._reported_error = False
         if settings is not None:
             try:
-                self.recorder = Recorder(settings, self.get_namespace(), self._offered_qos)
+                self.recorder = Recorder(settings, self.get_namespace(),
+                                         lambda topic: offered_qos(self, topic))
             except BagWriteError as exc:
                 # The disk or directory refuses: monitor without recording and say so.
                 self._record_error = f"recording not started: {exc}"
@@ -142,69 +137,21 @@ class MonitorNode(Node):
                                + (f"; recording to {self.recorder.path}" if self.recorder
                                   else ""))
 
-    def _offered_qos(self, topic: str) -> list:
-        """
-        The publishers' QoS from the graph.
-
-        The graph reports history unknown and depth
-        0; for this package's own topics those two come from the topic catalogue.
-        """
-        own = TOPICS.get(topic.lstrip("/")) or TOPICS.get(topic)
-        try:
-            infos = self.get_publishers_info_by_topic(topic)
-        except Exception:  # the graph is best effort; the catalogue's QoS is the fallback
-            return []
-        offered = []
-        for info in infos:
-            q = qos_description(info.qos_profile)
-            if own is not None and q.depth == 0:
-                q = dataclasses.replace(q, history=own.qos.history, depth=own.qos.depth)
-            offered.append(q)
-        return offered
-
     def _subscribe(self, recorded) -> None:
         """
-        Create the raw subscriptions, once per topic.
+        The raw subscriptions: state and excitation analysed, every recorded topic recorded.
 
-        State and excitation are analysed, and every recorded topic recorded.  The IMUs
-        are read (for their peak) only when they are recorded: every subscription costs
-        rclpy's ~150 us per message.
+        The IMUs are read (for their peak) only when they are recorded: every
+        subscription costs rclpy's ~150 us per message.
         """
         analysed = {"state": self._on_state, "excitation": self._on_excitation,
                     "roof/imu": lambda d: self._on_imu("roof", d),
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
-        for name in dict.fromkeys(["state", "excitation", *recorded]):
-            topic = TOPICS[name]
-            full = absolute(self.resolve_topic_name(name) if not name.startswith("/")
-                            else name)
-            record = name in recorded and self.recorder is not None
-            handler = analysed.get(name)
-            try:
-                msg_type = message_class(topic.type)
-            except (ImportError, AttributeError):
-                raise NodeStartError(f"topic {name}: message type {topic.type} is not "
-                                     f"installed") from None
-            # A consumer chooses (REP 2003): the sensor streams best-effort, which costs
-            # no acknowledgements - at 1,000 samples/s with every topic recorded the
-            # reliable subscriptions lost state samples here.
-            qos = topics.SENSOR if topic.qos == topics.OUTPUT else topic.qos
-            self.create_subscription(
-                msg_type, name, self._callback(full, topic.type, handler, record),
-                rclpy_qos(qos), raw=True)
+        subscribe_raw(self, ["state", "excitation", *recorded], analysed, self.recorder,
+                      recorded, self._count_undecodable)
 
-    def _callback(self, topic: str, type_name: str, handler, record: bool):
-        recorder = self.recorder
-
-        def on_message(data: bytes, info: dict) -> None:
-            if record and recorder is not None:
-                recorder.write(topic, type_name, data, info["received_timestamp"],
-                               info["source_timestamp"])
-            if handler is not None:
-                try:
-                    handler(data)
-                except CdrError:
-                    self.undecodable += 1
-        return on_message
+    def _count_undecodable(self) -> None:
+        self.undecodable += 1
 
     def _on_state(self, data: bytes) -> None:
         self.state_watch.seen()

@@ -32,11 +32,9 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
-from rclpy.qos_overriding_options import QoSOverridingOptions
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -52,20 +50,16 @@ from building_vibration.nodes.common import (
     declare_all,
     diagnostic_array,
     load_model_config,
-    rclpy_qos,
     run_node,
     stamp_ns,
-    to_time,
     write_summary,
 )
+from building_vibration.nodes.step_messages import StepPublishers
 from building_vibration.runlog import modal_json
 from building_vibration.simulation import LiveSimulation, StepOutput
-from building_vibration.streaming import InputWatch, duplicate_publishers
-from building_vibration.structure import DOF_NAMES
+from building_vibration.streaming import InputWatch, duplicate_publishers, paced
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected
-from building_vibration.topics import ACCEL_FRAMES, OUTPUT
-from building_vibration.topics import IMU_FRAMES as FRAMES
 
 
 class SimulatorNode(Node):
@@ -83,19 +77,7 @@ class SimulatorNode(Node):
                                  f"{list(x0)}")
         self.sim = LiveSimulation(params, self.rate, x0, max_gap=p["max_gap"])
 
-        # Reliable (REP 2003), keep-last: a slow reader never holds the simulator up.
-        # qos_overriding_options lets users set reliability, depth, history by parameter
-        # (qos_overrides./state.publisher.reliability, ...).
-        # (A fresh profile per publisher: rclpy applies the overrides to the object.)
-        overrides = QoSOverridingOptions.with_default_policies()
-        self.state_pub = self.create_publisher(JointState, "state", rclpy_qos(OUTPUT),
-                                               qos_overriding_options=overrides)
-        self.imu_pub = {name: self.create_publisher(Imu, f"{name}/imu", rclpy_qos(OUTPUT),
-                                                    qos_overriding_options=overrides)
-                        for name in FRAMES}
-        self.accel_pub = {body: self.create_publisher(
-            AccelStamped, f"{body}/accel", rclpy_qos(OUTPUT), qos_overriding_options=overrides)
-            for body in ACCEL_FRAMES}
+        self.outputs = StepPublishers(self)
         # Transient local for late joiners, and published again whenever a subscriber
         # matches, so a default (volatile) subscriber receives it too.
         self._modal_msg = String()
@@ -113,13 +95,6 @@ class SimulatorNode(Node):
         self.input_watch = InputWatch("excitation", timeout=max(2.0, 20.0 / self.rate))
         self._wall_stamps = not self.get_parameter("use_sim_time").value
         self._lock = threading.Lock()
-        self._state = JointState(name=list(DOF_NAMES))
-        self._imu = {name: Imu() for name in FRAMES}
-        for name, msg in self._imu.items():
-            msg.header.frame_id = FRAMES[name]
-        self._accel = {body: AccelStamped() for body in ACCEL_FRAMES}
-        for body, msg in self._accel.items():
-            msg.header.frame_id = ACCEL_FRAMES[body]
         self._stop = threading.Event()
         self._thread = None
         if self.free:
@@ -154,44 +129,16 @@ class SimulatorNode(Node):
         self.sim.latency.add(time.perf_counter() - received)
 
     def _publish(self, out: StepOutput) -> None:
-        """Fill and publish the messages of one step."""
-        y, header_stamp = out.y, to_time(out.stamp_ns)
-        state = self._state
-        state.header.stamp = header_stamp
-        state.position = y[:6].tolist()
-        state.velocity = y[6:12].tolist()
-        state.effort = out.effort.tolist()  # soil reactions, connection forces [N, N m]
-        self.state_pub.publish(state)
-        for body, msg in self._accel.items():
-            linear, angular = out.accel[body]
-            msg.header.stamp = header_stamp
-            msg.accel.linear.y, msg.accel.linear.z = float(linear[1]), float(linear[2])
-            msg.accel.angular.x = float(angular[0])
-            self.accel_pub[body].publish(msg)
-        for name, msg in self._imu.items():
-            accel, gyro, quat = out.imu[name]
-            msg.header.stamp = header_stamp
-            msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (
-                float(a) for a in accel)
-            msg.angular_velocity.x = float(gyro[0])
-            msg.orientation.x, msg.orientation.w = float(quat[0]), float(quat[3])
-            self.imu_pub[name].publish(msg)
+        self.outputs.publish(out)
         self.meter.tick()
 
     def _free_vibration(self) -> None:
         total = int(round(self.duration * self.rate)) if self.duration > 0 else None
-        dt_ns = round(1e9 / self.rate)
-        t0 = self.get_clock().now().nanoseconds
-        start = time.monotonic()
+        dt_ns, t0 = round(1e9 / self.rate), self.get_clock().now().nanoseconds
         zero = np.zeros(6)
-        k = 0
-        while not self._stop.is_set() and (total is None or k < total):
-            delay = start + k / self.rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+        for k in paced(self.rate, self._stop, total):
             with self._lock:
                 self._publish(self.sim.step(t0 + k * dt_ns, zero))
-            k += 1
 
     def _on_reset(self, request, response):
         with self._lock:

@@ -1,0 +1,107 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Raw (serialised) subscriptions of the package's topics, for analysis and recording.
+
+The monitor reads its streams as CDR bytes: a recorder writes them as they came (no
+conversion to Python and back) and the analysis decodes only the fields it needs
+(:mod:`building_vibration.cdr`).  :func:`subscribe_raw` creates one subscription per
+topic that does both; :func:`offered_qos` gives a recorder the publishers' QoS.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Iterable, Mapping
+
+from rclpy.node import Node
+
+from building_vibration import topics
+from building_vibration.cdr import CdrError
+from building_vibration.msgdefs import QosProfile
+from building_vibration.nodes.common import (
+    NodeStartError,
+    message_class,
+    qos_description,
+    rclpy_qos,
+)
+from building_vibration.recorder import Recorder
+from building_vibration.topics import TOPICS, absolute
+
+__all__ = ["offered_qos", "subscribe_raw"]
+
+
+def offered_qos(node: Node, topic: str) -> list[QosProfile]:
+    """
+    The QoS of the topic's publishers, from the graph.
+
+    The graph reports history unknown and depth 0; for this package's own topics those
+    two come from the topic catalogue.
+    """
+    own = TOPICS.get(topic.lstrip("/")) or TOPICS.get(topic)
+    try:
+        infos = node.get_publishers_info_by_topic(topic)
+    except Exception:  # the graph is best effort; the catalogue's QoS is the fallback
+        return []
+    offered = []
+    for info in infos:
+        q = qos_description(info.qos_profile)
+        if own is not None and q.depth == 0:
+            q = dataclasses.replace(q, history=own.qos.history, depth=own.qos.depth)
+        offered.append(q)
+    return offered
+
+
+def subscribe_raw(node: Node, names: Iterable[str],
+                  handlers: Mapping[str, Callable[[bytes], None]],
+                  recorder: Recorder | None, recorded: Iterable[str],
+                  undecodable: Callable[[], None]) -> None:
+    """
+    One raw subscription per topic name: recorded (when in ``recorded``) and analysed.
+
+    ``handlers[name]`` receives the CDR bytes; a :class:`~building_vibration.cdr.
+    CdrError` it raises is counted through ``undecodable()``.  The sensor streams are
+    read best-effort, which costs no acknowledgements (a consumer chooses, REP 2003): at
+    1,000 samples/s with every topic recorded the reliable subscriptions lost state
+    samples here.
+    """
+    recorded = set(recorded) if recorder is not None else set()
+    for name in dict.fromkeys(names):
+        topic = TOPICS[name]
+        full = absolute(node.resolve_topic_name(name) if not name.startswith("/") else name)
+        try:
+            msg_type = message_class(topic.type)
+        except (ImportError, AttributeError):
+            raise NodeStartError(f"topic {name}: message type {topic.type} is not "
+                                 f"installed") from None
+        qos = topics.SENSOR if topic.qos == topics.OUTPUT else topic.qos
+        node.create_subscription(
+            msg_type, name, _callback(full, topic.type, handlers.get(name),
+                                      recorder if name in recorded else None, undecodable),
+            rclpy_qos(qos), raw=True)
+
+
+def _callback(topic: str, type_name: str, handler: Callable[[bytes], None] | None,
+              recorder: Recorder | None, undecodable: Callable[[], None]):
+    def on_message(data: bytes, info: dict) -> None:
+        if recorder is not None:
+            recorder.write(topic, type_name, data, info["received_timestamp"],
+                           info["source_timestamp"])
+        if handler is not None:
+            try:
+                handler(data)
+            except CdrError:
+                undecodable()
+    return on_message
