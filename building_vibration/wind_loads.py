@@ -57,7 +57,7 @@ __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_T
            "DirectWindLoad", "ConvergedWindLoad", "spectral_root", "mean_loads", "wind_load",
            "discretisation", "kernel_taps"]
 
-#: the relative error the converged spectra are built to (checked when built)
+#: the relative error the converged spectra are built to (checked by load_spectra)
 CONVERGED_TOLERANCE = 1e-3
 _PANELS = 16  # panels per graded interval
 _GROUND_PANEL = 1e-7  # the first outer panel at the ground [fraction of c]
@@ -204,6 +204,11 @@ class LoadSpectra:
         g_half = self._assemble([s(left_out) for s in half])
         self.interpolation_error = float(_relative(g[1::2], g_half).max())
 
+    @property
+    def error(self) -> float:
+        """The larger of the two estimated relative errors."""
+        return max(self.quadrature_error, self.interpolation_error)
+
     @staticmethod
     def _curves(g: NDArray[np.float64]) -> list[NDArray[np.float64]]:
         ww, mm = g[:, 0, 0], g[:, 1, 1]
@@ -232,14 +237,22 @@ class LoadSpectra:
 
 @functools.lru_cache(maxsize=16)
 def _spectra(params: WindParameters) -> LoadSpectra:
-    return LoadSpectra(params)
+    """The spectra of a wind, on a grid twice as dense where 24 points a decade fall short."""
+    spectra = LoadSpectra(params)
+    if spectra.error > CONVERGED_TOLERANCE:
+        spectra = LoadSpectra(params, per_decade=48)
+    if spectra.error > CONVERGED_TOLERANCE:
+        raise ConfigError(f"the wind load spectra of this wind could not be converged to "
+                          f"{CONVERGED_TOLERANCE:.1%} (estimated error {spectra.error:.2g})")
+    return spectra
 
 
 def load_spectra(params: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     """
     The converged one-sided spectra of [W, M_W] at frequencies n [Hz], (len(n), 2, 2).
 
-    Built once per wind (about a second) and cached.
+    Built once per wind (about half a second) and cached; its estimated error is
+    checked against :data:`CONVERGED_TOLERANCE`.
     """
     return _spectra(params)(n)
 

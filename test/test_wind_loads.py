@@ -308,3 +308,16 @@ def test_the_numpy_taper_is_scipys_tukey_window(length):
     from building_vibration.fir import _taper
     np.testing.assert_allclose(_taper(length), scipy.signal.windows.tukey(length, 0.2),
                                rtol=0, atol=1e-15)
+
+
+def test_a_wind_whose_spectra_need_a_denser_grid_gets_one():
+    """A 1 m tower in a 0.1 m/s Kaimal wind: 24 points a decade are not enough."""
+    from building_vibration.wind_loads import _spectra
+    p = reference(spectrum="kaimal", alpha=0.01, mean_speed=0.1, coherence_decay=0.1,
+                  height=1.0, roughness_length=0.05)
+    assert LoadSpectra(p).interpolation_error > CONVERGED_TOLERANCE  # the first grid
+    spectra = _spectra(p)
+    assert len(spectra.grid) > 300 and spectra.error < CONVERGED_TOLERANCE
+    n = np.geomspace(1e-3, 100.0, 23)
+    np.testing.assert_allclose(load_spectra(p, n)[:, 0, 0],
+                               integrate_load_spectra(p, n)[0][:, 0, 0], rtol=1e-3)
