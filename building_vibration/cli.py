@@ -46,6 +46,7 @@ from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.modal import modal_analysis
+from building_vibration.node_parameters import EXECUTORS
 from building_vibration.parameters import resolve
 from building_vibration.records import (
     ACCELERATION_COLUMNS,
@@ -227,6 +228,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rate", type=float, metavar="HZ", help="sample rate [Hz] (default: "
                      "excitation.rate of the config)")
     run.add_argument("--seed", type=int, default=0, help="random seed")
+    run.add_argument("--executor", choices=EXECUTORS, default=EXECUTORS[0],
+                     help="executor of the simulator and the excitation node: single "
+                     "(default) or events (rclpy's EventsExecutor: less CPU per message; "
+                     "see the README's latency table)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
@@ -612,7 +617,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise CliError(f"{Path(record_dir) / record_name} exists already")
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
                       seed=args.seed, config=config, log_dir=args.log_dir,
-                      record_dir=record_dir, record_name=record_name)
+                      record_dir=record_dir, record_name=record_name,
+                      executor=args.executor)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
+from building_vibration.node_parameters import EXECUTORS
 from building_vibration.streaming import STREAM_STARTED
 from building_vibration.summaries import RunSummaries
 
@@ -91,11 +92,14 @@ class RunOptions:
     record_dir: str | None = None  # parent of the run directory; None: no recording
     record_name: str = ""
     grace: float = 30.0  # s beyond the expected wall time before giving up
+    executor: str = EXECUTORS[0]  # of the simulator and the excitation node
 
 
 def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
     args = ["--ros-args", "--params-file", str(config_file(name)),
             "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
+    if name in ("excitation", "simulator"):
+        args += ["-p", f"executor:={opts.executor}"]
     if name == "excitation":
         args += ["-p", f"duration:={float(opts.duration)}",
                  "-p", f"real_time_factor:={float(opts.real_time_factor)}",

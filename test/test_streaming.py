@@ -368,3 +368,13 @@ def test_a_live_source_is_built_or_refused_in_one_line(params, tmp_path):
                      earthquake=True)
     with pytest.raises(SourceError, match="parameter input_csv: "):
         build_source(scenario, 50.0, seed=1, input_csv=str(tmp_path / "missing.csv"))
+
+
+def test_the_runner_passes_the_executor_to_the_simulator_and_the_excitation(tmp_path):
+    from building_vibration.runner import RunOptions, _arguments
+    opts = RunOptions(executor="events")
+    for name in ("simulator", "excitation", "monitor"):
+        args = _arguments(name, opts, tmp_path / "s.json", tmp_path / "b.yaml")
+        assert ("executor:=events" in args) == (name != "monitor"), (name, args)
+    assert "executor:=single" in _arguments("simulator", RunOptions(), tmp_path / "s.json",
+                                            tmp_path / "b.yaml")
