@@ -33,8 +33,9 @@ causal stream the state is shifted, xi_k = x_k - Gamma_2 u_k, giving
 
 The update is the matrix exponential of a stable system, so it is unconditionally
 stable for any dt.  Two interfaces share it: :class:`Stepper` (one sample in, one
-output out) and :func:`simulate` (whole records, diagonalised and filtered with
-``scipy.signal.lfilter``, no Python loop per step).
+output out) and :func:`simulate` (whole records, diagonalised, each modal
+coordinate a first-order recursion evaluated by a vectorised prefix scan, no Python
+loop per step).
 """
 
 from __future__ import annotations
@@ -208,6 +209,28 @@ class Stepper:
         return out[:18]
 
 
+def _first_order_scan(lam: NDArray[np.complex128], eta0: NDArray[np.complex128],
+                      forcing: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """
+    eta[:, k] = lam eta[:, k-1] + forcing[:, k-1], eta[:, 0] = eta0, for each row (mode).
+
+    A Hillis-Steele prefix scan: log2(n) vectorised passes, each adding the partial sums
+    2^p samples back weighted by lam^(2^p).  Only products of powers of lam (|lam| < 1)
+    are formed, never their inverses, so it is as stable as the recursion; numpy only
+    (scipy.signal.lfilter, which this replaces, costs 0.3 s of import per process).
+    """
+    y = np.empty((len(lam), forcing.shape[1]), dtype=np.complex128)
+    y[:, 0] = eta0
+    y[:, 1:] = forcing[:, :-1]
+    power = lam[:, None].astype(np.complex128)
+    shift = 1
+    while shift < y.shape[1]:
+        y[:, shift:] += power * y[:, :-shift]  # the right side is evaluated first
+        power = power * power
+        shift *= 2
+    return y
+
+
 def simulate(disc: Discretisation, u: ArrayLike, x0: ArrayLike | None = None
              ) -> NDArray[np.float64]:
     """
@@ -240,7 +263,6 @@ def simulate(disc: Discretisation, u: ArrayLike, x0: ArrayLike | None = None
         return xi @ disc.c_d.T + u @ disc.d_d.T
     # Modal coordinates eta_j[k+1] = lam_j eta_j[k] + (P_j b_d) u_k: one IIR filter each,
     # run over cache-sized chunks with the filter state carried across.
-    import scipy.signal  # here, not at start-up (0.3 s): only the block route needs it
     gain = np.vstack([modes.out_gain.real.T, -modes.out_gain.imag.T, disc.d_d.T])
     r = len(modes.eigenvalues)
     state = (modes.projector @ xi0)[:, None]
@@ -250,11 +272,10 @@ def simulate(disc: Discretisation, u: ArrayLike, x0: ArrayLike | None = None
         uc = u[start:start + _CHUNK]
         n = len(uc)
         forcing = modes.in_gain @ uc.T
-        for j, lam in enumerate(modes.eigenvalues):
-            eta, state[j] = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], forcing[j],
-                                                 zi=state[j])
-            stacked[:n, j] = eta.real
-            stacked[:n, r + j] = eta.imag
+        eta = _first_order_scan(modes.eigenvalues, state[:, 0], forcing)
+        state[:, 0] = modes.eigenvalues * eta[:, -1] + forcing[:, -1]
+        stacked[:n, :r] = eta.real.T
+        stacked[:n, r:2 * r] = eta.imag.T
         stacked[:n, 2 * r:] = uc
         np.matmul(stacked[:n], gain, out=out[start:start + n])
     return out

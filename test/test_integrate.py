@@ -122,3 +122,19 @@ def test_bad_step_and_shapes_are_refused(model):
         discretise(model, 0.0)
     with pytest.raises(ValueError, match=r"shape \(N, 6\)"):
         simulate(discretise(model, 0.01), np.zeros((10, 5)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 8192, 10001])
+def test_the_prefix_scan_is_the_first_order_recursion(n):
+    """The block route's modal recursion equals scipy.signal.lfilter to rounding."""
+    import scipy.signal
+
+    from building_vibration.integrate import _first_order_scan
+    rng = np.random.default_rng(n)
+    lam = np.exp(-rng.uniform(1e-4, 2.0, 6) + 1j * rng.uniform(0, np.pi, 6))
+    forcing = rng.normal(size=(6, n)) + 1j * rng.normal(size=(6, n))
+    eta0 = rng.normal(size=6) + 1j * rng.normal(size=6)
+    got = _first_order_scan(lam, eta0, forcing)
+    for j in range(6):
+        ref, _ = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam[j]], forcing[j], zi=[eta0[j]])
+        np.testing.assert_allclose(got[j], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
