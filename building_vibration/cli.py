@@ -302,6 +302,10 @@ def _print_model_table(report: dict) -> None:
         print(f"\nwind load: {wind['description']}; error of its spectra against the "
               f"converged integrals (estimated error {wind['converged_spectra_error']:.1e}):")
         for row in wind["at_frequencies"]:
+            if row["error_ww"] is None:
+                print(f"  {row['frequency_hz']:8.4f} Hz  above the stream's Nyquist "
+                      f"frequency (not generated)")
+                continue
             print(f"  {row['frequency_hz']:8.4f} Hz  G_WW {row['error_ww']:+.2e}  "
                   f"G_MM {row['error_mm']:+.2e}  G_WM {row['error_wm']:+.2e}")
 

@@ -410,29 +410,37 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
     the kernel truncation of the direct generator (which does not depend on the rate,
     so it is evaluated at a rate just above twice the highest frequency asked), or the
     N-strip quadrature of the field.  For reports such as ``model --json``, at the
-    eigenfrequencies.
+    eigenfrequencies; a frequency at or above the stream's Nyquist frequency (which the
+    stream does not hold) gets None.
     """
-    n = np.atleast_1d(np.asarray(frequencies_hz, float))
-    converged, quadrature = integrate_load_spectra(params, n)
+    asked = np.atleast_1d(np.asarray(frequencies_hz, float))
+    # a stream at ``rate`` holds nothing at or above its Nyquist frequency: no error there
+    n = asked[asked < rate / 2]
+    converged, quadrature = integrate_load_spectra(params, n if len(n) else asked[:1])
     if params.include_quadratic:
         generated = force_spectra(params, n)
         out: dict = {"generator": "field", "description": (
             f"the field at {params.heights} heights (strips of {params.strip:.4g} m), "
             f"needed by the quadratic term; W and M_W by the midpoint sum over the strips")}
     else:
-        low = DirectWindLoad(params, min(rate, max(1.0, 4.0 * float(n.max()))),
+        highest = float(n.max()) if len(n) else 0.0
+        low = DirectWindLoad(params, min(rate, max(1.0, 4.0 * highest)),
                              np.random.default_rng(0))
         generated = low.realised_spectra(n)
         kernel_s = kernel_taps(params.load_kernel_duration, rate) / rate
         out = {"generator": "direct", "kernel_s": kernel_s, "description": (
             "W and M_W directly from their converged 2 x 2 spectra (FIR kernel of "
             f"{kernel_s:.6g} s)")}
+    converged = converged[:len(n)]
     scale = np.sqrt(converged[:, 0, 0] * converged[:, 1, 1])
     error = np.stack([generated[:, 0, 0] / converged[:, 0, 0] - 1,
                       generated[:, 1, 1] / converged[:, 1, 1] - 1,
                       (generated[:, 0, 1] - converged[:, 0, 1]) / scale], axis=1)
     out["converged_spectra_error"] = float(quadrature.max())
-    out["at_frequencies"] = [
+    rows: list[dict] = [
         {"frequency_hz": float(f), "error_ww": float(e[0]), "error_mm": float(e[1]),
          "error_wm": float(e[2])} for f, e in zip(n, error)]
+    rows += [{"frequency_hz": float(f), "error_ww": None, "error_mm": None,
+              "error_wm": None} for f in asked[asked >= rate / 2]]
+    out["at_frequencies"] = rows
     return out

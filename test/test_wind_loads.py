@@ -321,3 +321,15 @@ def test_a_wind_whose_spectra_need_a_denser_grid_gets_one():
     n = np.geomspace(1e-3, 100.0, 23)
     np.testing.assert_allclose(load_spectra(p, n)[:, 0, 0],
                                integrate_load_spectra(p, n)[0][:, 0, 0], rtol=1e-3)
+
+
+def test_eigenfrequencies_above_the_nyquist_frequency_get_no_error_figure(capsys):
+    import json
+
+    from building_vibration.cli import main
+    assert main(["model", "--json", "--set", "excitation.rate=4"]) == 0
+    rows = json.loads(capsys.readouterr().out)["wind_load"]["at_frequencies"]
+    assert [r["error_ww"] is None for r in rows] == [r["frequency_hz"] >= 2.0 for r in rows]
+    assert any(r["error_ww"] is None for r in rows) and rows[0]["error_ww"] is not None
+    assert main(["model", "--set", "excitation.rate=1"]) == 0
+    assert "above the stream's Nyquist frequency" in capsys.readouterr().out
