@@ -458,4 +458,6 @@ def test_files_recorded_by_rosbag2_replay_with_their_recorded_content(tmp_path, 
         expected = [m.data for m in recorded.by_topic(topic)]
         # Fast DDS may pad to 4 bytes: compare the CDR content.
         got = [bytes(b)[:len(e)] for b, e in zip(boxes[topic], expected)]
-        assert len(boxes[topic]) == len(expected) and got == expected, topic
+        assert len(boxes[topic]) == len(expected) and got == expected, (
+            topic, len(boxes[topic]), len(expected),
+            [k for k, (g, e) in enumerate(zip(got, expected)) if g != e][:5], play.log()[-1500:])
