@@ -62,7 +62,7 @@ from building_vibration.structure import (
     assemble,
     reaction_model,
 )
-from building_vibration.wind_loads import discretisation
+from building_vibration.wind_loads import DirectWindLoad, discretisation
 
 __all__ = ["main", "build_parser"]
 
@@ -598,7 +598,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = load_config(args.config, [*args.overrides, *(
         ["excitation.earthquake=true"] if args.earthquake else [])])
     config = _with_rate(config, args.rate)
-    build_scenario(config, resolve(config))
+    scenario = build_scenario(config, resolve(config))
+    if scenario.wind is not None and not scenario.wind.include_quadratic:
+        DirectWindLoad.check(scenario.wind, scenario.rate)  # before any node starts
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor
     if not args.no_record and SUSTAINED_SAMPLES_PER_S >= throughput > RECORDED_SAMPLES_PER_S:

@@ -306,13 +306,7 @@ class DirectWindLoad:
 
     def __init__(self, params: WindParameters, rate: float, rng: np.random.Generator) -> None:
         self.params, self.rate = params, float(rate)
-        self.length = kernel_taps(params.load_kernel_duration, self.rate)
-        if self.length * KERNEL_BYTES_PER_TAP > KERNEL_MEMORY_LIMIT:
-            raise ConfigError(
-                f"wind.load_kernel_duration = {params.load_kernel_duration:g} s at "
-                f"{self.rate:g} Hz needs about {self.length * KERNEL_BYTES_PER_TAP / 1e9:.1f}"
-                f" GB for its kernel ({KERNEL_MEMORY_LIMIT / 1e9:g} GB allowed): a shorter "
-                f"kernel or a lower rate")
+        self.length = self.check(params, self.rate)
         f = np.fft.rfftfreq(self.length, 1.0 / self.rate)
         # Unit-variance white noise at fs has the one-sided PSD 2 / fs.
         root = spectral_root(load_spectra(params, f) * (self.rate / 2.0))
@@ -325,6 +319,23 @@ class DirectWindLoad:
         self._rng = rng
         self._stage = OverlapSave(self.length, apply, rng.standard_normal((self.length, 2)))
         self._buffer = np.zeros((0, 2))
+
+    @staticmethod
+    def check(params: WindParameters, rate: float) -> int:
+        """
+        The kernel's taps at ``rate``, after checking that its memory fits.
+
+        Raises :class:`~building_vibration.fields.ConfigError` (before anything is
+        allocated) when the kernel would need more than ``KERNEL_MEMORY_LIMIT``.
+        """
+        taps = kernel_taps(params.load_kernel_duration, rate)
+        if taps * KERNEL_BYTES_PER_TAP > KERNEL_MEMORY_LIMIT:
+            raise ConfigError(
+                f"wind.load_kernel_duration = {params.load_kernel_duration:g} s at "
+                f"{rate:g} Hz needs about {taps * KERNEL_BYTES_PER_TAP / 1e9:.1f} GB for "
+                f"its kernel ({KERNEL_MEMORY_LIMIT / 1e9:g} GB allowed): a shorter kernel "
+                f"or a lower rate")
+        return taps
 
     def next_block(self, n: int) -> NDArray[np.float64]:
         """The next n samples of [W', M_W'], shape (n, 2) [N, N m]."""

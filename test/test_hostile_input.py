@@ -93,6 +93,8 @@ def test_garbage_configuration_files_are_refused_in_one_line(tmp_path, content, 
     (["spectra", "--f-max", "1e300"], "--f-max 1e+300: allowed"),
     (["model", "--set", "wind.heights=1000000"], "must be at most 200"),
     (["model", "--set", "wind.spectrum_kernel_duration=1e9"], "must be at most 3600"),
+    (["run", "--rate", "5000", "--set", "wind.load_kernel_duration=3600"],
+     "needs about 8.1 GB for its kernel (4 GB allowed)"),
     (["model", "--set", "wind.mean_speed="], "no value after '='"),
     (["model", "--set", "wind.mean_speed=null"], "no value after '='"),
 ])

@@ -380,6 +380,8 @@ def test_live_parameters_and_earthquake_trigger(probe, start):
      "configuration /nonexistent/b.yaml"),
     ("excitation", [("executor", "fast")], "parameter executor = 'fast': allowed single, "
      "events"),
+    ("excitation", [("rate", 5000.0), ("overrides", "['wind.load_kernel_duration=3600']")],
+     "wind.load_kernel_duration = 3600 s at 5000 Hz needs about 8.1 GB"),
 ])
 def test_bad_parameters_at_start_exit_2_with_one_line(start, name, params, message):
     node = start(name, params)

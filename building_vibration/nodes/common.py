@@ -428,7 +428,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
             executor.spin_once(timeout_sec=0.1)
-    except NodeStartError as exc:
+    except BuildingVibrationError as exc:  # NodeStartError, or a core refusal at start
         rclpy.logging.get_logger("building_vibration").error(str(exc))
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
