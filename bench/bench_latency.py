@@ -60,16 +60,17 @@ def cpu_seconds(pid: int) -> float:
 
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
-        factor: float = 1.0) -> dict:
+        factor: float = 1.0, depth: int = 200) -> dict:
     """One pipeline run streaming ``seconds`` of simulated time."""
-    tag = f"{executor}{rate:g}x{factor:g}"
+    tag = f"{executor}{rate:g}x{factor:g}d{depth}"
     probe = Probe("latency_probe")
     exc_box = probe.collect(JointState, "excitation")
     state_box = probe.collect(JointState, "state")
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
                                              ("executor", executor)], tmp)
-    mon = NodeProcess("monitor", common + [("record", False)], tmp)
+    mon = NodeProcess("monitor", common + [("record", False), ("subscription_depth", depth),
+                                           ("summary_file", tmp / f"mon{tag}.json")], tmp)
     probe.wait_for_publisher("state")
     exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
                                      ("duration", seconds), ("wait_for_subscribers", 3),
@@ -86,6 +87,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         n.stop()
     summary = json.loads((tmp / f"exc{tag}.json").read_text())
     sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
+    mon_summary = json.loads((tmp / f"mon{tag}.json").read_text())
     probe.close()
     exc_t = {stamp_ns(m): t for t, m in exc_box}
     state_t = {stamp_ns(m): t for t, m in state_box}
@@ -94,7 +96,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     arrivals = np.array([t for t, _ in exc_box])
     jitter = np.abs(np.diff(arrivals) - 1.0 / (rate * factor))
     expected = int(round(seconds * rate))
-    return {"rate": rate, "factor": factor, "executor": executor,
+    return {"rate": rate, "factor": factor, "executor": executor, "depth": depth,
+            "monitor_missing": mon_summary["samples_missing"],
             "latency_p50_ms": 1e3 * np.percentile(latency, 50),
             "latency_p99_ms": 1e3 * np.percentile(latency, 99),
             "latency_max_ms": 1e3 * latency.max(),
@@ -112,17 +115,23 @@ def main() -> None:
                         help="streamed seconds of simulated time per case")
     parser.add_argument("--executors", nargs="+", default=list(EXECUTORS),
                         choices=EXECUTORS, help="executors compared (default: all)")
+    parser.add_argument("--depths", nargs="+", type=int, default=[200],
+                        help="monitor subscription depths compared (default: 200)")
+    parser.add_argument("--cases", nargs="+", default=["200x1", "1000x1", "200x20", "200x50"],
+                        help="RATExFACTOR cases (default: 200x1 1000x1 200x20 200x50)")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
-    cases = [(200.0, 1.0), (1000.0, 1.0), (200.0, 20.0), (200.0, 50.0)]
+    cases = [tuple(float(v) for v in c.split("x")) for c in args.cases]
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
-            for executor in args.executors:  # side by side, case by case
+            for executor, depth in [(e, d) for e in args.executors for d in args.depths]:
+                # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
-                        executor, factor)
+                        executor, factor, depth)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
-                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7}: probe latency p50 "
+                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5}: monitor "
+                      f"missed {r['monitor_missing']}; probe latency p50 "
                       f"{r['latency_p50_ms']:.3f} / p99 {r['latency_p99_ms']:.3f} / max "
                       f"{r['latency_max_ms']:.1f} ms; jitter p99 {r['jitter_p99_ms']:.3f} ms;"
                       f" lost {r['lost']} of {r['expected']} (filled "

@@ -651,3 +651,15 @@ def test_two_simulators_and_a_rate_mismatch_are_named_on_diagnostics(probe, star
     assert any("state: 2 publishers on this domain" in m for m in messages()), \
         messages()[-3:]
     stop_all(exc, first, second)
+
+
+def test_the_monitor_subscribes_the_streams_best_effort_with_the_depth_asked():
+    from building_vibration import topics
+    from building_vibration.nodes.raw_topics import subscription_qos
+    assert subscription_qos(topics.OUTPUT) == topics.SENSOR
+    deep = subscription_qos(topics.OUTPUT, 5000)
+    assert deep.depth == 5000 and deep.reliability == "best_effort"
+    assert subscription_qos(topics.STREAM, 200).depth == 2000  # never below the catalogue
+    assert subscription_qos(topics.STREAM, 5000).depth == 5000
+    assert subscription_qos(topics.STATIC, 5000) == topics.STATIC
+    assert subscription_qos(topics.DEFAULT, 5000) == topics.DEFAULT

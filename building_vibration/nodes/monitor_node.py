@@ -85,6 +85,7 @@ class MonitorNode(Node):
         config = load_model_config(self)
         p = declare_all(self, MONITOR + RECORDING, config)
         self.rate, self.peak_count = p["rate"], p["peak_count"]
+        self._depth = p["subscription_depth"]
         self.summary_file, period = p["summary_file"], p["publish_period"]
         wind, quake, averaging = p["wind"], p["earthquake"], p["averaging"]
         try:
@@ -148,7 +149,7 @@ class MonitorNode(Node):
                     "roof/imu": lambda d: self._on_imu("roof", d),
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
         subscribe_raw(self, ["state", "excitation", *recorded], analysed, self.recorder,
-                      recorded, self._count_undecodable)
+                      recorded, self._count_undecodable, self._depth)
 
     def _count_undecodable(self) -> None:
         self.undecodable += 1

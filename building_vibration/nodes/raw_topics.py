@@ -40,7 +40,7 @@ from building_vibration.nodes.common import (
 from building_vibration.recorder import Recorder
 from building_vibration.topics import TOPICS, absolute
 
-__all__ = ["offered_qos", "subscribe_raw"]
+__all__ = ["offered_qos", "subscribe_raw", "subscription_qos"]
 
 
 def offered_qos(node: Node, topic: str) -> list[QosProfile]:
@@ -67,7 +67,7 @@ def offered_qos(node: Node, topic: str) -> list[QosProfile]:
 def subscribe_raw(node: Node, names: Iterable[str],
                   handlers: Mapping[str, Callable[[bytes], None]],
                   recorder: Recorder | None, recorded: Iterable[str],
-                  undecodable: Callable[[], None]) -> None:
+                  undecodable: Callable[[], None], depth: int | None = None) -> None:
     """
     One raw subscription per topic name: recorded (when in ``recorded``) and analysed.
 
@@ -75,7 +75,8 @@ def subscribe_raw(node: Node, names: Iterable[str],
     CdrError` it raises is counted through ``undecodable()``.  The sensor streams are
     read best-effort, which costs no acknowledgements (a consumer chooses, REP 2003): at
     1,000 samples/s with every topic recorded the reliable subscriptions lost state
-    samples here.
+    samples here.  ``depth`` deepens the streams' subscription queues (never below the
+    catalogue's depth).
     """
     recorded = set(recorded) if recorder is not None else set()
     for name in dict.fromkeys(names):
@@ -86,11 +87,24 @@ def subscribe_raw(node: Node, names: Iterable[str],
         except (ImportError, AttributeError):
             raise NodeStartError(f"topic {name}: message type {topic.type} is not "
                                  f"installed") from None
-        qos = topics.SENSOR if topic.qos == topics.OUTPUT else topic.qos
+        qos = subscription_qos(topic.qos, depth)
         node.create_subscription(
             msg_type, name, _callback(full, topic.type, handlers.get(name),
                                       recorder if name in recorded else None, undecodable),
             rclpy_qos(qos), raw=True)
+
+
+def subscription_qos(offered: QosProfile, depth: int | None = None) -> QosProfile:
+    """
+    The QoS the monitor subscribes a topic with.
+
+    The sensor streams best-effort; the streams (state, IMUs, excitation) with a queue
+    at least ``depth`` deep (never below the catalogue's).
+    """
+    qos = topics.SENSOR if offered == topics.OUTPUT else offered
+    if depth is not None and qos in (topics.SENSOR, topics.STREAM):
+        qos = dataclasses.replace(qos, depth=max(qos.depth, depth))
+    return qos
 
 
 def _callback(topic: str, type_name: str, handler: Callable[[bytes], None] | None,
