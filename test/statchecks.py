@@ -65,6 +65,20 @@ def assert_psd_matches(f, estimate, target, nu, bins, *, alpha=0.01, alpha_hard=
                                               f"expected {mean:.4f} +/- {5 * sd:.4f}")
 
 
+def assert_cross_spectrum_matches(estimate, target, g_ii, g_jj, nu, *, label=""):
+    """
+    Re of a Welch cross-spectrum against its target, per bin, as z-scores.
+
+    z = (C_hat - C) / sqrt((G_ii G_jj + C^2) / nu); the count beyond 2.576 must be
+    within its binomial tolerance (p_fail 1e-4) and every |z| below 5.3.  Returns z.
+    """
+    z = (np.asarray(estimate) - target) / np.sqrt((g_ii * g_jj + target ** 2) / nu)
+    outside = np.count_nonzero(np.abs(z) > 2.576)
+    assert outside <= scipy.stats.binom.ppf(1 - 1e-4, len(z), 0.01), (label, outside)
+    assert np.all(np.abs(z) < 5.3), f"{label}: worst bin z = {np.abs(z).max():.2f}"
+    return z
+
+
 def mean_square_sd(frequency_hz, psd, duration):
     """Standard deviation of a mean-square estimate over ``duration`` s: sqrt(int G^2 / T)."""
     return np.sqrt(np.trapezoid(np.asarray(psd) ** 2, frequency_hz, axis=0) / duration)

@@ -36,7 +36,7 @@ from building_vibration.wind import (
     turbulence_psd,
 )
 
-from statchecks import assert_psd_matches, bins_in_band, welch
+from statchecks import assert_cross_spectrum_matches, assert_psd_matches, bins_in_band, welch
 
 FS = 10.0  # Hz: the turbulence and the loads are tested at a low rate to keep runs short
 
@@ -119,11 +119,8 @@ def test_cross_spectra_match_target(wind, wind_record, pair):
     _, _, nu = welch(field[:, :1], FS, 2048)
     target = cross_spectral_matrix(wind, f)
     bins = bins_in_band(f, 0.05, 4.5)
-    sd = np.sqrt((target[bins, i, i] * target[bins, j, j] + target[bins, i, j] ** 2) / nu)
-    z = (c.real[bins] - target[bins, i, j]) / sd
-    outside = np.count_nonzero(np.abs(z) > 2.576)
-    assert outside <= scipy.stats.binom.ppf(1 - 1e-4, len(bins), 0.01)
-    assert np.all(np.abs(z) < 5.3), f"worst bin z = {np.abs(z).max():.2f}"
+    z = assert_cross_spectrum_matches(c.real[bins], target[bins, i, j], target[bins, i, i],
+                                      target[bins, j, j], nu, label=str(pair))
     assert abs(z.mean()) < 5 / np.sqrt(len(bins) / 2)  # no bias (bins partly correlated)
 
 
@@ -133,11 +130,8 @@ def test_w_m_cross_spectrum_matches(wind, wind_record):
     _, _, nu = welch(loads[:, :1], FS, 2048)
     t = force_spectra(wind, f)
     bins = bins_in_band(f, 0.05, 4.5)
-    sd = np.sqrt((t[bins, 0, 0] * t[bins, 1, 1] + t[bins, 0, 1] ** 2) / nu)
-    z = (c.real[bins] - t[bins, 0, 1]) / sd
-    assert np.count_nonzero(np.abs(z) > 2.576) <= scipy.stats.binom.ppf(1 - 1e-4, len(bins),
-                                                                          0.01)
-    assert np.all(np.abs(z) < 5.3)
+    assert_cross_spectrum_matches(c.real[bins], t[bins, 0, 1], t[bins, 0, 0], t[bins, 1, 1],
+                                  nu, label="G_WM (field)")
 
 
 def test_same_seed_same_samples_whatever_the_block_sizes(wind):

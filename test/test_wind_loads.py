@@ -35,7 +35,13 @@ from building_vibration.wind_loads import (
     spectral_root,
 )
 
-from statchecks import assert_psd_matches, bins_in_band, mean_square_sd, welch
+from statchecks import (
+    assert_cross_spectrum_matches,
+    assert_psd_matches,
+    bins_in_band,
+    mean_square_sd,
+    welch,
+)
 
 FREQUENCIES = np.array([1e-3, 0.01, 0.05, 0.29, 1.21, 3.0, 5.0, 20.0, 100.0, 500.0])
 
@@ -178,11 +184,8 @@ def test_generated_cross_spectrum_and_coherence_match(direct_record):
     _, _, nu = welch(x[:, :1], FS, nperseg)
     t = load_spectra(p, f)
     bins = bins_in_band(f, 0.02, 5.0)
-    sd = np.sqrt((t[bins, 0, 0] * t[bins, 1, 1] + t[bins, 0, 1] ** 2) / nu)
-    z = (c.real[bins] - t[bins, 0, 1]) / sd
-    assert np.count_nonzero(np.abs(z) > 2.576) <= scipy.stats.binom.ppf(1 - 1e-4, len(bins),
-                                                                          0.01)
-    assert np.all(np.abs(z) < 5.3)
+    assert_cross_spectrum_matches(c.real[bins], t[bins, 0, 1], t[bins, 0, 0], t[bins, 1, 1],
+                                  nu, label="G_WM")
     # the target is real: the quadrature spectrum has zero mean
     zi = c.imag[bins] / np.sqrt(t[bins, 0, 0] * t[bins, 1, 1] / nu)
     assert abs(zi.mean()) < 5 / np.sqrt(len(bins) / 2)
