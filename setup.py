@@ -49,7 +49,7 @@ setup(
         # lint and type checks test_lint.py runs.
         "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10", "ruff>=0.5",
                  "mypy>=1.8", "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
-        "bench": ["openseespy>=3.5"],
+        "bench": ["openseespy>=3.5", "pyoma-2>=1.4"],
     },
     zip_safe=False,
     entry_points={
