@@ -31,10 +31,11 @@ from numpy.typing import NDArray
 
 from building_vibration.excitation import Scenario, input_spectra
 from building_vibration.modal import modal_analysis
+from building_vibration.oma import Identification, OperationalModalAnalysis
 from building_vibration.psd import RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
-from building_vibration.summaries import ModeCheck, ResponseSummary
+from building_vibration.summaries import ResponseSummary
 
 __all__ = ["ResponseMonitor", "exact_response_psd", "array_layout"]
 
@@ -77,10 +78,14 @@ class ResponseMonitor:
         The estimator (segment length, overlap, window, averaging).
     peak_count : int
         Identified peak frequencies per channel.
+    identification : OperationalModalAnalysis, optional
+        The live modal identification fed from the two IMUs (:meth:`add_imu`); without
+        it no modes are identified.
     """
 
     def __init__(self, model: StructuralModel, scenario: Scenario, rate: float,
-                 welch: RunningWelch, peak_count: int = 3) -> None:
+                 welch: RunningWelch, peak_count: int = 3,
+                 identification: OperationalModalAnalysis | None = None) -> None:
         self.rate = float(rate)
         self.welch = welch
         self.peak_count = int(peak_count)
@@ -108,6 +113,12 @@ class ResponseMonitor:
         self._pending_inputs: list[NDArray[np.float64]] = []
         self._input_sum_sq = np.zeros(6)
         self.imu_peak = {"roof": 0.0, "foundation": 0.0}
+        self.identification = identification
+        # IMU readings by stamp until both sensors' are in: roof, foundation channels
+        self._imu_waiting: dict[int, list[NDArray[np.float64] | None]] = {}
+        self._imu_last: int | None = None
+        self._imu_rows: list[NDArray[np.float64]] = []
+        self.imu_samples_unpaired = 0
 
     def add_state(self, stamp_ns: int, position: NDArray[np.float64]) -> bool:
         """
@@ -140,6 +151,69 @@ class ResponseMonitor:
     def add_imu_acceleration(self, sensor: str, acceleration_y: float) -> None:
         """A virtual IMU's along-wind specific force [m/s^2] (its peak is kept)."""
         self.imu_peak[sensor] = max(self.imu_peak.get(sensor, 0.0), abs(acceleration_y))
+
+    def add_imu(self, sensor: str, stamp_ns: int, acceleration: NDArray[np.float64],
+                angular_velocity: NDArray[np.float64]) -> None:
+        """
+        One IMU reading ("roof" or "foundation"): its peak, and the identification's input.
+
+        The two sensors' readings of one stamp make one sample of the identification's
+        channels (:data:`building_vibration.oma.SENSOR_CHANNELS`); a stamp that only one
+        sensor delivered, or a gap in the stamps, restarts the covariances' lag history
+        (no product spans it).
+        """
+        self.add_imu_acceleration(sensor, float(acceleration[1]))
+        if self.identification is None:
+            return
+        slot = self._imu_waiting.setdefault(stamp_ns, [None, None])
+        slot[0 if sensor == "roof" else 1] = np.array(
+            [acceleration[1], acceleration[2], angular_velocity[0]], dtype=float)
+        if slot[0] is None or slot[1] is None:
+            if len(self._imu_waiting) > 1000:   # a sensor went silent: forget its partner
+                self.imu_samples_unpaired += len(self._imu_waiting)
+                self._imu_waiting.clear()
+            return
+        del self._imu_waiting[stamp_ns]
+        if self._imu_last is not None:
+            steps = round((stamp_ns - self._imu_last) / self._dt_ns)
+            if steps <= 0:
+                return
+            if steps > 1:
+                self._absorb_imu()
+                self.identification.restart()
+        self._imu_last = stamp_ns
+        row = np.concatenate([slot[0], slot[1]])
+        if np.all(np.isfinite(row)):
+            self._imu_rows.append(row)
+
+    def _absorb_imu(self) -> None:
+        if self._imu_rows and self.identification is not None:
+            self.identification.add(np.array(self._imu_rows))
+        self._imu_rows = []
+
+    def identification_snapshot(self):
+        """
+        The identification's input so far (None without one): see :meth:`identify`.
+
+        With :func:`building_vibration.oma.update_from` and ``identification.settings()``
+        the update can run in another process, never holding this one's GIL.
+        """
+        if self.identification is None:
+            return None
+        self._absorb_imu()
+        return self.identification.snapshot()
+
+    def identify(self, snapshot=None) -> Identification | None:
+        """
+        The identified modes against the exact ones (None without an identification).
+
+        ``snapshot`` (from :meth:`identification_snapshot`) lets another thread do the
+        work while samples go on arriving.
+        """
+        if self.identification is None:
+            return None
+        return self.identification.update(snapshot if snapshot is not None
+                                          else self.identification_snapshot())
 
     def _absorb(self) -> None:
         if self._pending_inputs:
@@ -195,18 +269,10 @@ class ResponseMonitor:
                                            for d, v in zip(DOF_NAMES, s["fidelity"])}}
 
     def summary(self) -> ResponseSummary:
-        """The end-of-run summary: counts, RMS against exact, modes against peaks."""
+        """The end-of-run summary: counts, RMS against exact, identified modes."""
         s = self.statistics()
         f = s["frequency_hz"]
         bin_hz = float(f[1] - f[0])
-        identified = sorted({float(x) for p in s["peaks"] for x in p})
-        modes: list[ModeCheck] = []
-        for fn, zn in zip(self.modal.frequencies_hz, self.modal.damping_ratios):
-            near = min(identified, key=lambda x: abs(x - fn)) if identified else None
-            modes.append({"eigenfrequency_hz": float(fn), "damping_ratio": float(zn),
-                          "nearest_identified_hz": near,
-                          "within_one_bin": bool(near is not None and
-                                                 abs(near - fn) <= bin_hz)})
         return {"samples_received": self.received, "samples_missing": self.lost,
                 "repeated": self.repeated, "segments": self.welch.segments,
                 "bin_hz": bin_hz,
@@ -216,7 +282,8 @@ class ResponseMonitor:
                 "fidelity": {d: (v if math.isfinite(v) else None)
                              for d, v in zip(DOF_NAMES, s["fidelity"].tolist())},
                 "identified_hz": {d: p.tolist() for d, p in zip(DOF_NAMES, s["peaks"])},
-                "modes": modes, "imu_peak_y_m_s2": dict(self.imu_peak),
+                "identification": self.identify(),
+                "imu_peak_y_m_s2": dict(self.imu_peak),
                 "excitation_received": self.excitation_received,
                 "input_rms": dict(zip(INPUT_NAMES, np.sqrt(
                     self._input_sum_sq / max(self.excitation_received, 1)).tolist()))}

@@ -124,6 +124,9 @@ MONITOR = (
     Parameter("publish_period", 2.0, "period of the outputs [s] (node clock: simulated "
               "time with use_sim_time)", 0.05, 3600.0),
     Parameter("peak_count", 3, "identified peak frequencies per channel", 1, 20),
+    Parameter("identification_period", 30.0, "period of the live modal identification "
+              "(SSI-cov on the two IMUs, published on modes/identified) [s] (node clock; "
+              "0: off, and the IMUs are not subscribed unless recorded)", 0.0, 86400.0),
     Parameter("subscription_depth", 200, "queue depth of the monitor's stream "
               "subscriptions [messages] (excitation at least 2000): a burst longer than "
               "this is lost, counted as missing samples", 10, 100_000),

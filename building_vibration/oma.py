@@ -46,7 +46,7 @@ Nothing here imports ROS; the monitor node and ``building-vibration identify`` u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TypedDict
 
 import numpy as np
@@ -60,7 +60,7 @@ __all__ = ["SENSOR_CHANNELS", "CHANNEL_UNITS", "CovarianceAccumulator", "Stabili
            "IdentifiedPole", "ReferenceMode", "ModeResult", "Identification",
            "sensor_matrix", "significant_channels", "channels_from_outputs",
            "channels_from_imu", "batch_covariances", "ssi_poles", "identify",
-           "reference_modes", "match", "mac", "OperationalModalAnalysis"]
+           "reference_modes", "match", "mac", "OperationalModalAnalysis", "update_from"]
 
 #: the identification's channels: both IMUs' along-wind (y) and vertical (z) specific
 #: force [m/s^2] and rate about x [rad/s], in the sensor frame
@@ -145,6 +145,13 @@ class _Sums:
         self.total += other.total
         self.samples += other.samples
         return self
+
+
+def _total(parts: list[_Sums]) -> _Sums:
+    total = _Sums.zeros(len(parts[0].pairs) - 1, len(parts[0].total))
+    for p in parts:
+        total += p
+    return total
 
 
 def _covariances(sums: _Sums) -> NDArray[np.float64]:
@@ -239,6 +246,8 @@ class CovarianceAccumulator:
     def groups(self, count: int) -> list[_Sums]:
         """The segments (and the one in progress) in up to ``count`` contiguous groups."""
         parts = self.segments + ([self._current] if self._current.samples else [])
+        if not parts:
+            return [_Sums.zeros(self.lags, self.channels)]
         groups = []
         for idx in np.array_split(np.arange(len(parts)), min(count, len(parts))):
             g = _Sums.zeros(self.lags, self.channels)
@@ -249,10 +258,7 @@ class CovarianceAccumulator:
 
     def covariances(self) -> NDArray[np.float64]:
         """(L + 1, l, l) covariances R_{k s} of the whole record so far."""
-        total = _Sums.zeros(self.lags, self.channels)
-        for g in self.groups(1):
-            total += g
-        return _covariances(total)
+        return _covariances(_total(self.groups(1)))
 
 
 def batch_covariances(y: NDArray[np.float64], lags: int, lag_step: int,
@@ -394,7 +400,7 @@ def _scaled(cov: NDArray[np.float64], scale: NDArray[np.float64]) -> NDArray[np.
     return cov * scale[None, :, None] * scale[None, None, :]
 
 
-def identify(acc: CovarianceAccumulator, dt: float, *, block_rows: int = 40,
+def identify(acc: CovarianceAccumulator | list[_Sums], dt: float, *, block_rows: int = 40,
              max_order: int = 40, groups: int = 20, criterion: Stabilisation = Stabilisation(),
              channels: NDArray[np.bool_] | None = None, f_max: float | None = None
              ) -> list[IdentifiedPole]:
@@ -403,8 +409,9 @@ def identify(acc: CovarianceAccumulator, dt: float, *, block_rows: int = 40,
 
     Parameters
     ----------
-    acc : CovarianceAccumulator
-        With at least 2 ``block_rows`` lags.
+    acc : CovarianceAccumulator or list of its groups
+        With at least 2 ``block_rows`` lags; a list (:meth:`CovarianceAccumulator.groups`)
+        is a snapshot that can be identified while the accumulator goes on.
     dt : float
         Sample step of the identification (the stream's step times the lag step) [s].
     block_rows, max_order : int
@@ -428,7 +435,8 @@ def identify(acc: CovarianceAccumulator, dt: float, *, block_rows: int = 40,
     and second-order terms (e.g. vertical specific force under wind alone) and is left
     out.
     """
-    cov = acc.covariances()[:2 * block_rows]
+    parts = acc.groups(groups) if isinstance(acc, CovarianceAccumulator) else acc
+    cov = _covariances(_total(parts))[:2 * block_rows]
     std = np.sqrt(np.maximum(np.diag(cov[0]), 0.0))
     if channels is None:
         channels = significant_channels(std)
@@ -455,7 +463,6 @@ def identify(acc: CovarianceAccumulator, dt: float, *, block_rows: int = 40,
         else:
             clusters.append([p])
     need = max(3, math.ceil(criterion.min_share * len(orders)))
-    parts = acc.groups(groups)
     found = []
     for c in clusters:
         if len({p[0] for p in c}) < need:
@@ -503,9 +510,7 @@ def _jackknife(parts: list[_Sums], members: list[tuple[int, float, float,
     g = len(parts)
     if g < 4:
         return None, None
-    total = _Sums.zeros(len(parts[0].pairs) - 1, len(parts[0].total))
-    for p in parts:
-        total += p
+    total = _total(parts)
     lags = np.ix_(np.arange(2 * block_rows), use, use)
     values = []
     for p in parts:
@@ -755,19 +760,28 @@ class OperationalModalAnalysis:
         """A gap in the record."""
         self.acc.restart()
 
-    def update(self) -> Identification:
-        """Identify from everything added so far (nothing identified before enough data)."""
-        samples = self.acc.samples
+    def snapshot(self) -> tuple[list[_Sums], int]:
+        """The accumulated sums in groups, and the sample count: :meth:`update`'s input."""
+        return self.acc.groups(self.groups), self.acc.samples
+
+    def update(self, snapshot: tuple[list[_Sums], int] | None = None) -> Identification:
+        """
+        Identify from everything added so far, or from a :meth:`snapshot`.
+
+        A snapshot may be identified in another thread while samples go on being added.
+        Before 4 times the longest lag has been added nothing is identified.
+        """
+        parts, samples = self.snapshot() if snapshot is None else snapshot
         record_s = samples / self.rate
         poles: list[IdentifiedPole] = []
         used = None
         enough = samples > 4 * (2 * self.block_rows) * self.lag_step
         if enough:
             used = significant_channels(np.sqrt(np.maximum(
-                np.diag(self.acc.covariances()[0]), 0.0)))
-            poles = identify(self.acc, self.step_s, block_rows=self.block_rows,
-                             max_order=self.max_order, groups=self.groups,
-                             criterion=self.criterion, channels=used)
+                np.diag(_covariances(_total(parts))[0]), 0.0)))
+            poles = identify(parts, self.step_s, block_rows=self.block_rows,
+                             max_order=self.max_order, criterion=self.criterion,
+                             channels=used)
         modes = match(poles, self.refs, record_s, used, self.criterion)
         if not enough:
             for m in modes:
@@ -776,3 +790,21 @@ class OperationalModalAnalysis:
         return Identification(channels=list(SENSOR_CHANNELS), record_s=record_s,
                               samples=samples, step_s=self.step_s, poles=len(poles),
                               modes=modes)
+
+    def settings(self) -> "OperationalModalAnalysis":
+        """A copy without the accumulated data (small, picklable): for a worker process."""
+        return replace(self)
+
+    @classmethod
+    def for_scenario(cls, model: StructuralModel, c: float, scenario, rate: float
+                     ) -> "OperationalModalAnalysis":
+        """The identification of a run of ``scenario`` (its stationary input spectra)."""
+        from building_vibration.excitation import input_spectra
+        refs = reference_modes(model, c, lambda f: input_spectra(scenario, f), rate / 2)
+        return cls(refs, rate)
+
+
+def update_from(settings: OperationalModalAnalysis, snapshot: tuple[list[_Sums], int]
+                ) -> Identification:
+    """:meth:`OperationalModalAnalysis.update` as a plain function (for a process pool)."""
+    return settings.update(snapshot)

@@ -38,10 +38,12 @@ from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
 from building_vibration.node_parameters import EXECUTORS
+from building_vibration.oma import Identification
 from building_vibration.streaming import STREAM_STARTED
 from building_vibration.summaries import RunSummaries
 
 __all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary",
+           "identification_lines",
            "run_problems", "LOSS_LIMIT"]
 
 NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
@@ -271,11 +273,26 @@ def format_summary(summaries: RunSummaries) -> str:
             exact = mon["rms_exact"][dof]
             ratio = f"{value / exact:6.3f}" if exact > 0 else "   -  "
             lines.append(f"  {dof:<5} {value:12.4e}  {exact:12.4e}  ratio {ratio}")
-        lines.append("eigenfrequencies vs nearest identified PSD peak:")
-        for k, mode in enumerate(mon["modes"], 1):
-            near = mode["nearest_identified_hz"]
-            found = f"{near:7.4f} Hz" if near is not None else "none yet"
-            lines.append(f"  mode {k}: {mode['eigenfrequency_hz']:7.4f} Hz (damping "
-                         f"{mode['damping_ratio']:.3f})  identified {found}"
-                         f"{'  within one bin' if mode['within_one_bin'] else ''}")
+        lines += identification_lines(mon.get("identification"))
     return "\n".join(lines)
+
+
+def identification_lines(ident: Identification | None) -> list[str]:
+    """The identified modes against the exact complex modes, one line per mode."""
+    if ident is None:
+        return ["modal identification: off"]
+    lines = [f"modes identified from the IMUs ({ident['record_s']:.0f} s, SSI-cov at "
+             f"{1 / ident['step_s']:g} Hz) against the exact complex modes:"]
+    for m in ident["modes"]:
+        exact = (f"  mode {m['mode']}: {m['exact_frequency_hz']:7.4f} Hz, damping "
+                 f"{m['exact_damping_ratio']:.4f}")
+        f, z = m["frequency_hz"], m["damping_ratio"]
+        if not m["identified"] or f is None or z is None:
+            lines.append(f"{exact}  not identified ({m['reason']})")
+            continue
+        sf, sz = m["frequency_std_hz"] or 0.0, m["damping_std"] or 0.0
+        lines.append(f"{exact}  identified {f:7.4f} +- {sf:.4f} Hz "
+                     f"({(f / m['exact_frequency_hz'] - 1) * 100:+.2f} %), damping "
+                     f"{z:.4f} +- {sz:.4f} ({(z / m['exact_damping_ratio'] - 1) * 100:+.1f} "
+                     f"%), MAC {m['mac']:.3f}")
+    return lines

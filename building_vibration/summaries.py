@@ -24,7 +24,9 @@ from __future__ import annotations
 
 from typing import TypedDict
 
-__all__ = ["ExcitationSummary", "SimulatorSummary", "ModeCheck", "ResponseSummary",
+from building_vibration.oma import Identification
+
+__all__ = ["ExcitationSummary", "SimulatorSummary", "ResponseSummary",
            "RecordingSummary", "MonitorSummary", "RunSummaries"]
 
 
@@ -60,15 +62,6 @@ class SimulatorSummary(TypedDict):
     final_state: list[float]
 
 
-class ModeCheck(TypedDict):
-    """One eigenfrequency against the nearest identified PSD peak."""
-
-    eigenfrequency_hz: float
-    damping_ratio: float
-    nearest_identified_hz: float | None  # None: no peak identified yet
-    within_one_bin: bool
-
-
 class ResponseSummary(TypedDict):
     """The monitor's statistics of the response (building_vibration.monitor)."""
 
@@ -80,8 +73,8 @@ class ResponseSummary(TypedDict):
     rms: dict[str, float]
     rms_exact: dict[str, float]
     fidelity: dict[str, float | None]  # None: nothing to compare yet
-    identified_hz: dict[str, list[float]]
-    modes: list[ModeCheck]
+    identified_hz: dict[str, list[float]]   # the PSD peaks of each DOF
+    identification: Identification | None  # None: the monitor identifies nothing
     imu_peak_y_m_s2: dict[str, float]
     excitation_received: int
     input_rms: dict[str, float]

@@ -86,6 +86,7 @@ TOPICS = {t.name: t for t in [
     Topic("psd", "std_msgs/msg/Float64MultiArray", DEFAULT),
     Topic("psd_exact", "std_msgs/msg/Float64MultiArray", DEFAULT),
     Topic("statistics", "std_msgs/msg/Float64MultiArray", DEFAULT),
+    Topic("modes/identified", "std_msgs/msg/String", DEFAULT),
     Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DEFAULT),
     Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR),
 ]}

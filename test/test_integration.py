@@ -48,6 +48,7 @@ from building_vibration.integrate import discretise, simulate
 from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS, stamp_ns
 from building_vibration.nodes.testing import NodeProcess, Probe, node_environment
 from building_vibration.nodes.testing import wait_until as wait_for
+from building_vibration.oma import SENSOR_CHANNELS
 from building_vibration.parameters import resolve
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 
@@ -182,6 +183,7 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     rate, duration, rtf = 50.0, 1200.0, 20.0
     modal_box = probe.collect(String, "modal", STATIC_QOS)
     stats_box = probe.collect(Float64MultiArray, "statistics")
+    modes_box = probe.collect(String, "modes/identified")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
     sim = start("simulator", common + [("use_sim_time", "true")])
     # 1,000 samples/s: the monitor records what fits at that rate, excitation and state.
@@ -207,13 +209,25 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     modal = json.loads(modal_box[0][1].data)
     bin_hz = summary["bin_hz"]
     assert bin_hz == pytest.approx(rate / 512)
-    # The modes whose peak the exact PSD shows (a local maximum within one bin) must be
-    # identified within one bin; that includes the lightly damped fundamental.
-    checked = [m for m in summary["modes"] if m["damping_ratio"] < 0.2]
-    assert checked and checked[0]["eigenfrequency_hz"] == pytest.approx(
-        modal["frequencies_hz"][0])
-    for mode in checked:
-        assert abs(mode["nearest_identified_hz"] - mode["eigenfrequency_hz"]) <= bin_hz, mode
+    # The roof's PSD peaks include the lightly damped fundamental within one bin.
+    assert min(abs(p - modal["frequencies_hz"][0])
+               for p in summary["identified_hz"]["y2"]) <= bin_hz, summary["identified_hz"]
+    # The live identification from the two IMUs: 1200 s is shorter than the 50 decay
+    # times the fundamental needs, and the summary says so instead of a number; a mode
+    # it identifies is the exact one within 4 reported standard deviations.
+    ident = summary["identification"]
+    assert ident["record_s"] == pytest.approx(duration) and ident["samples"] == duration * rate
+    first = ident["modes"][0]
+    assert not first["identified"] and first["frequency_hz"] is None
+    assert first["reason"].startswith(f"record too short ({duration:.0f} s; needs "), first
+    for m in ident["modes"]:
+        assert m["identified"] or m["reason"], m
+        if m["identified"]:
+            assert abs(m["frequency_hz"] - m["exact_frequency_hz"]) < 4 * m[
+                "frequency_std_hz"] and m["mac"] > 0.9, m
+    assert modes_box, mon.log()
+    published = json.loads(modes_box[-1][1].data)
+    assert published["channels"] == list(SENSOR_CHANNELS) and len(published["modes"]) == 6
     # The monitor's statistics message describes itself.
     msg = stats_box[-1][1]
     rows = msg.layout.dim[0].label.split("|")

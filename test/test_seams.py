@@ -210,7 +210,7 @@ def test_the_runner_reads_the_summaries_the_nodes_write_by_the_shared_keys():
     from building_vibration import runner, summaries
     source = inspect.getsource(runner.format_summary)
     keys = {k for cls in (summaries.ExcitationSummary, summaries.SimulatorSummary,
-                          summaries.MonitorSummary, summaries.ModeCheck)
+                          summaries.MonitorSummary)
             for k in typing.get_type_hints(cls)}
     import re
     read = set(re.findall(r"\[['\"]([a-z_0-9]+)['\"]\]", source))

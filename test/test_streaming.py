@@ -202,16 +202,21 @@ def test_a_monitor_without_samples_summarises_without_nan(params):
     from building_vibration.config import load_config
     from building_vibration.excitation import build_scenario
     from building_vibration.monitor import ResponseMonitor
+    from building_vibration.oma import OperationalModalAnalysis
     from building_vibration.psd import RunningWelch
     from building_vibration.runner import format_summary, run_problems
     from building_vibration.structure import assemble
     config = load_config()
-    monitor = ResponseMonitor(assemble(params), build_scenario(config, params), 200.0,
-                              RunningWelch(200.0, 6, segment_length=1024))
+    model, scenario = assemble(params), build_scenario(config, params)
+    monitor = ResponseMonitor(model, scenario, 200.0,
+                              RunningWelch(200.0, 6, segment_length=1024), identification=
+                              OperationalModalAnalysis.for_scenario(model, params.c,
+                                                                    scenario, 200.0))
     summary = monitor.summary()
     text = json.dumps(summary, allow_nan=False)  # raises on NaN or infinity
-    assert summary["samples_received"] == 0 and "none yet" in format_summary(
-        {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
+    assert summary["samples_received"] == 0 and "mode 1:  0.2863 Hz, damping 0.0201  not " \
+        "identified (record too short (0 s so far))" in format_summary(
+            {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
     assert all(v is None for v in summary["fidelity"].values()) and text
     assert run_problems({"excitation": None}) == ["nothing was streamed"]
     rng = np.random.default_rng(5)
@@ -220,7 +225,7 @@ def test_a_monitor_without_samples_summarises_without_nan(params):
     summary = monitor.summary()
     assert summary["samples_received"] == 5000
     json.dumps(summary, allow_nan=False)
-    assert all(type(m["within_one_bin"]) is bool for m in summary["modes"])
+    assert all(type(m["identified"]) is bool for m in summary["identification"]["modes"])
 
 
 def test_the_live_simulation_names_a_rate_mismatch(params):
@@ -261,7 +266,7 @@ def test_the_run_summary_withholds_statistics_of_invented_input(params):
     # at the limit the statistics are shown and the run passes
     sim["gap_samples_filled"] = int(LOSS_LIMIT * sim["steps"])
     text = format_summary({"excitation": exc, "simulator": sim, "monitor": mon})
-    assert "withheld" not in text and "ratio" in text and "mode 1:" in text
+    assert "withheld" not in text and "ratio" in text and "modal identification" in text
     assert run_problems({"excitation": exc, "simulator": sim, "monitor": mon}) == []
 
 

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Monitor node: running PSDs, RMS, peaks and identified frequencies; records the run.
+Monitor node: running PSDs, RMS, peaks and the identified modes; records the run.
 
 Subscribes (``raw=True``: payloads are recorded as they arrived, decoded only where
 computed on) to ``state``, the IMUs and ``excitation``; the computations live in
@@ -27,7 +27,11 @@ std_msgs/Float64MultiArray with a self-describing layout:
 - ``statistics``: dim[0].label = "rms|rms_exact|peak|fidelity|peak_frequency_1_hz|..."
   (rows), dim[1].label = "z1|y1|phi1|z2|y2|phi2" (columns); fidelity is the fraction of
   bins inside the 99 % chi-square band around the exact PSD as the Welch estimator sees
-  it (smoothed by the window's spectral kernel, :meth:`RunningWelch.expected`).
+  it (smoothed by the window's spectral kernel, :meth:`RunningWelch.expected`);
+- ``modes/identified`` (std_msgs/String, JSON of :class:`building_vibration.oma.
+  Identification`) every ``identification_period``: the modes identified from the two
+  IMUs (SSI-cov with uncertainty) against the exact complex modes, each with its reason
+  when not identified (docs/identification.md).
 
 With ``record`` (default on) every topic of ``record_topics`` goes into a rosbag2 MCAP
 run directory (:class:`building_vibration.recorder.Recorder`): flushed to disk every
@@ -38,11 +42,15 @@ recording (what was written stays readable) and is reported as an ERROR on
 
 from __future__ import annotations
 
+import json
+from concurrent.futures import Future, ProcessPoolExecutor
+from multiprocessing import get_context
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import decode_imu, decode_joint_state
@@ -60,6 +68,7 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.nodes.raw_topics import offered_qos, subscribe_raw
+from building_vibration.oma import OperationalModalAnalysis, update_from
 from building_vibration.psd import AVERAGING, RunningWelch
 from building_vibration.recorder import Recorder, RecorderSettings
 from building_vibration.streaming import InputWatch, duplicate_publishers
@@ -104,8 +113,14 @@ class MonitorNode(Node):
         _, params, scenario = build_model(config, {"excitation.wind": wind,
                                                    "excitation.earthquake": quake,
                                                    "excitation.rate": self.rate})
-        self.monitor = ResponseMonitor(assemble(params), scenario, self.rate, welch,
-                                       self.peak_count)
+        model = assemble(params)
+        identify_every = p["identification_period"]
+        self.monitor = ResponseMonitor(
+            model, scenario, self.rate, welch, self.peak_count,
+            OperationalModalAnalysis.for_scenario(model, params.c, scenario, self.rate)
+            if identify_every > 0 else None)
+        self._identifying: Future | None = None
+        self._pool: ProcessPoolExecutor | None = None
         self.recorder = None
         self.undecodable = 0
         self.state_watch = InputWatch("state", timeout=max(2.0, 20.0 / self.rate))
@@ -128,6 +143,9 @@ class MonitorNode(Node):
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(period, self._publish)
+        if identify_every > 0:
+            self.modes_pub = self.create_publisher(String, "modes/identified", 10)
+            self.create_timer(identify_every, self._identify)
         if self.recorder is not None and settings is not None:
             # Wall (steady) time: under use_sim_time a stopped clock must not stop flushing.
             self.create_timer(settings.flush_interval, self.recorder.tick,
@@ -142,14 +160,16 @@ class MonitorNode(Node):
         """
         The raw subscriptions: state and excitation analysed, every recorded topic recorded.
 
-        The IMUs are read (for their peak) only when they are recorded: every
+        The IMUs are read when the modes are identified or the IMUs recorded: every
         subscription costs rclpy's ~150 us per message.
         """
         analysed = {"state": self._on_state, "excitation": self._on_excitation,
                     "roof/imu": lambda d: self._on_imu("roof", d),
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
-        subscribe_raw(self, ["state", "excitation", *recorded], analysed, self.recorder,
-                      recorded, self._count_undecodable, self._depth)
+        imus = ["roof/imu", "foundation/imu"] if self.monitor.identification else []
+        subscribe_raw(self, list(dict.fromkeys(["state", "excitation", *imus, *recorded])),
+                      analysed, self.recorder, recorded, self._count_undecodable,
+                      self._depth)
 
     def _count_undecodable(self) -> None:
         self.undecodable += 1
@@ -163,7 +183,33 @@ class MonitorNode(Node):
         self.monitor.add_excitation(decode_joint_state(data).position)
 
     def _on_imu(self, name: str, data: bytes) -> None:
-        self.monitor.add_imu_acceleration(name, decode_imu(data).linear_acceleration[1])
+        msg = decode_imu(data)
+        self.monitor.add_imu(name, msg.stamp_ns, msg.linear_acceleration,
+                             msg.angular_velocity)
+
+    def _identify(self) -> None:
+        """
+        Identify in a worker process; skip while one update is still running.
+
+        An update holds the interpreter for up to ~0.5 s (Python between the LAPACK
+        calls); in a thread that starved the subscriptions (samples lost at 4,000
+        messages/s, measured), in its own process it costs this process nothing.
+        """
+        ident = self.monitor.identification
+        if ident is None or (self._identifying is not None and not self._identifying.done()):
+            return
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+        self._identifying = self._pool.submit(update_from, ident.settings(),
+                                              self.monitor.identification_snapshot())
+        self._identifying.add_done_callback(self._publish_modes)
+
+    def _publish_modes(self, future: Future) -> None:
+        if future.cancelled() or future.exception() is not None:
+            if not future.cancelled():
+                self.get_logger().error(f"identification failed: {future.exception()}")
+            return
+        self.modes_pub.publish(String(data=json.dumps(future.result(), allow_nan=False)))
 
     def _publish(self) -> None:
         mon = self.monitor
@@ -205,6 +251,8 @@ class MonitorNode(Node):
 
     def destroy_node(self) -> None:
         """Finish the recording and write the summary, then destroy the node."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
         if self.recorder is not None:
             self.recorder.close()
             if self.recorder.error:
