@@ -29,6 +29,7 @@ import os
 import shutil
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -52,6 +53,7 @@ from building_vibration.records import (
     ACCELERATION_COLUMNS,
     INPUT_COLUMNS,
     read_input_csv,
+    read_output_csv,
     write_csv,
 )
 from building_vibration.spectra import frequency_grid, frf, frf_modal, mean_square, response_psd
@@ -179,6 +181,24 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--segment-length", type=int, default=None, metavar="N",
                      help="Welch segment length [samples] (default: about 1/16 of the "
                      "record, a power of two, at most 4096)")
+
+    ident = sub.add_parser("identify", help="identify the modes from a run's IMUs (SSI-cov)",
+                           description="Operational modal analysis of a recorded run or a "
+                           "simulate output, as the monitor does live: covariance-driven "
+                           "stochastic subspace identification (SSI-cov) of the roof and "
+                           "foundation IMUs' along-wind and vertical specific force and "
+                           "rocking rate, with a stabilisation criterion over model orders "
+                           "and jackknife standard deviations; each exact complex mode of "
+                           "the configured building is printed against its identified pole "
+                           "or as 'not identified (reason)'. The configuration (--config, "
+                           "--set) gives the model and the excitation the exact modes and "
+                           "their excitation are computed for. Writes the result as JSON.")
+    _add_config_options(ident)
+    ident.add_argument("input", metavar="RUN", help="run directory or .mcap file (with "
+                       "/roof/imu and /foundation/imu), or a simulate output .csv")
+    ident.add_argument("--output", metavar="FILE.json", help="JSON to write (default: "
+                       "RUN/identification.json, or RUN without its suffix + "
+                       "_identification.json)")
 
     play = sub.add_parser("replay", help="publish a recorded MCAP onto its topics (ROS 2)",
                           description="Publish the messages of an MCAP log (this package's, "
@@ -503,6 +523,52 @@ def _cmd_report(args: argparse.Namespace) -> None:
     print(write_report(source, out, config, segment_length=args.segment_length))
 
 
+def _cmd_identify(args: argparse.Namespace) -> None:
+    from building_vibration.oma import OperationalModalAnalysis, channels_from_outputs
+    from building_vibration.runner import identification_lines
+    config = load_config(args.config, args.overrides)
+    params = resolve(config)
+    source = args.input.rstrip("/")
+    if args.output:
+        out = args.output
+    elif Path(source).is_dir():
+        out = os.path.join(source, "identification.json")
+    else:
+        out = str(Path(source).with_suffix("")) + "_identification.json"
+    if not out.endswith(".json"):
+        raise CliError(f"--output {out}: must end in .json")
+    if source.endswith(".csv"):
+        t, y = read_output_csv(source, OUTPUT_NAMES)
+        stamps = np.round(t * 1e9).astype(np.int64)
+        channels = channels_from_outputs(y, params.c)
+    else:
+        from building_vibration.runlog import imu_channels, read_run
+        from building_vibration.bag import scan_bag
+        total = sum(t.message_count for t in scan_bag(source).topics.values())
+        with _progress(total, "reading log") as bar:
+            stamps, channels = imu_channels(read_run(source, progress=bar.update))
+    steps = np.diff(stamps)
+    dt_ns = float(np.median(steps))
+    rate = 1e9 / dt_ns
+    if not 1.0 <= rate <= 5000.0:
+        raise CliError(f"{source}: sample rate {rate:g} Hz; allowed 1 to 5000 Hz")
+    scenario = replace(build_scenario(config, params), rate=rate)
+    ident = OperationalModalAnalysis.for_scenario(assemble(params), params.c, scenario, rate)
+    # runs of consecutive samples: no covariance product spans a gap
+    breaks = np.flatnonzero(np.abs(steps - dt_ns) > 0.5 * dt_ns) + 1
+    for k, run in enumerate(np.split(channels, breaks)):
+        if k:
+            ident.restart()
+        ident.add(run)
+    result = ident.update()
+    with _atomic_output(out, [args.input, args.config]) as tmp:
+        Path(tmp).write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+    lines = identification_lines(result)
+    if len(breaks):
+        lines.insert(0, f"{len(breaks)} gaps in the record: no covariance spans them")
+    print("\n".join(lines + [f"written: {out}"]))
+
+
 def _require_ros(command: str) -> None:
     """Refuse a command that needs ROS 2 where rclpy is not installed (plain Python)."""
     import importlib.util
@@ -658,7 +724,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 COMMANDS = {"config": _cmd_config, "model": _cmd_model, "simulate": _cmd_simulate,
             "excite": _cmd_excite,
             "spectra": _cmd_spectra, "run": _cmd_run, "recover": _cmd_recover,
-            "report": _cmd_report, "replay": _cmd_replay}
+            "report": _cmd_report, "identify": _cmd_identify, "replay": _cmd_replay}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

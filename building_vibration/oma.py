@@ -652,12 +652,12 @@ def _reason(ref: ReferenceMode, record_s: float, crit: Stabilisation) -> str:
         return "not excited by this excitation"
     needed = _needed_s(ref)
     if ref.damping_ratio < 1 and record_s < needed:
-        return f"record too short ({record_s:.0f} s; needs {needed:.0f} s)"
+        return f"record too short: {record_s:.0f} s, needs {needed:.0f} s"
     if ref.overdamped or ref.damping_ratio >= crit.max_damping:
-        return (f"too heavily damped (damping {ref.damping_ratio:.3f} >= "
-                f"{crit.max_damping:g})")
+        return (f"too heavily damped: damping {ref.damping_ratio:.3f} >= "
+                f"{crit.max_damping:g}")
     if ref.share < TOO_WEAK:
-        return f"too little excited ({ref.share:.1e} of the sensor response)"
+        return f"too little excited: {ref.share:.1e} of the sensor response"
     return "no stable pole near it"
 
 
@@ -786,7 +786,7 @@ class OperationalModalAnalysis:
         if not enough:
             for m in modes:
                 if m["reason"] != "not excited by this excitation":
-                    m["reason"] = f"record too short ({record_s:.0f} s so far)"
+                    m["reason"] = f"record too short: {record_s:.0f} s so far"
         return Identification(channels=list(SENSOR_CHANNELS), record_s=record_s,
                               samples=samples, step_s=self.step_s, poles=len(poles),
                               modes=modes)

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.structure import INPUT_NAMES
 
-__all__ = ["RecordError", "read_input_csv", "write_csv", "read_text", "uniform_step",
+__all__ = ["RecordError", "read_input_csv", "read_output_csv", "write_csv", "read_text", "uniform_step",
            "INPUT_COLUMNS", "ACCELERATION_COLUMNS"]
 
 INPUT_COLUMNS = ("t",) + INPUT_NAMES
@@ -145,6 +145,18 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
         raise RecordError(f"{path}:1: the time column 't' is missing")
     if len(set(header)) != len(header):
         raise RecordError(f"{path}:1: a column name appears twice")
+    data = _numbers(path, text, lines, header)
+    t = data[:, header.index("t")]
+    u = np.zeros((len(t), 6))
+    for j, name in enumerate(INPUT_NAMES):
+        if name in header:
+            u[:, j] = data[:, header.index(name)]
+    return t, u
+
+
+def _numbers(path: Path, text: str, lines: list[str], header: list[str]
+             ) -> NDArray[np.float64]:
+    """The finite numbers of a CSV table below its header, uniformly stepped in 't'."""
     try:
         data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
     except ValueError:
@@ -158,13 +170,31 @@ def read_input_csv(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArra
                           f"{data[row, col]}, not finite")
     if len(data) < 2:
         raise RecordError(f"{path}: needs at least 2 rows of samples, found {len(data)}")
-    t = data[:, header.index("t")]
-    uniform_step(path, t, range(2, len(t) + 2))
-    u = np.zeros((len(t), 6))
-    for j, name in enumerate(INPUT_NAMES):
-        if name in header:
-            u[:, j] = data[:, header.index(name)]
-    return t, u
+    uniform_step(path, data[:, header.index("t")], range(2, len(data) + 2))
+    return data
+
+
+def read_output_csv(path: str | os.PathLike, columns: Sequence[str]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    Read a response record written by ``simulate``: t (N,) [s] and the columns (N, k).
+
+    Raises
+    ------
+    RecordError
+        When the header is not exactly t and ``columns``, or for any of
+        :func:`read_input_csv`'s reasons.
+    """
+    path = Path(path)
+    text = read_text(path)
+    lines = text.splitlines()
+    header = [h.strip() for h in next(csv.reader(lines[:1]), [])]
+    if header != ["t", *columns]:
+        raise RecordError(f"{path}:1: not a simulate output: the header must be t,"
+                          f"{','.join(columns[:3])},...,{columns[-1]} ({len(columns) + 1} "
+                          f"columns)")
+    data = _numbers(path, text, lines, header)
+    return data[:, 0], data[:, 1:]
 
 
 def write_csv(path: str | os.PathLike, columns: list[str] | tuple[str, ...],

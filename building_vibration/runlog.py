@@ -308,7 +308,7 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
             except CdrError as exc_:
                 problems.append(f"/{sensor}/imu: {exc_}")
                 continue
-            imu[sensor] = {"t": (stamps - stamps[0]) / 1e9, **arrays}
+            imu[sensor] = {"t": (stamps - stamps[0]) / 1e9, "stamp_ns": stamps, **arrays}
     modal = None
     if groups.get("/modal"):
         try:
@@ -317,3 +317,30 @@ def read_run(path: str | os.PathLike, progress=None) -> RunRecord:
             problems.append(f"/modal: {exc_}")
     return RunRecord(rate, t, exc, list(exc_names or []), state, state_t, effort, imu, modal,
                      counts, problems)
+
+
+def imu_channels(record: RunRecord) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """
+    The identification's sensor channels of a decoded run: stamps [ns] and (N, 6).
+
+    From the two IMU topics, paired by stamp (a stamp only one IMU has is left out).
+
+    Raises
+    ------
+    BagError
+        When the log does not have both IMU topics.
+    """
+    from building_vibration.oma import channels_from_imu
+    roof, foundation = record.imu.get("roof"), record.imu.get("foundation")
+    if roof is not None and foundation is not None:
+        common, i, j = np.intersect1d(roof["stamp_ns"], foundation["stamp_ns"],
+                                      return_indices=True)
+        if len(common) < 2:
+            raise BagError("the /roof/imu and /foundation/imu stamps have fewer than 2 in "
+                           "common")
+        return common, channels_from_imu(roof["linear_acceleration"][i],
+                                         roof["angular_velocity"][i],
+                                         foundation["linear_acceleration"][j],
+                                         foundation["angular_velocity"][j])
+    raise BagError("the log has no /roof/imu and /foundation/imu topics (record them: "
+                   "record_topics): nothing to identify from")

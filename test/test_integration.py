@@ -219,7 +219,7 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     assert ident["record_s"] == pytest.approx(duration) and ident["samples"] == duration * rate
     first = ident["modes"][0]
     assert not first["identified"] and first["frequency_hz"] is None
-    assert first["reason"].startswith(f"record too short ({duration:.0f} s; needs "), first
+    assert first["reason"].startswith(f"record too short: {duration:.0f} s, needs "), first
     for m in ident["modes"]:
         assert m["identified"] or m["reason"], m
         if m["identified"]:

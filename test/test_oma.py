@@ -199,7 +199,7 @@ def test_a_short_record_says_so_instead_of_a_number(wind):
     result = ident.update()
     mode1 = result["modes"][0]
     assert not mode1["identified"] and mode1["frequency_hz"] is None
-    assert mode1["reason"].startswith("record too short (60 s")
+    assert mode1["reason"].startswith("record too short: 60 s, needs")
 
 
 def test_a_pole_is_given_to_one_mode_at_most_and_never_to_another_mode(wind):

@@ -215,7 +215,7 @@ def test_a_monitor_without_samples_summarises_without_nan(params):
     summary = monitor.summary()
     text = json.dumps(summary, allow_nan=False)  # raises on NaN or infinity
     assert summary["samples_received"] == 0 and "mode 1:  0.2863 Hz, damping 0.0201  not " \
-        "identified (record too short (0 s so far))" in format_summary(
+        "identified (record too short: 0 s so far)" in format_summary(
             {"monitor": {"node": "monitor", "messages_undecodable": 0, **summary}})
     assert all(v is None for v in summary["fidelity"].values()) and text
     assert run_problems({"excitation": None}) == ["nothing was streamed"]
