@@ -542,8 +542,8 @@ def _cmd_identify(args: argparse.Namespace) -> None:
         stamps = np.round(t * 1e9).astype(np.int64)
         channels = channels_from_outputs(y, params.c)
     else:
-        from building_vibration.runlog import imu_channels, read_run
         from building_vibration.bag import scan_bag
+        from building_vibration.runlog import imu_channels, read_run
         total = sum(t.message_count for t in scan_bag(source).topics.values())
         with _progress(total, "reading log") as bar:
             stamps, channels = imu_channels(read_run(source, progress=bar.update))

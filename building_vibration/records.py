@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.structure import INPUT_NAMES
 
-__all__ = ["RecordError", "read_input_csv", "read_output_csv", "write_csv", "read_text", "uniform_step",
-           "INPUT_COLUMNS", "ACCELERATION_COLUMNS"]
+__all__ = ["RecordError", "read_input_csv", "read_output_csv", "write_csv", "read_text",
+           "uniform_step", "INPUT_COLUMNS", "ACCELERATION_COLUMNS"]
 
 INPUT_COLUMNS = ("t",) + INPUT_NAMES
 #: columns ``excite`` also writes: the ground accelerations [m/s^2] (read and ignored)

@@ -338,7 +338,7 @@ def imu_channels(record: RunRecord) -> tuple[NDArray[np.int64], NDArray[np.float
         if len(common) < 2:
             raise BagError("the /roof/imu and /foundation/imu stamps have fewer than 2 in "
                            "common")
-        return common, channels_from_imu(roof["linear_acceleration"][i],
+        return common.astype(np.int64), channels_from_imu(roof["linear_acceleration"][i],
                                          roof["angular_velocity"][i],
                                          foundation["linear_acceleration"][j],
                                          foundation["angular_velocity"][j])
