@@ -29,7 +29,6 @@ import os
 import shutil
 import signal
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -524,7 +523,7 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _cmd_identify(args: argparse.Namespace) -> None:
-    from building_vibration.oma import OperationalModalAnalysis, channels_from_outputs
+    from building_vibration.oma import channels_from_outputs, identify_record
     from building_vibration.runner import identification_lines
     config = load_config(args.config, args.overrides)
     params = resolve(config)
@@ -547,26 +546,14 @@ def _cmd_identify(args: argparse.Namespace) -> None:
         total = sum(t.message_count for t in scan_bag(source).topics.values())
         with _progress(total, "reading log") as bar:
             stamps, channels = imu_channels(read_run(source, progress=bar.update))
-    steps = np.diff(stamps)
-    dt_ns = float(np.median(steps))
-    rate = 1e9 / dt_ns
-    if not 1.0 <= rate <= 5000.0:
-        raise CliError(f"{source}: sample rate {rate:g} Hz; allowed 1 to 5000 Hz")
-    scenario = replace(build_scenario(config, params), rate=rate)
-    ident = OperationalModalAnalysis.for_scenario(assemble(params), params.c, scenario, rate)
-    # runs of consecutive samples: no covariance product spans a gap
-    breaks = np.flatnonzero(np.abs(steps - dt_ns) > 0.5 * dt_ns) + 1
-    for k, run in enumerate(np.split(channels, breaks)):
-        if k:
-            ident.restart()
-        ident.add(run)
-    result = ident.update()
+    try:
+        result = identify_record(stamps, channels, assemble(params), params.c,
+                                 build_scenario(config, params))
+    except ValueError as exc:
+        raise CliError(f"{source}: {exc}") from None
     with _atomic_output(out, [args.input, args.config]) as tmp:
         Path(tmp).write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
-    lines = identification_lines(result)
-    if len(breaks):
-        lines.insert(0, f"{len(breaks)} gaps in the record: no covariance spans them")
-    print("\n".join(lines + [f"written: {out}"]))
+    print("\n".join(identification_lines(result) + [f"written: {out}"]))
 
 
 def _require_ros(command: str) -> None:

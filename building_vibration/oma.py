@@ -60,7 +60,8 @@ __all__ = ["SENSOR_CHANNELS", "CHANNEL_UNITS", "CovarianceAccumulator", "Stabili
            "IdentifiedPole", "ReferenceMode", "ModeResult", "Identification",
            "sensor_matrix", "significant_channels", "channels_from_outputs",
            "channels_from_imu", "batch_covariances", "ssi_poles", "identify",
-           "reference_modes", "match", "mac", "OperationalModalAnalysis", "update_from"]
+           "reference_modes", "match", "mac", "OperationalModalAnalysis", "update_from",
+           "identify_record"]
 
 #: the identification's channels: both IMUs' along-wind (y) and vertical (z) specific
 #: force [m/s^2] and rate about x [rad/s], in the sensor frame
@@ -808,3 +809,40 @@ def update_from(settings: OperationalModalAnalysis, snapshot: tuple[list[_Sums],
                 ) -> Identification:
     """:meth:`OperationalModalAnalysis.update` as a plain function (for a process pool)."""
     return settings.update(snapshot)
+
+
+def identify_record(stamps_ns: NDArray[np.int64], channels: NDArray[np.float64],
+                    model: StructuralModel, c: float, scenario) -> Identification:
+    """
+    Identify a whole record offline, as the monitor does live.
+
+    Parameters
+    ----------
+    stamps_ns : (N,) int array
+        Sample stamps [ns]; the rate is their median step, and a step that is not it is
+        a gap (no covariance product spans it).
+    channels : (N, 6) ndarray
+        :data:`SENSOR_CHANNELS`.
+    model, c, scenario
+        The model, tower height [m] and excitation scenario of the exact modes.
+
+    Raises
+    ------
+    ValueError
+        For fewer than 2 samples or a rate outside 1-5000 Hz.
+    """
+    steps = np.diff(np.asarray(stamps_ns, dtype=np.int64))
+    if len(steps) < 1:
+        raise ValueError("fewer than 2 samples: nothing to identify")
+    dt_ns = float(np.median(steps))
+    rate = 1e9 / dt_ns if dt_ns > 0 else math.inf
+    if not 1.0 <= rate <= 5000.0:
+        raise ValueError(f"sample rate {rate:g} Hz: allowed 1 to 5000 Hz")
+    ident = OperationalModalAnalysis.for_scenario(model, c, replace(scenario, rate=rate),
+                                                  rate)
+    breaks = np.flatnonzero(np.abs(steps.astype(float) - dt_ns) > 0.5 * dt_ns) + 1
+    for k, run in enumerate(np.split(np.asarray(channels, dtype=float), breaks)):
+        if k:
+            ident.restart()
+        ident.add(run)
+    return ident.update()

@@ -138,6 +138,7 @@ def response_summary(record: RunRecord, config: Config, segment_length: int | No
             "limit_rms_milli_g": 1e3 * limit / STANDARD_GRAVITY,
             "within_limit": bool(roof_rms <= limit)},
         "eigenfrequencies_hz": modal.frequencies_hz.tolist(),
+        "identification": _identification(record, model, params.c, scenario),
         "damping_ratios": modal.damping_ratios.tolist(),
         "welch": {"segment_length": welch.segment_length, "segments": welch.segments,
                   "degrees_of_freedom": dof, "band": [lo, hi],
@@ -241,6 +242,17 @@ def report_figures(record: RunRecord, summary: dict) -> dict:
     return figs
 
 
+def _identification(record: RunRecord, model, c: float, scenario):
+    """The modes identified from the run's IMUs (None when the log has no IMUs)."""
+    from building_vibration.oma import identify_record
+    from building_vibration.runlog import imu_channels
+    try:
+        stamps, channels = imu_channels(record)
+        return identify_record(stamps, channels, model, c, scenario)
+    except (BagError, ValueError):
+        return None
+
+
 def format_report(summary: dict, out_dir: str) -> str:
     """The printed table of a report."""
     lines = [f"report of {summary['samples']} samples ({summary['duration_s']:g} s at "
@@ -260,6 +272,12 @@ def format_report(summary: dict, out_dir: str) -> str:
                  f"{roof['peak_milli_g']:.3f} milli-g; {roof['criterion']} at "
                  f"{roof['fundamental_hz']:.3f} Hz: {roof['limit_rms_milli_g']:.2f} milli-g "
                  f"RMS ({'within' if roof['within_limit'] else 'EXCEEDED'})")
+    from building_vibration.runner import identification_lines
+    if summary.get("identification") is not None:
+        lines += identification_lines(summary["identification"])
+    else:
+        lines.append("modal identification: not possible (the log has no /roof/imu and "
+                     "/foundation/imu)")
     for problem in summary["problems"]:
         lines.append(f"note: {problem}")
     return "\n".join(lines)

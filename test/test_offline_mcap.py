@@ -164,6 +164,11 @@ def test_report_plots_are_drawn_with_labelled_axes_and_the_summary_is_right(offl
         assert image.shape[0] > 300 and image[..., :3].std() > 0.05, png  # not blank
     saved = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert saved["dof"]["y2"]["rms"] == pytest.approx(rms[4], rel=1e-12)
+    # the modes from the recorded IMUs: 400 s is too short for the fundamental, said so
+    assert saved["identification"]["record_s"] == pytest.approx(400.0, abs=0.1)
+    assert not saved["identification"]["modes"][0]["identified"]
+    assert "mode 1:  0.2863 Hz, damping 0.0201  not identified (record too short: 400 s, " \
+        "needs 1385 s)" in proc.stdout  # 50 decay times 1 / (zeta omega)
 
 
 def test_playback_follows_log_time_at_the_rate_factor_with_remapping(offline_run):
