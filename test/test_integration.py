@@ -189,6 +189,7 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     # 1,000 samples/s: the monitor records what fits at that rate, excitation and state.
     mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
                                      ("publish_period", 20.0), ("record_name", "eigen"),
+                                     ("identification_period", 300.0),
                                      ("record_topics", "['excitation', 'state']"),
                                      ("summary_file", tmp_path / "mon.json")])
     assert probe.wait_for_publisher("statistics"), mon.log()

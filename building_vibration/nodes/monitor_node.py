@@ -43,6 +43,7 @@ recording (what was written stays readable) and is reported as an ERROR on
 from __future__ import annotations
 
 import json
+import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from multiprocessing import get_context
 
@@ -199,7 +200,9 @@ class MonitorNode(Node):
         if ident is None or (self._identifying is not None and not self._identifying.done()):
             return
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+            # niced: on a loaded machine the nodes come first, the update can wait
+            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"),
+                                             initializer=os.nice, initargs=(10,))
         self._identifying = self._pool.submit(update_from, ident.settings(),
                                               self.monitor.identification_snapshot())
         self._identifying.add_done_callback(self._publish_modes)
