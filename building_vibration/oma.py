@@ -69,6 +69,9 @@ SENSOR_CHANNELS = ("roof_accel_y", "roof_accel_z", "roof_rate_x",
                    "foundation_accel_y", "foundation_accel_z", "foundation_rate_x")
 CHANNEL_UNITS = ("m/s^2", "m/s^2", "rad/s", "m/s^2", "m/s^2", "rad/s")
 _SENSOR_ORDER = ("roof", "foundation")
+#: a physical pole's estimate is the mean over its lowest this many stable orders
+#: (higher orders fit the noise too: their poles scatter more, measured)
+ORDERS_AVERAGED = 6
 #: a channel whose standard deviation is below this fraction of the largest channel of
 #: the same unit is left out of the identification [-]
 SIGNIFICANT = 1e-3
@@ -474,7 +477,7 @@ def identify(acc: CovarianceAccumulator | list[_Sums], dt: float, *, block_rows:
         members: dict[int, tuple[int, float, float, NDArray[np.complex128]]] = {}
         for p in sorted(c, key=lambda p: abs(p[1] - mid)):
             members.setdefault(p[0], p)
-        chosen = [members[o] for o in sorted(members)]
+        chosen = [members[o] for o in sorted(members)][:ORDERS_AVERAGED]
         rep = chosen[len(chosen) // 2]
         shape = np.zeros(len(std), dtype=complex)
         shape[use] = rep[3] / scale
