@@ -48,8 +48,12 @@ setup(
         # test_msgs provides the types of rosbag2's own test files; ruff and mypy are the
         # lint and type checks test_lint.py runs.
         "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10", "ruff>=0.5",
-                 "mypy>=1.8", "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs"],
+                 "mypy>=1.8", "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs",
+                 # the ensemble tests run a dask LocalCluster and read the Parquet table
+                 "dask[distributed]>=2024.1", "pyarrow>=14"],
         "bench": ["openseespy>=3.5", "pyoma-2>=1.4"],
+        # ensembles on a Dask cluster (dask.distributed) and their Parquet table (pyarrow)
+        "ensemble": ["dask[distributed]>=2024.1", "pyarrow>=14"],
     },
     zip_safe=False,
     entry_points={

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -198,6 +199,60 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("--output", metavar="FILE.json", help="JSON to write (default: "
                        "RUN/identification.json, or RUN without its suffix + "
                        "_identification.json)")
+
+    ens = sub.add_parser("ensemble", help="Monte Carlo peak statistics over seeds, grids "
+                         "and random parameters", description="Run many realisations of the "
+                         "batch core (excitation and exact integration, no ROS) and keep "
+                         "each one's statistics, not its record: peak, RMS and peak factor "
+                         "of every DOF [m, rad], the roof's peak and RMS acceleration "
+                         "[m/s^2, milli-g], the base shear [N] and the soil's overturning "
+                         "moment [N m]. Writes DIR/table.parquet and table.csv (a row per "
+                         "realisation with its inputs), summary.json (mean, std, quantiles, "
+                         "Gumbel fit, exceedance probabilities with 95 %% Wilson intervals) "
+                         "and histograms.png, exceedance.png. Runs on local worker "
+                         "processes (default), a dask LocalCluster (--workers) or a Dask "
+                         "cluster (--scheduler); the table is the same on every engine. An "
+                         "interrupted run leaves DIR/partial.jsonl, and the same command "
+                         "resumes it.")
+    _add_config_options(ens)
+    ens.add_argument("--samples", type=int, required=True, metavar="N",
+                     help="realisations per grid point (each its own seed and draws)")
+    ens.add_argument("--seed", type=int, default=0, metavar="S", help="root seed: realisation "
+                     "i uses numpy SeedSequence(S).spawn child i (default 0)")
+    ens.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2,...",
+                     help="grid over a configuration key (SI values), e.g. "
+                     "wind.mean_speed=20,30,40; repeatable (all combinations)")
+    ens.add_argument("--sample", action="append", default=[], metavar="KEY=DIST(...)",
+                     help="random configuration value (SI): uniform(low, high), "
+                     "normal(mean, std), lognormal(median, cov), triangular(low, mode, "
+                     "high); repeatable")
+    ens.add_argument("--sampling", choices=("lhs", "sobol", "random"), default="lhs",
+                     help="how --sample values are drawn (scipy.stats.qmc Latin hypercube, "
+                     "scrambled Sobol, or plain random; default lhs)")
+    ens.add_argument("--records", metavar="GLOB", help="recorded ground motions (.AT2 or "
+                     ".csv, ground_motion.record) as one more grid axis; scale them with "
+                     "--vary ground_motion.record_scale=...")
+    ens.add_argument("--duration", type=float, default=600.0, metavar="S",
+                     help="simulated seconds per realisation (default 600)")
+    ens.add_argument("--rate", type=float, default=None, metavar="HZ", help="sample rate "
+                     "[Hz] (default: excitation.rate of the config)")
+    ens.add_argument("--threshold", action="append", default=[], metavar="STAT=VALUE",
+                     help="report P(STAT > VALUE), e.g. roof_accel_peak_milli_g=5; "
+                     "repeatable")
+    where = ens.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="K", help="run on a dask LocalCluster "
+                       "of K worker processes")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at "
+                       "ADDRESS (e.g. tcp://host:8786)")
+    where.add_argument("--serial", action="store_true", help="run in this process")
+    ens.add_argument("--processes", type=int, metavar="K", help="local worker processes of "
+                     "the default engine (default: the cores)")
+    ens.add_argument("--batch-size", type=int, metavar="B", help="realisations per task "
+                     "(default: about 4 tasks per worker, at most 50)")
+    ens.add_argument("--output", required=True, metavar="DIR", help="new directory for the "
+                     "results (or the directory of an interrupted run, to resume it)")
+    ens.add_argument("--only", type=int, metavar="ID", help="re-run realisation ID alone "
+                     "and write its full record (DIR/realisation_ID.mcap) and its row")
 
     play = sub.add_parser("replay", help="publish a recorded MCAP onto its topics (ROS 2)",
                           description="Publish the messages of an MCAP log (this package's, "
@@ -556,6 +611,116 @@ def _cmd_identify(args: argparse.Namespace) -> None:
     print("\n".join(identification_lines(result) + [f"written: {out}"]))
 
 
+def _ensemble_spec(args: argparse.Namespace):
+    from building_vibration.ensemble import EnsembleSpec, parse_sample, parse_vary
+    config = load_config(args.config, args.overrides)
+    records: tuple[str, ...] = ()
+    if args.records:
+        import glob
+        records = tuple(sorted(glob.glob(args.records)))
+        if not records:
+            raise CliError(f"--records {args.records}: matches no file")
+    thresholds = []
+    for text in args.threshold:
+        name, sep, value = text.partition("=")
+        try:
+            limit = float(value)
+        except ValueError:
+            limit = math.nan
+        if not sep or not math.isfinite(limit):
+            raise CliError(f"--threshold {text}: expected STAT=NUMBER, e.g. "
+                           "roof_accel_peak_milli_g=5")
+        thresholds.append((name.strip(), limit))
+    if args.rate is not None and not (math.isfinite(args.rate) and 1 <= args.rate <= 5000):
+        raise CliError(f"--rate {args.rate}: must be in [1, 5000] Hz")
+    if not 0 <= args.seed <= SEED_MAX:
+        raise CliError(f"--seed {args.seed}: allowed 0 to {SEED_MAX}")
+    for name, value, top in (("--workers", args.workers, 4096),
+                             ("--processes", args.processes, 4096),
+                             ("--batch-size", args.batch_size, 100_000)):
+        if value is not None and not 1 <= value <= top:
+            raise CliError(f"{name} {value}: allowed 1 to {top}")
+    spec = EnsembleSpec(config, samples=args.samples, seed=args.seed,
+                        duration=args.duration, rate=args.rate,
+                        vary=tuple((k, tuple(v)) for k, v in map(parse_vary, args.vary)),
+                        sample=tuple(parse_sample(t) for t in args.sample),
+                        sampling=args.sampling, records=records,
+                        thresholds=tuple(thresholds))
+    spec.check()
+    # memory: each worker holds one realisation's input and response
+    per = (spec.rate or config["excitation"]["rate"]) * spec.duration * EXCITE_BYTES_PER_SAMPLE
+    if per > memory_limit():
+        raise CliError(f"--duration {spec.duration:g}: one realisation needs about "
+                       f"{per / 2 ** 30:.1f} GiB, more than half the memory")
+    return spec
+
+
+def _cmd_ensemble(args: argparse.Namespace) -> int:
+    from building_vibration.ensemble import run_ensemble, summarise
+    from building_vibration.ensemble_files import format_summary, write_outputs
+    spec = _ensemble_spec(args)
+    out = Path(args.output)
+    partial = out / "partial.jsonl"
+    if args.only is not None:
+        return _ensemble_only(spec, args.only, out)
+    if out.exists() and not partial.exists():
+        raise CliError(f"--output {out}: exists already (and holds no interrupted run to "
+                       "resume); results are never overwritten")
+    if not out.parent.is_dir():
+        raise CliError(f"--output {out}: directory {out.parent} does not exist")
+    out.mkdir(exist_ok=True)
+    engine = "serial" if args.serial else "dask" if (args.workers or args.scheduler) \
+        else "processes"
+    workers = args.workers or args.processes
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    from tqdm import tqdm
+    try:
+        with tqdm(total=spec.count, unit=" realisations", desc="ensemble", disable=None,
+                  leave=False) as bar:
+            rows = run_ensemble(spec, engine=engine, workers=workers,
+                                scheduler=args.scheduler, batch_size=args.batch_size,
+                                partial=partial, progress=bar.update)
+    except KeyboardInterrupt:
+        done = max(0, sum(1 for _ in partial.open()) - 1) if partial.exists() else 0
+        print(f"building-vibration: interrupted: {done} of {spec.count} realisations are in "
+              f"{partial}; the same command resumes", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    summary = summarise(rows, spec.thresholds)
+    files = write_outputs(rows, summary, out)
+    partial.unlink()
+    print(format_summary(summary))
+    print(f"written in {out}: {', '.join(files)}")
+    return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _ensemble_only(spec, only: int, out: Path) -> int:
+    """One realisation again: its row and its full record as MCAP."""
+    from building_vibration.ensemble import _record, run_realisation
+    from building_vibration.runlog import write_run
+    from building_vibration.structure import reaction_model
+    realisations = spec.realisations()
+    if not 0 <= only < len(realisations):
+        raise CliError(f"--only {only}: allowed 0 to {len(realisations) - 1}")
+    r = realisations[only]
+    row = run_realisation(spec, r)
+    rate, u, y, params = _record(spec, r)
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / f"realisation_{only}.mcap"
+    with _atomic_output(str(target)) as tmp:
+        effort = reaction_model(params).forces(y[:, :6], y[:, 6:12], u[:, :6])
+        write_run(tmp, rate, excitation=u, response=y, effort=effort, tower_height=params.c,
+                  modal=modal_analysis(assemble(params)), file_name=target.name)
+    print(json.dumps(row, indent=1))
+    print(f"written: {target}")
+    return 0
+
+
 def _require_ros(command: str) -> None:
     """Refuse a command that needs ROS 2 where rclpy is not installed (plain Python)."""
     import importlib.util
@@ -711,7 +876,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 COMMANDS = {"config": _cmd_config, "model": _cmd_model, "simulate": _cmd_simulate,
             "excite": _cmd_excite,
             "spectra": _cmd_spectra, "run": _cmd_run, "recover": _cmd_recover,
-            "report": _cmd_report, "identify": _cmd_identify, "replay": _cmd_replay}
+            "report": _cmd_report, "identify": _cmd_identify, "ensemble": _cmd_ensemble,
+            "replay": _cmd_replay}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,549 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Ensembles: peak-response statistics over seeds, configuration grids and random parameters.
+
+An :class:`EnsembleSpec` expands into :class:`Realisation` s - a grid over configuration
+keys (``vary``), random parameters drawn by Latin hypercube, Sobol or plain sampling
+from named distributions (``sample``), recorded motions (``records``) and one seed per
+realisation from ``numpy.random.SeedSequence(seed).spawn`` - each small (its
+configuration values and its spawn key, never an array).  :func:`run_batch` runs a
+batch with the batch core (excitation and exact integration, no ROS) and keeps each
+realisation's statistics, not its record (:func:`statistics`).  :func:`run_ensemble`
+runs the batches serially, on local worker processes (the default) or on a Dask
+cluster (``dask.distributed``: a LocalCluster of ``workers`` processes or an existing
+scheduler), streams the rows back as they finish into a resumable partial file, and
+returns the table sorted by realisation: identical whatever the engine.
+:func:`summarise` gives means, standard deviations, quantiles, a Gumbel fit of each
+peak and exceedance probabilities with Wilson intervals.  See docs/ensembles.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import re
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from building_vibration.config import Config, with_values
+from building_vibration.errors import BuildingVibrationError
+from building_vibration.structure import DOF_NAMES, DOF_UNITS
+
+__all__ = ["EnsembleError", "Distribution", "EnsembleSpec", "Realisation", "parse_vary",
+           "parse_sample", "statistics", "run_realisation", "run_batch", "run_ensemble",
+           "summarise", "STATISTICS", "realisation_rng"]
+
+
+class EnsembleError(BuildingVibrationError):
+    """An ensemble that cannot be set up or run (the message says what and why)."""
+
+
+#: the statistics kept per realisation (column name -> what it is)
+STATISTICS: dict[str, str] = {
+    **{f"{d}_peak_{u}": f"largest |{d}| [{u}]" for d, u in zip(DOF_NAMES, DOF_UNITS)},
+    **{f"{d}_rms_{u}": f"RMS of {d} [{u}]" for d, u in zip(DOF_NAMES, DOF_UNITS)},
+    **{f"{d}_peak_factor": f"max |{d} - mean| / std [-]" for d in DOF_NAMES},
+    "roof_accel_peak_m_s2": "largest |along-wind roof acceleration| y2'' + c/2 phi2'' "
+                            "[m/s^2]",
+    "roof_accel_rms_m_s2": "RMS of the along-wind roof acceleration [m/s^2]",
+    "roof_accel_peak_milli_g": "largest |roof acceleration| [milli-g]",
+    "base_shear_peak_N": "largest |connection horizontal force on the tower| [N]",
+    "soil_moment_peak_N_m": "largest |soil moment on the foundation| (overturning moment "
+                            "the soil resists) [N m]",
+}
+
+_DISTRIBUTIONS = {"uniform": 2, "normal": 2, "lognormal": 2, "triangular": 3}
+SAMPLING = ("lhs", "sobol", "random")
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """
+    A named distribution of one configuration value (SI).
+
+    ``uniform(low, high)``, ``normal(mean, std)``, ``lognormal(median, cov)`` (cov the
+    coefficient of variation), ``triangular(low, mode, high)``.
+    """
+
+    name: str
+    args: tuple[float, ...]
+
+    def ppf(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Quantiles of probabilities p in (0, 1)."""
+        import scipy.stats
+        a = self.args
+        if self.name == "uniform":
+            return a[0] + p * (a[1] - a[0])
+        if self.name == "normal":
+            return scipy.stats.norm.ppf(p, a[0], a[1])
+        if self.name == "lognormal":
+            sigma = math.sqrt(math.log1p(a[1] ** 2))
+            return a[0] * np.exp(sigma * scipy.stats.norm.ppf(p))
+        lo, mode, hi = a
+        return scipy.stats.triang.ppf(p, (mode - lo) / (hi - lo), lo, hi - lo)
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise EnsembleError(f"{what}: {text.strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise EnsembleError(f"{what}: {text.strip()} is not finite")
+    return value
+
+
+def parse_sample(text: str) -> tuple[str, Distribution]:
+    """``KEY=DIST(a, b[, c])`` -> (key, Distribution), checked."""
+    key, sep, rest = text.partition("=")
+    m = re.fullmatch(r"\s*([a-z]+)\s*\(([^()]*)\)\s*", rest)
+    if not sep or not m:
+        allowed = ", ".join(f"{n}({k} numbers)" for n, k in _DISTRIBUTIONS.items())
+        raise EnsembleError(f"--sample {text}: expected KEY=DIST(a, b), DIST one of {allowed}")
+    name = m.group(1)
+    if name not in _DISTRIBUTIONS:
+        raise EnsembleError(f"--sample {text}: unknown distribution {name!r} (allowed: "
+                            f"{', '.join(_DISTRIBUTIONS)})")
+    args = tuple(_number(a, f"--sample {text}") for a in m.group(2).split(",") if a.strip())
+    if len(args) != _DISTRIBUTIONS[name]:
+        raise EnsembleError(f"--sample {text}: {name} takes {_DISTRIBUTIONS[name]} numbers, "
+                            f"got {len(args)}")
+    bad = {"uniform": args[0] >= args[-1], "normal": args[-1] <= 0,
+           "lognormal": args[0] <= 0 or args[-1] <= 0,
+           "triangular": not args[0] <= args[1] <= args[-1] or args[0] == args[-1]}[name]
+    if bad:
+        rule = {"uniform": "low < high", "normal": "std > 0", "lognormal":
+                "median > 0 and cov > 0", "triangular": "low <= mode <= high, low < high"}
+        raise EnsembleError(f"--sample {text}: needs {rule[name]}")
+    return key.strip(), Distribution(name, args)
+
+
+def parse_vary(text: str) -> tuple[str, list[Any]]:
+    """``KEY=V1,V2,...`` -> (key, values) (numbers where they parse, else strings)."""
+    key, sep, rest = text.partition("=")
+    values = [v.strip() for v in rest.split(",")]
+    if not sep or not key.strip() or not all(values):
+        raise EnsembleError(f"--vary {text}: expected KEY=V1,V2,... (e.g. "
+                            f"wind.mean_speed=20,30,40)")
+
+    def value(v: str) -> Any:
+        try:
+            number = float(v)
+        except ValueError:
+            return {"true": True, "false": False}.get(v.lower(), v)
+        return number if math.isfinite(number) else v
+    return key.strip(), [value(v) for v in values]
+
+
+@dataclass(frozen=True)
+class Realisation:
+    """One realisation: its id, the configuration values it sets and its spawn key."""
+
+    id: int
+    values: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class EnsembleSpec:
+    """
+    What an ensemble runs (everything a worker needs; small and picklable).
+
+    Attributes
+    ----------
+    config : Config
+        The base configuration (validated).
+    samples : int
+        Realisations per grid point (each with its own seed and sampled parameters).
+    seed : int
+        Root of the SeedSequence every realisation's generator is spawned from.
+    duration : float
+        Simulated seconds per realisation [s].
+    rate : float
+        Sample rate [Hz] (default: the configuration's excitation.rate).
+    vary : tuple of (key, values)
+        Grid over configuration keys (all combinations).
+    sample : tuple of (key, Distribution)
+        Random parameters, the same draws at every grid point.
+    sampling : str
+        lhs, sobol or random (scipy.stats.qmc for the first two).
+    records : tuple of str
+        Recorded ground motions (a grid over ground_motion.record).
+    """
+
+    config: Config
+    samples: int
+    seed: int = 0
+    duration: float = 600.0
+    rate: float | None = None
+    vary: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    sample: tuple[tuple[str, Distribution], ...] = ()
+    sampling: str = "lhs"
+    records: tuple[str, ...] = ()
+    thresholds: tuple[tuple[str, float], ...] = field(default=())
+
+    def check(self) -> None:
+        """Refuse what cannot run: counts, keys and every grid value, by the schema."""
+        if not 1 <= self.samples <= 10_000_000:
+            raise EnsembleError(f"--samples {self.samples}: allowed 1 to 10000000")
+        if not (math.isfinite(self.duration) and 1.0 <= self.duration <= 86400.0):
+            raise EnsembleError(f"--duration {self.duration}: allowed 1 to 86400 s")
+        if self.sampling not in SAMPLING:
+            raise EnsembleError(f"sampling {self.sampling!r}: allowed {', '.join(SAMPLING)}")
+        if self.count > 10_000_000:
+            raise EnsembleError(f"{self.count} realisations: at most 10000000")
+        for name, _ in self.thresholds:
+            if name not in STATISTICS:
+                raise EnsembleError(f"--threshold {name}: not a statistic (allowed: "
+                                    f"{', '.join(STATISTICS)})")
+        for key, values in self.vary:
+            for v in values:
+                self._try({key: v}, f"--vary {key}={v}")
+        for key, dist in self.sample:
+            for p in (1e-6, 0.5, 1 - 1e-6):
+                self._try({key: float(dist.ppf(np.array([p]))[0])},
+                          f"--sample {key}={dist.name}{dist.args}")
+        for record in self.records:
+            self._try({"ground_motion.record": record, "excitation.earthquake": True},
+                      f"--records {record}")
+
+    def _try(self, values: dict[str, Any], what: str) -> None:
+        try:
+            config = with_values(self.config, values)
+        except BuildingVibrationError as exc:
+            raise EnsembleError(f"{what}: {exc}") from None
+        from building_vibration.parameters import resolve
+        try:
+            resolve(config)
+        except BuildingVibrationError as exc:
+            raise EnsembleError(f"{what}: {exc}") from None
+
+    @property
+    def grid(self) -> list[dict[str, Any]]:
+        """Every grid point (values by key)."""
+        axes = [[(k, v) for v in values] for k, values in self.vary]
+        if self.records:
+            axes.append([("ground_motion.record", r) for r in self.records])
+        return [dict(point) for point in itertools.product(*axes)]
+
+    @property
+    def count(self) -> int:
+        """Number of realisations."""
+        n = self.samples
+        for _, values in self.vary:
+            n *= len(values)
+        return n * max(1, len(self.records))
+
+    def draws(self) -> list[dict[str, float]]:
+        """The sampled parameter values, one dict per sample index (same at every point)."""
+        if not self.sample:
+            return [{} for _ in range(self.samples)]
+        import scipy.stats.qmc as qmc
+        d = len(self.sample)
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(2 ** 31,)))
+        if self.sampling == "lhs":
+            u = qmc.LatinHypercube(d=d, rng=rng).random(self.samples)
+        elif self.sampling == "sobol":
+            u = qmc.Sobol(d=d, scramble=True, rng=rng).random(self.samples)
+        else:
+            u = rng.random((self.samples, d))
+        u = np.clip(u, 1e-12, 1 - 1e-12)
+        cols = [dist.ppf(u[:, j]) for j, (_, dist) in enumerate(self.sample)]
+        return [{key: float(cols[j][i]) for j, (key, _) in enumerate(self.sample)}
+                for i in range(self.samples)]
+
+    def realisations(self) -> list[Realisation]:
+        """All realisations, in id order: grid point major, sample index minor."""
+        draws = self.draws()
+        out: list[Realisation] = []
+        for point in self.grid:
+            for draw in draws:
+                values = {**point, **draw}
+                if "ground_motion.record" in values:
+                    values["excitation.earthquake"] = True
+                out.append(Realisation(len(out), tuple(values.items())))
+        return out
+
+    def fingerprint(self) -> str:
+        """A text that changes whenever the table would (for resuming)."""
+        from building_vibration.config import config_yaml
+        return json.dumps({"config": config_yaml(self.config), "samples": self.samples,
+                           "seed": self.seed, "duration": self.duration, "rate": self.rate,
+                           "vary": [[k, list(v)] for k, v in self.vary],
+                           "sample": [[k, asdict(d)] for k, d in self.sample],
+                           "sampling": self.sampling, "records": list(self.records)},
+                          sort_keys=True, default=str)
+
+
+def realisation_rng(spec: EnsembleSpec, realisation: Realisation) -> np.random.Generator:
+    """The realisation's generator: child ``id`` of SeedSequence(seed) (as spawn gives)."""
+    return np.random.default_rng(np.random.SeedSequence(spec.seed,
+                                                        spawn_key=(realisation.id,)))
+
+
+def statistics(q: NDArray[np.float64], acc: NDArray[np.float64], effort: NDArray[np.float64],
+               c: float) -> dict[str, float]:
+    """
+    The kept statistics (:data:`STATISTICS`) of one response record.
+
+    q, acc : (N, 6) displacements and accelerations; effort : (N, 6) soil reactions
+    and connection forces (:func:`building_vibration.structure.reaction_model`); c the
+    tower height [m].
+    """
+    out: dict[str, float] = {}
+    mean, std = q.mean(axis=0), q.std(axis=0)
+    peak = np.abs(q).max(axis=0)
+    rms = np.sqrt(np.mean(q ** 2, axis=0))
+    dev = np.abs(q - mean).max(axis=0)
+    for i, (d, u) in enumerate(zip(DOF_NAMES, DOF_UNITS)):
+        out[f"{d}_peak_{u}"] = float(peak[i])
+        out[f"{d}_rms_{u}"] = float(rms[i])
+        out[f"{d}_peak_factor"] = float(dev[i] / std[i]) if std[i] > 0 else math.nan
+    roof = acc[:, 4] + 0.5 * c * acc[:, 5]
+    from building_vibration.units import STANDARD_GRAVITY
+    out["roof_accel_peak_m_s2"] = float(np.abs(roof).max())
+    out["roof_accel_rms_m_s2"] = float(np.sqrt(np.mean(roof ** 2)))
+    out["roof_accel_peak_milli_g"] = 1e3 * out["roof_accel_peak_m_s2"] / STANDARD_GRAVITY
+    out["base_shear_peak_N"] = float(np.abs(effort[:, 4]).max())
+    out["soil_moment_peak_N_m"] = float(np.abs(effort[:, 2]).max())
+    return out
+
+
+def _record(spec: EnsembleSpec, realisation: Realisation):
+    """(rate, u, y, params) of one realisation: the batch core, no ROS."""
+    from building_vibration.excitation import Excitation, build_scenario
+    from building_vibration.integrate import discretise, simulate
+    from building_vibration.parameters import resolve
+    from building_vibration.structure import assemble
+    config = with_values(spec.config, dict(realisation.values))
+    params = resolve(config)
+    scenario = build_scenario(config, params)
+    if spec.rate is not None:
+        scenario = replace(scenario, rate=spec.rate)
+    rate = scenario.rate
+    n = int(round(spec.duration * rate))
+    u = Excitation(scenario, realisation_rng(spec, realisation)).next_block(n)
+    y = simulate(discretise(assemble(params), 1.0 / rate), u)
+    return rate, u, y, params
+
+
+def run_realisation(spec: EnsembleSpec, realisation: Realisation) -> dict[str, Any]:
+    """One row: the realisation's id, its values and its statistics."""
+    from building_vibration.structure import reaction_model
+    _, u, y, params = _record(spec, realisation)
+    effort = reaction_model(params).forces(y[:, :6], y[:, 6:12], u[:, :6])
+    return {"id": realisation.id, **dict(realisation.values),
+            **statistics(y[:, :6], y[:, 12:18], effort, params.c)}
+
+
+def run_batch(spec: EnsembleSpec, batch: Sequence[Realisation]) -> list[dict[str, Any]]:
+    """Rows of a batch of realisations (a task of the engines)."""
+    return [run_realisation(spec, r) for r in batch]
+
+
+def _batches(items: Sequence[Realisation], size: int) -> Iterator[list[Realisation]]:
+    for k in range(0, len(items), size):
+        yield list(items[k:k + size])
+
+
+def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int | None = None,
+                 scheduler: str | None = None, batch_size: int | None = None,
+                 partial: str | os.PathLike | None = None,
+                 progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """
+    Run every realisation and return the rows sorted by id.
+
+    Parameters
+    ----------
+    spec : EnsembleSpec
+    engine : str
+        ``serial``, ``processes`` (local worker processes) or ``dask`` (a dask
+        LocalCluster of ``workers`` processes, or the cluster at ``scheduler``).
+    workers : int, optional
+        Worker processes (default: the cores).
+    batch_size : int, optional
+        Realisations per task (default: enough for about 4 tasks per worker, at most 50).
+    partial : path, optional
+        A JSON-lines file the rows are appended to as they finish; rows already in it
+        (of the same spec) are not run again: an interrupted run resumes.
+    progress : callable, optional
+        Called with the number of realisations finished by each batch.
+    """
+    todo = spec.realisations()
+    rows: dict[int, dict[str, Any]] = {}
+    if partial is not None:
+        rows = _read_partial(Path(partial), spec)
+        todo = [r for r in todo if r.id not in rows]
+        if progress and rows:
+            progress(len(rows))
+    workers = workers or os.cpu_count() or 1
+    size = batch_size or max(1, min(50, math.ceil(len(todo) / (4 * workers))))
+    sink = _Sink(Path(partial), spec, rows) if partial is not None else None
+
+    def take(batch_rows: list[dict[str, Any]]) -> None:
+        for row in batch_rows:
+            rows[row["id"]] = row
+        if sink is not None:
+            sink.write(batch_rows)
+        if progress:
+            progress(len(batch_rows))
+
+    try:
+        if engine == "serial" or not todo:
+            for batch in _batches(todo, size):
+                take(run_batch(spec, batch))
+        elif engine == "processes":
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from multiprocessing import get_context
+            # workers ignore SIGINT: an interrupted run stops here, once, and resumes
+            pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                       initializer=_ignore_interrupts)
+            try:
+                futures = [pool.submit(run_batch, spec, b) for b in _batches(todo, size)]
+                for f in as_completed(futures):
+                    take(f.result())
+            finally:
+                pool.shutdown(wait=False, cancel_futures=True)
+        elif engine == "dask":
+            _run_dask(spec, todo, size, workers, scheduler, take)
+        else:
+            raise EnsembleError(f"engine {engine!r}: allowed serial, processes, dask")
+    finally:
+        if sink is not None:
+            sink.close()
+    return [rows[k] for k in sorted(rows)]
+
+
+def _ignore_interrupts() -> None:
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_dask(spec: EnsembleSpec, todo: list[Realisation], size: int, workers: int,
+              scheduler: str | None, take: Callable[[list[dict[str, Any]]], None]) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise EnsembleError("the dask engine needs dask.distributed: pip install "
+                            "'building_vibration[ensemble]'") from None
+    cluster = None
+    try:
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise EnsembleError(f"--scheduler {scheduler}: cannot connect ({exc})"
+                                    ) from None
+        with client:
+            remote = client.scatter(spec, broadcast=True)
+            futures = [client.submit(run_batch, remote, b, retries=3, pure=False)
+                       for b in _batches(todo, size)]
+            try:
+                for f in as_completed(futures):
+                    take(f.result())
+            except BaseException:
+                client.cancel(futures)
+                raise
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+class _Sink:
+    """Appends finished rows to the partial file (JSON lines, first line the spec)."""
+
+    def __init__(self, path: Path, spec: EnsembleSpec, rows: dict[int, Any]) -> None:
+        new = not path.exists()
+        self.fh = path.open("a", encoding="utf-8")
+        if new:
+            self.fh.write(json.dumps({"fingerprint": spec.fingerprint()}) + "\n")
+            self.fh.flush()
+
+    def write(self, rows: Iterable[dict[str, Any]]) -> None:
+        for row in rows:
+            self.fh.write(json.dumps(row, allow_nan=True) + "\n")
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _read_partial(path: Path, spec: EnsembleSpec) -> dict[int, dict[str, Any]]:
+    if not path.exists():
+        return {}
+    lines = path.read_text(encoding="utf-8").splitlines()
+    try:
+        head = json.loads(lines[0])["fingerprint"] if lines else None
+    except (ValueError, KeyError, TypeError):
+        head = None
+    if head != spec.fingerprint():
+        raise EnsembleError(f"{path}: a partial result of another ensemble (other inputs); "
+                            f"use another --output or remove it")
+    rows = {}
+    for line in lines[1:]:
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue  # a line cut by the interruption: that realisation runs again
+        rows[int(row["id"])] = row
+    return rows
+
+
+def summarise(rows: list[dict[str, Any]], thresholds: Iterable[tuple[str, float]] = (),
+              quantiles: Sequence[float] = (0.05, 0.5, 0.95)) -> dict[str, Any]:
+    """
+    Summarise the rows: each statistic and each threshold.
+
+    Mean, standard deviation, standard error, quantiles and a Gumbel fit of each
+    statistic; the exceedance probability of each threshold with its 95 % Wilson
+    interval.
+    """
+    import scipy.stats
+    out: dict[str, Any] = {"realisations": len(rows), "statistics": {}, "exceedance": []}
+    for name in STATISTICS:
+        x = np.array([r[name] for r in rows], dtype=float)
+        x = x[np.isfinite(x)]
+        if not len(x):
+            out["statistics"][name] = None
+            continue
+        entry: dict[str, Any] = {
+            "mean": float(x.mean()), "std": float(x.std(ddof=1)) if len(x) > 1 else 0.0,
+            "standard_error": float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1
+            else None,
+            "quantiles": {f"{q:g}": float(np.quantile(x, q)) for q in quantiles}}
+        if len(x) >= 3 and x.std() > 0:
+            loc, scale = scipy.stats.gumbel_r.fit(x)
+            entry["gumbel"] = {"location": float(loc), "scale": float(scale)}
+        out["statistics"][name] = entry
+    for name, limit in thresholds:
+        x = np.array([r[name] for r in rows], dtype=float)
+        k, n = int(np.sum(x > limit)), len(x)
+        ci = scipy.stats.binomtest(k, n).proportion_ci(0.95, method="wilson") if n else None
+        out["exceedance"].append({"statistic": name, "threshold": limit, "exceeded": k,
+                                  "of": n, "probability": k / n if n else None,
+                                  "ci95": [float(ci.low), float(ci.high)] if ci else None})
+    return out
