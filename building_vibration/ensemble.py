@@ -51,7 +51,7 @@ from building_vibration.structure import DOF_NAMES, DOF_UNITS
 
 __all__ = ["EnsembleError", "Distribution", "EnsembleSpec", "Realisation", "parse_vary",
            "parse_sample", "statistics", "run_realisation", "run_batch", "run_ensemble",
-           "summarise", "STATISTICS", "realisation_rng"]
+           "summarise", "STATISTICS", "realisation_rng", "gaussian_peak_factor"]
 
 
 class EnsembleError(BuildingVibrationError):
@@ -547,3 +547,36 @@ def summarise(rows: list[dict[str, Any]], thresholds: Iterable[tuple[str, float]
                                   "of": n, "probability": k / n if n else None,
                                   "ci95": [float(ci.low), float(ci.high)] if ci else None})
     return out
+
+
+def gaussian_peak_factor(m0: float, m1: float, m2: float, duration: float,
+                         method: str = "vanmarcke") -> float:
+    """
+    Expected largest |x - mean| / sigma of a stationary Gaussian process over a duration.
+
+    Parameters
+    ----------
+    m0, m1, m2 : float
+        Spectral moments int f^k G(f) df of its one-sided PSD G (k = 0, 1, 2).
+    duration : float
+        T [s].
+    method : str
+        ``davenport`` (1964): sqrt(2 ln(2 nu T)) + 0.5772 / sqrt(2 ln(2 nu T)), with the
+        zero-crossing rate nu = sqrt(m2 / m0) counted on both signs; ``vanmarcke``
+        (1975): the same crossings qualified by the bandwidth delta =
+        sqrt(1 - m1^2 / (m0 m2)) (clumped crossings of a narrow-band process), its
+        expected maximum integrated numerically.
+    """
+    nu = 2.0 * math.sqrt(m2 / m0)   # crossings of +a and -a
+    if method == "davenport":
+        x = math.sqrt(2.0 * math.log(nu * duration))
+        return x + 0.5772156649 / x
+    if method != "vanmarcke":
+        raise ValueError(f"method {method!r}: allowed davenport, vanmarcke")
+    delta_e = (1.0 - m1 ** 2 / (m0 * m2)) ** 0.6      # delta ** 1.2
+    r = np.linspace(1e-3, 10.0, 40001)
+    tail = np.exp(-r ** 2 / 2)
+    rate = nu * tail * (1 - np.exp(-math.sqrt(math.pi / 2) * delta_e * r)) / (1 - tail)
+    cdf = (1 - tail) * np.exp(-rate * duration)
+    # E[R] = int (1 - F(r)) dr for R >= 0
+    return float(np.trapezoid(1.0 - cdf, r))
