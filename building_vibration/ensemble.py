@@ -300,6 +300,53 @@ def realisation_rng(spec: EnsembleSpec, realisation: Realisation) -> np.random.G
                                                         spawn_key=(realisation.id,)))
 
 
+class _Running:
+    """The statistics of a record added in blocks (:data:`STATISTICS`, exact)."""
+
+    def __init__(self, c: float) -> None:
+        self.c = c
+        self.n = 0
+        self.total = np.zeros(6)
+        self.sum_sq = np.zeros(6)
+        self.high = np.full(6, -np.inf)
+        self.low = np.full(6, np.inf)
+        self.roof_peak = self.roof_sq = self.shear = self.moment = 0.0
+
+    def add(self, q: NDArray[np.float64], acc: NDArray[np.float64],
+            effort: NDArray[np.float64]) -> None:
+        self.n += len(q)
+        self.total += q.sum(axis=0)
+        self.sum_sq += np.einsum("ij,ij->j", q, q)
+        self.high = np.maximum(self.high, q.max(axis=0))
+        self.low = np.minimum(self.low, q.min(axis=0))
+        roof = acc[:, 4] + 0.5 * self.c * acc[:, 5]
+        self.roof_peak = max(self.roof_peak, float(np.abs(roof).max()))
+        self.roof_sq += float(roof @ roof)
+        self.shear = max(self.shear, float(np.abs(effort[:, 4]).max()))
+        self.moment = max(self.moment, float(np.abs(effort[:, 2]).max()))
+
+    def result(self) -> dict[str, float]:
+        from building_vibration.units import STANDARD_GRAVITY
+        mean = self.total / self.n
+        var = np.maximum(self.sum_sq / self.n - mean ** 2, 0.0)
+        std = np.sqrt(var)
+        peak = np.maximum(np.abs(self.high), np.abs(self.low))
+        dev = np.maximum(self.high - mean, mean - self.low)
+        out: dict[str, float] = {}
+        for i, (d, u) in enumerate(zip(DOF_NAMES, DOF_UNITS)):
+            out[f"{d}_peak_{u}"] = float(peak[i])
+            out[f"{d}_rms_{u}"] = float(np.sqrt(self.sum_sq[i] / self.n))
+            # a DOF the excitation does not move (std at rounding level) has none
+            out[f"{d}_peak_factor"] = (float(dev[i] / std[i])
+                                       if std[i] > 1e-9 * max(peak[i], 1e-300) else math.nan)
+        out["roof_accel_peak_m_s2"] = self.roof_peak
+        out["roof_accel_rms_m_s2"] = math.sqrt(self.roof_sq / self.n)
+        out["roof_accel_peak_milli_g"] = 1e3 * self.roof_peak / STANDARD_GRAVITY
+        out["base_shear_peak_N"] = self.shear
+        out["soil_moment_peak_N_m"] = self.moment
+        return out
+
+
 def statistics(q: NDArray[np.float64], acc: NDArray[np.float64], effort: NDArray[np.float64],
                c: float) -> dict[str, float]:
     """
@@ -309,23 +356,14 @@ def statistics(q: NDArray[np.float64], acc: NDArray[np.float64], effort: NDArray
     and connection forces (:func:`building_vibration.structure.reaction_model`); c the
     tower height [m].
     """
-    out: dict[str, float] = {}
-    mean, std = q.mean(axis=0), q.std(axis=0)
-    peak = np.abs(q).max(axis=0)
-    rms = np.sqrt(np.mean(q ** 2, axis=0))
-    dev = np.abs(q - mean).max(axis=0)
-    for i, (d, u) in enumerate(zip(DOF_NAMES, DOF_UNITS)):
-        out[f"{d}_peak_{u}"] = float(peak[i])
-        out[f"{d}_rms_{u}"] = float(rms[i])
-        out[f"{d}_peak_factor"] = float(dev[i] / std[i]) if std[i] > 0 else math.nan
-    roof = acc[:, 4] + 0.5 * c * acc[:, 5]
-    from building_vibration.units import STANDARD_GRAVITY
-    out["roof_accel_peak_m_s2"] = float(np.abs(roof).max())
-    out["roof_accel_rms_m_s2"] = float(np.sqrt(np.mean(roof ** 2)))
-    out["roof_accel_peak_milli_g"] = 1e3 * out["roof_accel_peak_m_s2"] / STANDARD_GRAVITY
-    out["base_shear_peak_N"] = float(np.abs(effort[:, 4]).max())
-    out["soil_moment_peak_N_m"] = float(np.abs(effort[:, 2]).max())
-    return out
+    running = _Running(c)
+    running.add(q, acc, effort)
+    return running.result()
+
+
+#: samples per block of a streamed realisation (a few MB: it stays in cache, and two
+#: workers do not fight over memory bandwidth)
+BLOCK = 16384
 
 
 def _record(spec: EnsembleSpec, realisation: Realisation):
@@ -347,12 +385,39 @@ def _record(spec: EnsembleSpec, realisation: Realisation):
 
 
 def run_realisation(spec: EnsembleSpec, realisation: Realisation) -> dict[str, Any]:
-    """One row: the realisation's id, its values and its statistics."""
-    from building_vibration.structure import reaction_model
-    _, u, y, params = _record(spec, realisation)
-    effort = reaction_model(params).forces(y[:, :6], y[:, 6:12], u[:, :6])
-    return {"id": realisation.id, **dict(realisation.values),
-            **statistics(y[:, :6], y[:, 12:18], effort, params.c)}
+    """
+    One row: the realisation's id, its values and its statistics.
+
+    The record is generated and integrated in blocks of :data:`BLOCK` samples (the
+    excitation stream does not depend on the block size; each block starts from the
+    state at the previous block's last sample) and only the statistics are kept.
+    """
+    from building_vibration.excitation import Excitation, build_scenario
+    from building_vibration.integrate import discretise, simulate
+    from building_vibration.parameters import resolve
+    from building_vibration.structure import assemble, reaction_model
+    config = with_values(spec.config, dict(realisation.values))
+    params = resolve(config)
+    scenario = build_scenario(config, params)
+    if spec.rate is not None:
+        scenario = replace(scenario, rate=spec.rate)
+    n = int(round(spec.duration * scenario.rate))
+    excitation = Excitation(scenario, realisation_rng(spec, realisation))
+    disc = discretise(assemble(params), 1.0 / scenario.rate)
+    reactions = reaction_model(params)
+    running = _Running(params.c)
+    last_u: NDArray[np.float64] | None = None
+    last_x = np.zeros(12)
+    for start in range(0, n, BLOCK):
+        u = excitation.next_block(min(BLOCK, n - start))
+        if last_u is None:
+            y = simulate(disc, u)
+        else:
+            y = simulate(disc, np.vstack([last_u, u]), last_x)[1:]
+        last_u, last_x = u[-1:], y[-1, :12]
+        running.add(y[:, :6], y[:, 12:18],
+                    reactions.forces(y[:, :6], y[:, 6:12], u[:, :6]))
+    return {"id": realisation.id, **dict(realisation.values), **running.result()}
 
 
 def run_batch(spec: EnsembleSpec, batch: Sequence[Realisation]) -> list[dict[str, Any]]:
@@ -414,7 +479,10 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
         elif engine == "processes":
             from concurrent.futures import ProcessPoolExecutor, as_completed
             from multiprocessing import get_context
-            # workers ignore SIGINT: an interrupted run stops here, once, and resumes
+            # workers ignore SIGINT: an interrupted run stops here, once, and resumes;
+            # one BLAS thread each (as dask's nannies set): the workers are the threads
+            for name in _BLAS_THREADS:
+                os.environ.setdefault(name, "1")
             pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                        initializer=_ignore_interrupts)
             try:
@@ -431,6 +499,10 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
         if sink is not None:
             sink.close()
     return [rows[k] for k in sorted(rows)]
+
+
+#: the thread-count variables of the BLAS libraries numpy may use
+_BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _ignore_interrupts() -> None:

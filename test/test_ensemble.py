@@ -60,6 +60,22 @@ def test_the_table_is_the_same_serial_on_2_processes_and_on_a_dask_localcluster(
         assert serial[3 + k]["y2_peak_m"] > serial[k]["y2_peak_m"]
 
 
+def test_a_streamed_realisation_keeps_the_statistics_of_its_whole_record():
+    from building_vibration.structure import reaction_model
+    spec = small(samples=2, duration=2000.0)   # 40,000 samples: three blocks
+    r = spec.realisations()[1]
+    row = E.run_realisation(spec, r)
+    _, u, y, params = E._record(spec, r)
+    whole = E.statistics(y[:, :6], y[:, 12:18], reaction_model(params).forces(
+        y[:, :6], y[:, 6:12], u[:, :6]), params.c)
+    for key, value in whole.items():
+        if math.isnan(value):   # the vertical DOFs: not moved by the wind
+            assert math.isnan(row[key]) and key[0] == "z", key
+        else:
+            assert row[key] == pytest.approx(value, rel=1e-12), key
+    assert row["y2_peak_m"] == pytest.approx(np.abs(y[:, 4]).max(), rel=1e-12)
+
+
 def test_seeds_are_the_seedsequence_spawn_children():
     spec = small(samples=4)
     children = np.random.SeedSequence(7).spawn(4)
