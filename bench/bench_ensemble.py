@@ -20,7 +20,8 @@ Runs --realisations realisations of --duration simulated seconds of the default 
 LocalCluster of 2 workers, in the same run, and prints realisations per second, per
 core, the scaling efficiency against serial, and that the tables are equal.  Then the
 per-task overhead of each engine from --tiny-tasks realisations of 1 s at 20 Hz (one per
-task) against their serial cost, and a projection for 1,000 cores: the time of 10,000
+task) against their serial cost (start-up, with each worker's first-use warm-up,
+measured apart), and a projection for 1,000 cores: the time of 10,000
 realisations with the measured per-realisation cost, one realisation per task, and the
 scheduler's per-task overhead (dask.distributed documents about 1 ms per task; the
 central scheduler handles tasks one after another, so it bounds the task rate at about
@@ -58,12 +59,18 @@ def main() -> None:
     config = load_config()
     spec = EnsembleSpec(config, samples=args.realisations, seed=1, duration=args.duration,
                         rate=args.rate)
-    # start-up of each engine: one realisation of 1 s at 20 Hz, minus its serial time
-    one = EnsembleSpec(config, samples=1, seed=3, duration=1.0, rate=20.0)
-    _, t_one = timed(one, engine="serial")
+    # Start-up of each engine, with each worker's first use (the converged wind-load
+    # spectra and the wind kernel of this rate are built once per process): two
+    # realisations of 10 s at the same rate, one per worker, minus their warm serial time.
+    two = EnsembleSpec(config, samples=2, seed=3, duration=10.0, rate=args.rate)
+    _, t_cold = timed(two, engine="serial")
+    _, t_two = timed(two, engine="serial")
+    print(f"serial: the first 2 x 10 s took {t_cold:.2f} s, again {t_two:.2f} s (the "
+          f"per-process warm-up is the difference)")
     start = {"serial": 0.0,
-             "processes": timed(one, engine="processes", workers=2)[1] - t_one,
-             "dask": timed(one, engine="dask", workers=2)[1] - t_one}
+             "processes": timed(two, engine="processes", workers=2, batch_size=1)[1] -
+             t_two / 2,
+             "dask": timed(two, engine="dask", workers=2, batch_size=1)[1] - t_two / 2}
     serial, t_serial = timed(spec, engine="serial")
     procs, t_procs = timed(spec, engine="processes", workers=2, batch_size=1)
     dask_rows, t_dask = timed(spec, engine="dask", workers=2, batch_size=1)

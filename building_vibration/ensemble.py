@@ -421,8 +421,10 @@ def run_realisation(spec: EnsembleSpec, realisation: Realisation) -> dict[str, A
 
 
 def run_batch(spec: EnsembleSpec, batch: Sequence[Realisation]) -> list[dict[str, Any]]:
-    """Rows of a batch of realisations (a task of the engines)."""
-    return [run_realisation(spec, r) for r in batch]
+    """Rows of a batch of realisations (a task of the engines), one FFT thread each."""
+    from building_vibration.fir import fft_workers
+    with fft_workers(1):
+        return [run_realisation(spec, r) for r in batch]
 
 
 def _batches(items: Sequence[Realisation], size: int) -> Iterator[list[Realisation]]:

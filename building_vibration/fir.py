@@ -24,13 +24,37 @@ consecutive blocks join without a seam and the output never repeats.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import scipy.fft
 from numpy.typing import NDArray
 
-__all__ = ["kernel_length", "causal_kernel", "OverlapSave"]
+__all__ = ["kernel_length", "causal_kernel", "OverlapSave", "FFT_WORKERS", "fft_workers"]
+
+
+class _Workers:
+    value = -1   # all cores: one live stream generates its bursts faster
+
+
+#: threads of the generators' FFTs (scipy.fft ``workers``; -1: all cores)
+FFT_WORKERS = _Workers()
+
+
+@contextlib.contextmanager
+def fft_workers(count: int) -> Iterator[None]:
+    """
+    Run the generators' FFTs on ``count`` threads inside the block.
+
+    An ensemble parallelises over realisations, so each realisation takes one thread.
+    """
+    previous, FFT_WORKERS.value = FFT_WORKERS.value, int(count)
+    try:
+        yield
+    finally:
+        FFT_WORKERS.value = previous
 
 
 def kernel_length(duration: float, rate: float) -> int:
@@ -63,7 +87,7 @@ def causal_kernel(response: NDArray[np.float64], length: int) -> NDArray[np.floa
     ``response`` holds the response on the rfft grid of ``length`` points along axis 0.
     The zero-phase kernel is centred (a delay of length/2 samples) and tapered.
     """
-    h = scipy.fft.irfft(response, n=length, axis=0, workers=-1)
+    h = scipy.fft.irfft(response, n=length, axis=0, workers=FFT_WORKERS.value)
     h = np.roll(h, length // 2, axis=0)
     return h * _taper(length).reshape((-1,) + (1,) * (h.ndim - 1))
 
@@ -89,12 +113,12 @@ class OverlapSave:
         self._history = x
         n = 2 * self.block
         if not self._per_column:
-            spec = scipy.fft.rfft(seg, axis=0, workers=-1)
+            spec = scipy.fft.rfft(seg, axis=0, workers=FFT_WORKERS.value)
             return scipy.fft.irfft(self._apply(spec, slice(None)), n=n, axis=0,
-                                   workers=-1)[self.block:]
+                                   workers=FFT_WORKERS.value)[self.block:]
         out = np.empty_like(x)
         for j in range(seg.shape[1]):
-            spec = scipy.fft.rfft(seg[:, j], workers=-1)
+            spec = scipy.fft.rfft(seg[:, j], workers=FFT_WORKERS.value)
             out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
-                                        n=n, workers=-1)[self.block:]
+                                        n=n, workers=FFT_WORKERS.value)[self.block:]
         return out

@@ -50,7 +50,7 @@ import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import ConfigError
-from building_vibration.fir import OverlapSave, causal_kernel
+from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
@@ -311,7 +311,7 @@ class DirectWindLoad:
         # Unit-variance white noise at fs has the one-sided PSD 2 / fs.
         root = spectral_root(load_spectra(params, f) * (self.rate / 2.0))
         self.kernel = causal_kernel(root.reshape(len(f), 4), self.length).reshape(-1, 2, 2)
-        spec = scipy.fft.rfft(self.kernel, n=2 * self.length, axis=0, workers=-1)
+        spec = scipy.fft.rfft(self.kernel, n=2 * self.length, axis=0, workers=FFT_WORKERS.value)
 
         def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
             return np.einsum("kij,kj->ki", spec, x)

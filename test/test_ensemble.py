@@ -76,6 +76,21 @@ def test_a_streamed_realisation_keeps_the_statistics_of_its_whole_record():
     assert row["y2_peak_m"] == pytest.approx(np.abs(y[:, 4]).max(), rel=1e-12)
 
 
+def test_recorded_motions_scale_the_response_by_their_intensity(tmp_path):
+    # a linear model at rest under a record alone: every peak scales with the record
+    args = ["ensemble", "--samples", "1", "--duration", "30", "--serial",
+            "--set", "excitation.wind=false", "--records",
+            str(REPO / "config" / "records" / "*.AT2"),
+            "--vary", "ground_motion.record_scale=0.5,2", "--output", str(tmp_path / "r")]
+    assert main(args) == 0
+    with (tmp_path / "r" / "table.csv").open() as fh:
+        half, double = list(csv.DictReader(fh))
+    assert half["ground_motion.record"].endswith("synthetic_pulse.AT2")
+    for key in ("y2_peak_m", "roof_accel_peak_m_s2", "base_shear_peak_N"):
+        assert float(double[key]) == pytest.approx(4 * float(half[key]), rel=1e-9), key
+    assert float(half["y2_peak_m"]) > 0
+
+
 def test_seeds_are_the_seedsequence_spawn_children():
     spec = small(samples=4)
     children = np.random.SeedSequence(7).spawn(4)
