@@ -347,7 +347,8 @@ class WindField:
         low = np.empty((keep, n_h, n_h), dtype=complex)
         for i in range(n_h):
             kernel = causal_kernel(delta[:, i, :], k1)  # zero-padded above n_low
-            low[:, i, :] = scipy.fft.rfft(kernel, n=2 * k1, axis=0, workers=FFT_WORKERS.value)[:keep]
+            low[:, i, :] = scipy.fft.rfft(kernel, n=2 * k1, axis=0,
+                                          workers=FFT_WORKERS.value)[:keep]
         delay = np.exp(-2j * np.pi * np.arange(k1 + 1) * (k1 // 2) / (2 * k1))[:, None]
 
         def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
@@ -363,7 +364,8 @@ class WindField:
         z = p.z[:1] if p.spectrum == "davenport" else p.z  # Davenport: one shared kernel
         # Unit-variance white noise at rate fs has one-sided PSD 2 / fs.
         amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
-        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0, workers=FFT_WORKERS.value)
+        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0,
+                              workers=FFT_WORKERS.value)
         shared = spec.shape[1] == 1
 
         def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
