@@ -647,11 +647,18 @@ def _ensemble_spec(args: argparse.Namespace):
                         sampling=args.sampling, records=records,
                         thresholds=tuple(thresholds))
     spec.check()
-    # memory: each worker holds one realisation's input and response
-    per = (spec.rate or config["excitation"]["rate"]) * spec.duration * EXCITE_BYTES_PER_SAMPLE
-    if per > memory_limit():
-        raise CliError(f"--duration {spec.duration:g}: one realisation needs about "
-                       f"{per / 2 ** 30:.1f} GiB, more than half the memory")
+    # Memory: a realisation streams in blocks, so only the wind kernel grows (with the
+    # rate); --only keeps one whole record.
+    params = resolve(config)
+    scenario = build_scenario(config, params)
+    rate = spec.rate or scenario.rate
+    if scenario.wind is not None and not scenario.wind.include_quadratic:
+        DirectWindLoad.check(scenario.wind, rate)
+    if args.only is not None and rate * spec.duration * EXCITE_BYTES_PER_SAMPLE > \
+            memory_limit():
+        raise CliError(f"--only with --duration {spec.duration:g}: the record needs about "
+                       f"{rate * spec.duration * EXCITE_BYTES_PER_SAMPLE / 2 ** 30:.1f} GiB, "
+                       "more than half the memory")
     return spec
 
 

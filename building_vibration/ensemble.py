@@ -527,7 +527,7 @@ def _run_dask(spec: EnsembleSpec, todo: list[Realisation], size: int, workers: i
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout="10s")
+                client = Client(scheduler, timeout="5s")
             except (OSError, TimeoutError) as exc:
                 raise EnsembleError(f"--scheduler {scheduler}: cannot connect ({exc})"
                                     ) from None

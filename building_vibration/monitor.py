@@ -25,19 +25,25 @@ the ``report`` command and the tests use it; it imports no ROS.
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor
+from multiprocessing import get_context
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from building_vibration.excitation import Scenario, input_spectra
 from building_vibration.modal import modal_analysis
-from building_vibration.oma import Identification, OperationalModalAnalysis
-from building_vibration.psd import RunningWelch, fidelity, identify_peaks
+from building_vibration.oma import Identification, OperationalModalAnalysis, update_from
+from building_vibration.psd import AVERAGING, RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
 from building_vibration.summaries import ResponseSummary
 
-__all__ = ["ResponseMonitor", "exact_response_psd", "array_layout"]
+__all__ = ["ResponseMonitor", "exact_response_psd", "array_layout", "build_monitor",
+           "BackgroundIdentification"]
 
 
 def array_layout(row_labels: list[str], column_label: str, shape: tuple[int, int]
@@ -287,3 +293,93 @@ class ResponseMonitor:
                 "excitation_received": self.excitation_received,
                 "input_rms": dict(zip(INPUT_NAMES, np.sqrt(
                     self._input_sum_sq / max(self.excitation_received, 1)).tolist()))}
+
+
+def build_monitor(p: Mapping[str, Any], model: StructuralModel, scenario: Scenario,
+                  tower_height: float) -> ResponseMonitor:
+    """
+    The monitor the node's parameters describe.
+
+    ``p`` holds ``rate``, the Welch settings, ``peak_count`` and
+    ``identification_period`` (0: no identification).
+
+    Raises
+    ------
+    ValueError
+        For an averaging or Welch setting the estimator refuses (the message names it).
+    """
+    if p["averaging"] not in AVERAGING:
+        raise ValueError(f"parameter averaging = {p['averaging']!r}: allowed "
+                         f"{', '.join(AVERAGING)}")
+    try:
+        welch = RunningWelch(p["rate"], 6, segment_length=p["segment_length"],
+                             overlap=p["overlap"], window=p["window"],
+                             averaging=p["averaging"], forgetting=p["forgetting"])
+    except ValueError as exc:
+        raise ValueError(f"monitor parameters: {exc}") from None
+    ident = (OperationalModalAnalysis.for_scenario(model, tower_height, scenario, p["rate"])
+             if p["identification_period"] > 0 else None)
+    return ResponseMonitor(model, scenario, p["rate"], welch, p["peak_count"], ident)
+
+
+class BackgroundIdentification:
+    """
+    Identification updates in a worker process, one at a time.
+
+    An update holds the interpreter for up to ~0.5 s (Python between the LAPACK calls);
+    in a thread of the monitor that starved its subscriptions (72 of 60,000 samples
+    lost at 4,000 messages/s, measured), in a niced process of its own it costs the
+    monitor nothing but the snapshot of the sums.
+
+    Parameters
+    ----------
+    monitor : ResponseMonitor
+        With an identification.
+    done : callable
+        Called (in a worker-pool thread) with each update's result.
+    failed : callable
+        Called with the exception of an update that failed.
+    """
+
+    def __init__(self, monitor: ResponseMonitor, done: Callable[[Identification], None],
+                 failed: Callable[[BaseException], None]) -> None:
+        self.monitor = monitor
+        self._done, self._failed = done, failed
+        self._pool: ProcessPoolExecutor | None = None
+        self._running: Future | None = None
+
+    def start(self) -> bool:
+        """
+        Start an update on what has arrived so far; False while one still runs.
+
+        Before the record could identify anything (:meth:`OperationalModalAnalysis.
+        worthwhile`) the result - every mode with its reason - is given at once, here,
+        and no worker is started.
+        """
+        ident = self.monitor.identification
+        if ident is None or (self._running is not None and not self._running.done()):
+            return False
+        snapshot = self.monitor.identification_snapshot()
+        if not ident.worthwhile(snapshot[1]):
+            self._done(ident.update(snapshot, solve=False))
+            return True
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"),
+                                             initializer=os.nice, initargs=(10,))
+        self._running = self._pool.submit(update_from, ident.settings(), snapshot)
+        self._running.add_done_callback(self._finished)
+        return True
+
+    def _finished(self, future: Future) -> None:
+        if future.cancelled():
+            return
+        error = future.exception()
+        if error is not None:
+            self._failed(error)
+        else:
+            self._done(future.result())
+
+    def close(self) -> None:
+        """Wait for a running update (its result is still delivered) and stop the worker."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)

@@ -358,7 +358,7 @@ class Stabilisation:
     frequency: float = 0.01
     damping: float = 0.05
     mac: float = 0.98
-    max_damping: float = 0.3
+    max_damping: float = 0.25
     min_share: float = 0.3
 
 
@@ -768,19 +768,33 @@ class OperationalModalAnalysis:
         """The accumulated sums in groups, and the sample count: :meth:`update`'s input."""
         return self.acc.groups(self.groups), self.acc.samples
 
-    def update(self, snapshot: tuple[list[_Sums], int] | None = None) -> Identification:
+    def worthwhile(self, samples: int) -> bool:
+        """
+        Whether ``samples`` could identify any mode yet.
+
+        False until the record is as long as the shortest that a reachable mode (excited,
+        not too heavily damped) needs: before that an update only says "record too
+        short", which :meth:`update` with ``solve=False`` gives without any work.
+        """
+        needed = [_needed_s(r) for r in self.refs if r.share >= NOT_EXCITED and
+                  not r.overdamped and r.damping_ratio < self.criterion.max_damping]
+        return bool(needed) and samples / self.rate >= min(needed)
+
+    def update(self, snapshot: tuple[list[_Sums], int] | None = None, solve: bool = True
+               ) -> Identification:
         """
         Identify from everything added so far, or from a :meth:`snapshot`.
 
         A snapshot may be identified in another thread while samples go on being added.
-        Before 4 times the longest lag has been added nothing is identified.
+        Before 4 times the longest lag has been added nothing is identified; with
+        ``solve=False`` no pole is sought (every mode gets its reason).
         """
         parts, samples = self.snapshot() if snapshot is None else snapshot
         record_s = samples / self.rate
         poles: list[IdentifiedPole] = []
         used = None
         enough = samples > 4 * (2 * self.block_rows) * self.lag_step
-        if enough:
+        if enough and solve:
             used = significant_channels(np.sqrt(np.maximum(
                 np.diag(_covariances(_total(parts))[0]), 0.0)))
             poles = identify(parts, self.step_s, block_rows=self.block_rows,

@@ -37,7 +37,7 @@ from building_vibration.runlog import default_run_dir
 from building_vibration.summaries import RecordingSummary
 from building_vibration.topics import RECORDED_BY_DEFAULT, TOPICS
 
-__all__ = ["RecorderSettings", "Recorder"]
+__all__ = ["RecorderSettings", "Recorder", "Recording"]
 
 
 @dataclass(frozen=True)
@@ -196,3 +196,84 @@ class Recorder:
                 self.writer.closed = True
         except (BagError, OSError) as exc:
             self.error = self.error or str(exc)
+
+
+class Recording:
+    """
+    The monitor's recording and its faults, as the node reports them.
+
+    Parameters
+    ----------
+    settings : RecorderSettings or None
+        None: the run is not recorded.
+    namespace : str
+        The node's namespace (topic names are recorded absolute).
+    offered_qos : callable
+        Topic -> the QoS its publishers offer (for the recorded metadata).
+    log_error : callable
+        Where an error is said once (the node's logger).
+
+    Raises
+    ------
+    ValueError
+        For settings the recorder refuses (a bad topic list, a bad directory name).
+        A directory or disk that refuses the files is not an error here: the node
+        monitors without recording and says so (:attr:`error`).
+    """
+
+    def __init__(self, settings: RecorderSettings | None, namespace: str,
+                 offered_qos: Callable[[str], list[QosProfile]],
+                 log_error: Callable[[str], None]) -> None:
+        self.recorder: Recorder | None = None
+        self.start_error: str | None = None
+        self._log_error = log_error
+        self._reported = False
+        if settings is None:
+            return
+        try:
+            self.recorder = Recorder(settings, namespace, offered_qos)
+        except BagWriteError as exc:
+            self.start_error = f"recording not started: {exc}"
+            log_error(self.start_error)
+        except (BagError, ValueError) as exc:
+            raise ValueError(f"recording: {exc}") from None
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics recorded (none when not recording)."""
+        return self.recorder.settings.topics if self.recorder is not None else ()
+
+    def status(self) -> tuple[str | None, dict[str, Any]]:
+        """An error to report (None: none) and the recording's diagnostic values."""
+        rec = self.recorder
+        if rec is None:
+            return self.start_error, {}
+        values = {"recording": str(rec.path), "messages_recorded": rec.written,
+                  "messages_not_recorded": rec.dropped}
+        if rec.error is None:
+            return None, values
+        message = f"recording stopped: {rec.error}"
+        if not self._reported:
+            self._log_error(message)
+            self._reported = True
+        return message, values
+
+    def summary(self) -> RecordingSummary | None:
+        """The summary's ``recording`` entry (None: not recorded, nothing failed)."""
+        if self.recorder is not None:
+            return self.recorder.summary()
+        if self.start_error is not None:
+            return {"path": None, "error": self.start_error, "messages": 0,
+                    "not_recorded": 0, "topics": {}}
+        return None
+
+    def close(self, log_info: Callable[[str], None]) -> None:
+        """Finish the files and say what was recorded (or what went wrong)."""
+        rec = self.recorder
+        if rec is None:
+            return
+        rec.close()
+        if rec.error:
+            self._log_error(f"recording: {rec.error}")
+        else:
+            log_info(f"recorded {rec.written} messages to {rec.path}")

@@ -231,6 +231,8 @@ def test_only_re_runs_one_realisation_with_its_record(tmp_path, capsys):
     (["--duration", "1e308"], "--duration 1e+308: allowed 1 to 86400 s"),
     (["--records", "/nonexistent/*.AT2"], "matches no file"),
     (["--only", "99"], "--only 99: allowed 0 to"),
+    (["--rate", "5000", "--set", "wind.load_kernel_duration=3600"],
+     "wind.load_kernel_duration = 3600 s at 5000 Hz needs about"),
     (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler tcp://127.0.0.1:9: cannot connect"),
 ])
 def test_bad_ensemble_input_is_one_line_and_exit_2(tmp_path, capsys, extra, message):

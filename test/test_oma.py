@@ -197,6 +197,10 @@ def test_a_short_record_says_so_instead_of_a_number(wind):
     ident = oma.OperationalModalAnalysis(refs, RATE)
     ident.add(channels(params, model, scenario, 60.0, 5))
     result = ident.update()
+    # the monitor does not even try (no worker process) and says the same
+    assert not ident.worthwhile(ident.acc.samples)
+    assert ident.worthwhile(int(1400 * RATE))   # mode 1 needs 50 decay times: 1385 s
+    assert ident.update(solve=False)["modes"] == result["modes"]
     mode1 = result["modes"][0]
     assert not mode1["identified"] and mode1["frequency_hz"] is None
     assert mode1["reason"].startswith("record too short: 60 s, needs")
@@ -211,6 +215,7 @@ def test_a_pole_is_given_to_one_mode_at_most_and_never_to_another_mode(wind):
     result = oma.match([pole, twin, far], refs, 3600.0)       # mode 1's shape
     assert result[0]["identified"] and result[0]["frequency_hz"] == pole.frequency_hz
     assert [m["identified"] for m in result[1:]] == [False] * 5
-    assert result[2]["reason"] == "no stable pole near it"
+    assert result[2]["reason"] == "too heavily damped: damping 0.269 >= 0.25"
+    assert oma.match([], refs[:1], 3600.0)[0]["reason"] == "no stable pole near it"
     assert result[0]["mac"] == pytest.approx(1.0)
     assert oma.mac(ref.shape, 2j * ref.shape) == pytest.approx(1.0)

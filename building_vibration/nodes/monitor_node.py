@@ -43,9 +43,6 @@ recording (what was written stays readable) and is reported as an ERROR on
 from __future__ import annotations
 
 import json
-import os
-from concurrent.futures import Future, ProcessPoolExecutor
-from multiprocessing import get_context
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -53,9 +50,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from building_vibration.bag import BagError, BagWriteError
 from building_vibration.cdr import decode_imu, decode_joint_state
-from building_vibration.monitor import ResponseMonitor, array_layout
+from building_vibration.monitor import BackgroundIdentification, array_layout, build_monitor
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
     ERROR,
@@ -69,9 +65,7 @@ from building_vibration.nodes.common import (
     write_summary,
 )
 from building_vibration.nodes.raw_topics import offered_qos, subscribe_raw
-from building_vibration.oma import OperationalModalAnalysis, update_from
-from building_vibration.psd import AVERAGING, RunningWelch
-from building_vibration.recorder import Recorder, RecorderSettings
+from building_vibration.recorder import RecorderSettings, Recording
 from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
@@ -88,74 +82,53 @@ def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64
 
 
 class MonitorNode(Node):
-    """Publishes ``psd``, ``psd_exact``, ``statistics`` and /diagnostics."""
+    """Publishes ``psd``, ``psd_exact``, ``statistics``, ``modes/identified``, /diagnostics."""
 
     def __init__(self) -> None:
         super().__init__("monitor")
         config = load_model_config(self)
         p = declare_all(self, MONITOR + RECORDING, config)
-        self.rate, self.peak_count = p["rate"], p["peak_count"]
-        self._depth = p["subscription_depth"]
-        self.summary_file, period = p["summary_file"], p["publish_period"]
-        wind, quake, averaging = p["wind"], p["earthquake"], p["averaging"]
+        self.rate, self._depth, self.summary_file = p["rate"], p["subscription_depth"], \
+            p["summary_file"]
+        _, params, scenario = build_model(config, {"excitation.wind": p["wind"],
+                                                   "excitation.earthquake": p["earthquake"],
+                                                   "excitation.rate": self.rate})
+        log = self.get_logger()
         try:
             settings = RecorderSettings.from_parameters(p)
         except ValueError as exc:
             raise NodeStartError(f"parameter {exc}") from None
-        if averaging not in AVERAGING:
-            raise NodeStartError(f"parameter averaging = {averaging!r}: allowed "
-                                 f"{', '.join(AVERAGING)}")
         try:
-            welch = RunningWelch(self.rate, 6, segment_length=p["segment_length"],
-                                 overlap=p["overlap"], window=p["window"],
-                                 averaging=averaging, forgetting=p["forgetting"])
+            self.monitor = build_monitor(p, assemble(params), scenario, params.c)
+            self.recording = Recording(settings, self.get_namespace(),
+                                       lambda topic: offered_qos(self, topic), log.error)
         except ValueError as exc:
-            raise NodeStartError(f"monitor parameters: {exc}") from None
-        _, params, scenario = build_model(config, {"excitation.wind": wind,
-                                                   "excitation.earthquake": quake,
-                                                   "excitation.rate": self.rate})
-        model = assemble(params)
-        identify_every = p["identification_period"]
-        self.monitor = ResponseMonitor(
-            model, scenario, self.rate, welch, self.peak_count,
-            OperationalModalAnalysis.for_scenario(model, params.c, scenario, self.rate)
-            if identify_every > 0 else None)
-        self._identifying: Future | None = None
-        self._pool: ProcessPoolExecutor | None = None
-        self.recorder = None
+            raise NodeStartError(str(exc)) from None
         self.undecodable = 0
         self.state_watch = InputWatch("state", timeout=max(2.0, 20.0 / self.rate))
-        self._record_error: str | None = None
-        self._reported_error = False
-        if settings is not None:
-            try:
-                self.recorder = Recorder(settings, self.get_namespace(),
-                                         lambda topic: offered_qos(self, topic))
-            except BagWriteError as exc:
-                # The disk or directory refuses: monitor without recording and say so.
-                self._record_error = f"recording not started: {exc}"
-                self.get_logger().error(self._record_error)
-            except (BagError, ValueError) as exc:
-                raise NodeStartError(f"recording: {exc}") from None
-        self._subscribe(settings.topics if settings is not None and self.recorder is not None
-                        else ())
+        self._subscribe(self.recording.topics)
         self.psd_pub = self.create_publisher(Float64MultiArray, "psd", 10)
         self.exact_pub = self.create_publisher(Float64MultiArray, "psd_exact", 10)
         self.stats_pub = self.create_publisher(Float64MultiArray, "statistics", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(period, self._publish)
-        if identify_every > 0:
-            self.modes_pub = self.create_publisher(String, "modes/identified", 10)
-            self.create_timer(identify_every, self._identify)
-        if self.recorder is not None and settings is not None:
+        self.create_timer(p["publish_period"], self._publish)
+        self.background: BackgroundIdentification | None = None
+        if self.monitor.identification is not None:
+            modes_pub = self.create_publisher(String, "modes/identified", 10)
+            self.background = BackgroundIdentification(
+                self.monitor, lambda result: modes_pub.publish(
+                    String(data=json.dumps(result, allow_nan=False))),
+                lambda exc: log.error(f"identification failed: {exc}"))
+            self.create_timer(p["identification_period"], self.background.start)
+        rec = self.recording.recorder
+        if rec is not None:
             # Wall (steady) time: under use_sim_time a stopped clock must not stop flushing.
-            self.create_timer(settings.flush_interval, self.recorder.tick,
+            self.create_timer(rec.settings.flush_interval, rec.tick,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         segment = p["segment_length"]
-        self.get_logger().info(f"monitoring at {self.rate:g} Hz, segments of {segment} "
-                               f"samples ({self.rate / segment:.4g} Hz bins)"
-                               + (f"; recording to {self.recorder.path}" if self.recorder
-                                  else ""))
+        log.info(f"monitoring at {self.rate:g} Hz, segments of {segment} samples "
+                 f"({self.rate / segment:.4g} Hz bins)"
+                 + (f"; recording to {rec.path}" if rec else ""))
 
     def _subscribe(self, recorded) -> None:
         """
@@ -169,7 +142,7 @@ class MonitorNode(Node):
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
         imus = ["roof/imu", "foundation/imu"] if self.monitor.identification else []
         subscribe_raw(self, list(dict.fromkeys(["state", "excitation", *imus, *recorded])),
-                      analysed, self.recorder, recorded, self._count_undecodable,
+                      analysed, self.recording.recorder, recorded, self._count_undecodable,
                       self._depth)
 
     def _count_undecodable(self) -> None:
@@ -188,32 +161,6 @@ class MonitorNode(Node):
         self.monitor.add_imu(name, msg.stamp_ns, msg.linear_acceleration,
                              msg.angular_velocity)
 
-    def _identify(self) -> None:
-        """
-        Identify in a worker process; skip while one update is still running.
-
-        An update holds the interpreter for up to ~0.5 s (Python between the LAPACK
-        calls); in a thread that starved the subscriptions (samples lost at 4,000
-        messages/s, measured), in its own process it costs this process nothing.
-        """
-        ident = self.monitor.identification
-        if ident is None or (self._identifying is not None and not self._identifying.done()):
-            return
-        if self._pool is None:
-            # niced: on a loaded machine the nodes come first, the update can wait
-            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"),
-                                             initializer=os.nice, initargs=(10,))
-        self._identifying = self._pool.submit(update_from, ident.settings(),
-                                              self.monitor.identification_snapshot())
-        self._identifying.add_done_callback(self._publish_modes)
-
-    def _publish_modes(self, future: Future) -> None:
-        if future.cancelled() or future.exception() is not None:
-            if not future.cancelled():
-                self.get_logger().error(f"identification failed: {future.exception()}")
-            return
-        self.modes_pub.publish(String(data=json.dumps(future.result(), allow_nan=False)))
-
     def _publish(self) -> None:
         mon = self.monitor
         s = mon.statistics()
@@ -229,40 +176,25 @@ class MonitorNode(Node):
         found = "; ".join(p for p in problems if p)
         level, message = LEVELS[max(severity, 1 if found else 0)], found or "monitoring"
         values["messages_undecodable"] = self.undecodable
-        rec = self.recorder
-        if self._record_error is not None:
-            level, message = ERROR, self._record_error
-        if rec is not None:
-            values.update({"recording": str(rec.path), "messages_recorded": rec.written,
-                           "messages_not_recorded": rec.dropped})
-            if rec.error is not None:
-                level, message = ERROR, f"recording stopped: {rec.error}"
-                if not self._reported_error:
-                    self.get_logger().error(message)
-                    self._reported_error = True
+        error, recording = self.recording.status()
+        values.update(recording)
+        if error is not None:
+            level, message = ERROR, error
         self.diag_pub.publish(diagnostic_array(self, level, message, values))
 
     def summary(self) -> MonitorSummary:
         out: MonitorSummary = {"node": "monitor", **self.monitor.summary(),
-               "messages_undecodable": self.undecodable}
-        if self._record_error is not None:
-            out["recording"] = {"path": None, "error": self._record_error, "messages": 0,
-                                "not_recorded": 0, "topics": {}}
-        if self.recorder is not None:
-            out["recording"] = self.recorder.summary()
+                               "messages_undecodable": self.undecodable}
+        recording = self.recording.summary()
+        if recording is not None:
+            out["recording"] = recording
         return out
 
     def destroy_node(self) -> None:
-        """Finish the recording and write the summary, then destroy the node."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-        if self.recorder is not None:
-            self.recorder.close()
-            if self.recorder.error:
-                self.get_logger().error(f"recording: {self.recorder.error}")
-            else:
-                self.get_logger().info(f"recorded {self.recorder.written} messages to "
-                                       f"{self.recorder.path}")
+        """Finish the identification and the recording, write the summary, destroy."""
+        if self.background is not None:
+            self.background.close()
+        self.recording.close(self.get_logger().info)
         write_summary(self.summary_file, self.summary())
         super().destroy_node()
 
