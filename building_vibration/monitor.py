@@ -222,6 +222,7 @@ class ResponseMonitor:
                                           else self.identification_snapshot())
 
     def _absorb(self) -> None:
+        self._absorb_imu()   # every publish period: the IMU rows never pile up
         if self._pending_inputs:
             inputs = np.array(self._pending_inputs)
             self._pending_inputs = []

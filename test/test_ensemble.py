@@ -201,6 +201,10 @@ def test_an_interrupted_ensemble_resumes_to_the_same_table(tmp_path):
     assert [float(r["y2_peak_m"]) for r in rows] == [r["y2_peak_m"] for r in table]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["realisations"] == 12
+    import matplotlib.image
+    for png in ("histograms.png", "exceedance.png"):
+        image = matplotlib.image.imread(out / png)
+        assert image.shape[0] > 300 and image[..., :3].std() > 0.05, png  # not blank
     # a finished ensemble is never overwritten; another ensemble's partial is refused
     assert main([*args, "--output", str(out)]) == 2
 

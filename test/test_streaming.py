@@ -383,3 +383,27 @@ def test_the_runner_passes_the_executor_to_the_simulator_and_the_excitation(tmp_
         assert ("executor:=events" in args) == (name != "monitor"), (name, args)
     assert "executor:=single" in _arguments("simulator", RunOptions(), tmp_path / "s.json",
                                             tmp_path / "b.yaml")
+
+
+def test_the_monitor_pairs_the_imus_by_stamp_and_restarts_the_covariances_at_a_gap(params):
+    from building_vibration.config import load_config
+    from building_vibration.excitation import build_scenario
+    from building_vibration.monitor import ResponseMonitor
+    from building_vibration.oma import OperationalModalAnalysis
+    from building_vibration.psd import RunningWelch
+    from building_vibration.structure import assemble
+    model, scenario = assemble(params), build_scenario(load_config(), params)
+    ident = OperationalModalAnalysis.for_scenario(model, params.c, scenario, 200.0)
+    monitor = ResponseMonitor(model, scenario, 200.0, RunningWelch(200.0, 6, segment_length=256),
+                              identification=ident)
+    rng = np.random.default_rng(4)
+    restarts = []
+    ident.restart = lambda: restarts.append(True)  # type: ignore[method-assign]
+    for k in [*range(300), *range(301, 400)]:       # stamp 300 lost: a gap
+        stamp = k * 5_000_000
+        for sensor in (("roof", "foundation") if k % 2 else ("foundation", "roof")):
+            monitor.add_imu(sensor, stamp, rng.normal(size=3), rng.normal(size=3))
+    monitor.add_imu("roof", 400 * 5_000_000, np.zeros(3), np.zeros(3))  # no partner yet
+    monitor.statistics()   # a publish period absorbs the paired rows
+    assert ident.acc.samples == 399 and len(restarts) == 1
+    assert monitor.imu_peak["roof"] > 0
