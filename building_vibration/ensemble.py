@@ -551,7 +551,10 @@ class _Sink:
 
     def __init__(self, path: Path, spec: EnsembleSpec, rows: dict[int, Any]) -> None:
         new = not path.exists()
+        cut = not new and path.stat().st_size > 0 and not path.read_bytes().endswith(b"\n")
         self.fh = path.open("a", encoding="utf-8")
+        if cut:
+            self.fh.write("\n")   # a row cut by the interruption stays alone on its line
         if new:
             self.fh.write(json.dumps({"fingerprint": spec.fingerprint()}) + "\n")
             self.fh.flush()

@@ -209,6 +209,21 @@ def test_an_interrupted_ensemble_resumes_to_the_same_table(tmp_path):
     assert main([*args, "--output", str(out)]) == 2
 
 
+def test_a_row_cut_by_the_interruption_is_run_again(tmp_path):
+    spec = small(samples=4, duration=20.0)
+    partial = tmp_path / "partial.jsonl"
+    full = E.run_ensemble(spec, engine="serial", partial=partial)
+    lines = partial.read_text().splitlines()   # the fingerprint, then rows 0..3
+    partial.write_text("\n".join(lines[:3]) + "\n" + lines[3][:40])   # row 2 cut short
+    ran = []
+    assert E.run_ensemble(spec, engine="serial", partial=partial,
+                          progress=ran.append) == full
+    assert ran == [2, 1, 1]   # two kept, then the two others run again (a batch each)
+    assert E.run_ensemble(spec, engine="serial", partial=partial) == full
+    with pytest.raises(E.EnsembleError, match="a partial result of another ensemble"):
+        E.run_ensemble(replace(spec, seed=8), engine="serial", partial=partial)
+
+
 def test_only_re_runs_one_realisation_with_its_record(tmp_path, capsys):
     from building_vibration.runlog import read_run
     args = ["ensemble", "--samples", "3", "--duration", "60", "--rate", str(RATE), "--seed",
