@@ -482,13 +482,19 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
             from concurrent.futures import ProcessPoolExecutor, as_completed
             from multiprocessing import get_context
             # workers ignore SIGINT: an interrupted run stops here, once, and resumes;
-            # one BLAS thread each (as dask's nannies set): the workers are the threads
+            # one BLAS thread each (as dask's nannies set): the workers are the threads.
+            # The spawned workers read the environment when they start; ours is restored.
+            saved = dict(os.environ)
             for name in _BLAS_THREADS:
                 os.environ.setdefault(name, "1")
-            pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                       initializer=_ignore_interrupts)
             try:
+                pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                           initializer=_ignore_interrupts)
                 futures = [pool.submit(run_batch, spec, b) for b in _batches(todo, size)]
+            finally:
+                os.environ.clear()
+                os.environ.update(saved)
+            try:
                 for f in as_completed(futures):
                     take(f.result())
             finally:
@@ -519,11 +525,21 @@ def _run_dask(spec: EnsembleSpec, todo: list[Realisation], size: int, workers: i
     except ImportError:
         raise EnsembleError("the dask engine needs dask.distributed: pip install "
                             "'building_vibration[ensemble]'") from None
+    import dask
     cluster = None
+    # dask's nannies set their workers' environment in this process's os.environ and
+    # leave it there; put it back afterwards (worker processes started later inherit it)
+    saved = dict(os.environ)
+    # dask trims freed memory back to the system (MALLOC_TRIM_THRESHOLD_=65536), which
+    # also makes glibc map and unmap every large array: a realisation's block buffers
+    # then cost 1.8x the time (measured); large arrays stay in the heap instead.
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}),
+               "MALLOC_MMAP_THRESHOLD_": 1 << 28}
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None)
             client = Client(cluster)
         else:
             try:
@@ -544,6 +560,8 @@ def _run_dask(spec: EnsembleSpec, todo: list[Realisation], size: int, workers: i
     finally:
         if cluster is not None:
             cluster.close()
+        os.environ.clear()
+        os.environ.update(saved)
 
 
 class _Sink:

@@ -51,8 +51,12 @@ def test_the_table_is_the_same_serial_on_2_processes_and_on_a_dask_localcluster(
     # the same Latin-hypercube draws at every grid point, three strata of (0, 1)
     draws = [r["soil.E_d"] for r in serial]
     assert draws[:3] == draws[3:] and len(set(draws)) == 3
+    environ = dict(os.environ)
     assert E.run_ensemble(spec, engine="processes", workers=2, batch_size=1) == serial
     assert E.run_ensemble(spec, engine="dask", workers=2, batch_size=2) == serial
+    # neither engine leaves its workers' settings in this process's environment (dask's
+    # MALLOC_TRIM_THRESHOLD_ there made every later worker 1.8x slower, measured)
+    assert dict(os.environ) == environ
     # a realisation alone gives its row again (its seed is its spawn key)
     assert E.run_realisation(spec, spec.realisations()[4]) == serial[4]
     # a stronger wind gives larger peaks (each of the three pairs shares its soil draw)
