@@ -636,6 +636,8 @@ class Identification(TypedDict):
     modes: list[ModeResult]
 
 
+#: the Hankel matrix's lags span at least this many periods of the slowest excited mode
+HANKEL_PERIODS = 1.1
 #: a mode needs this many decay times 1 / (zeta omega) in the record to be identified:
 #: then sigma_zeta / zeta ~ 1 / sqrt(DECAY_TIMES) = 14 % (docs/identification.md)
 DECAY_TIMES = 50.0
@@ -729,8 +731,13 @@ class OperationalModalAnalysis:
     rate : float
         Sample rate of the channels [Hz].
     identification_rate : float
-        The covariances are taken every round(rate / identification_rate) samples [Hz].
-    block_rows, max_order, groups : int
+        The most the identification sees: the covariances are taken every
+        ceil(rate / identification_rate) samples [Hz].
+    block_rows : int
+        The least Hankel block rows; more when the slowest excited mode needs them: the
+        lags (2 i steps) span at least :data:`HANKEL_PERIODS` of its period (0.92 periods
+        missed mode 1 in 3 of 3 records at 25 Hz; 1.15 found it at 20 Hz, measured).
+    max_order, groups : int
         See :func:`identify`.
     segment_s : float
         Segment length for the uncertainty groups [s].
@@ -747,7 +754,12 @@ class OperationalModalAnalysis:
     acc: CovarianceAccumulator = field(init=False)
 
     def __post_init__(self) -> None:
-        self.lag_step = max(1, round(self.rate / self.identification_rate))
+        self.lag_step = max(1, math.ceil(self.rate / self.identification_rate - 1e-9))
+        slowest = min((r.frequency_hz for r in self.refs if r.share >= NOT_EXCITED),
+                      default=0.0)
+        if slowest > 0:
+            self.block_rows = max(self.block_rows, math.ceil(
+                HANKEL_PERIODS * self.rate / self.lag_step / (2 * slowest)))
         self.acc = CovarianceAccumulator(6, 2 * self.block_rows - 1, self.lag_step,
                                          max(1, round(self.segment_s * self.rate)))
 

@@ -192,6 +192,25 @@ def test_mode_1_under_the_default_wind_from_one_hour_with_honest_uncertainty(win
     assert np.all(np.abs(v[:, 2] / z1 - 1) < 0.026 + 3 * 0.097)
 
 
+def test_a_50_hz_stream_is_seen_at_at_most_20_hz_with_lags_over_a_period():
+    # At 25 Hz (lag step 2) 40 block rows span 0.92 periods of mode 1 and it was missed
+    # in 3 of 3 records; the step is now 3 (16.7 Hz) and the rows cover 1.1 periods.
+    config = load_config()
+    params = resolve(config)
+    model = assemble(params)
+    scenario = replace(build_scenario(config, params), rate=50.0)
+    ident = oma.OperationalModalAnalysis.for_scenario(model, params.c, scenario, 50.0)
+    assert ident.lag_step == 3 and ident.block_rows == 40
+    u = Excitation(scenario, np.random.default_rng(21)).next_block(int(1800 * 50))
+    ident.add(oma.channels_from_outputs(simulate(discretise(model, 1 / 50.0), u), params.c))
+    mode = ident.update()["modes"][0]
+    assert mode["identified"], mode
+    assert abs(mode["frequency_hz"] - mode["exact_frequency_hz"]) < 4 * mode["frequency_std_hz"]
+    assert abs(mode["damping_ratio"] - mode["exact_damping_ratio"]) < 4 * mode["damping_std"]
+    slow = oma.OperationalModalAnalysis([replace(ident.refs[0], frequency_hz=0.1)], 20.0)
+    assert slow.block_rows == 110   # 1.1 periods of 0.1 Hz at 20 Hz
+
+
 def test_a_short_record_says_so_instead_of_a_number(wind):
     params, model, scenario, refs = wind
     ident = oma.OperationalModalAnalysis(refs, RATE)
