@@ -95,6 +95,15 @@ def test_recorded_motions_scale_the_response_by_their_intensity(tmp_path):
     assert float(half["y2_peak_m"]) > 0
 
 
+def test_an_existing_dask_cluster_runs_the_same_table():
+    distributed = pytest.importorskip("dask.distributed")
+    spec = small(samples=3, duration=60.0)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        rows = E.run_ensemble(spec, engine="dask", scheduler=cluster.scheduler_address)
+    assert rows == E.run_ensemble(spec, engine="serial")
+
+
 def test_seeds_are_the_seedsequence_spawn_children():
     spec = small(samples=4)
     children = np.random.SeedSequence(7).spawn(4)
