@@ -480,6 +480,7 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
                 take(run_batch(spec, batch))
         elif engine == "processes":
             from concurrent.futures import ProcessPoolExecutor, as_completed
+            from concurrent.futures.process import BrokenProcessPool
             from multiprocessing import get_context
             # workers ignore SIGINT: an interrupted run stops here, once, and resumes;
             # one BLAS thread each (as dask's nannies set): the workers are the threads.
@@ -497,6 +498,12 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
             try:
                 for f in as_completed(futures):
                     take(f.result())
+            except BrokenProcessPool:
+                kept = ("in the partial file: the same command resumes" if partial else
+                        "(the dask engine, --workers, retries a lost worker's tasks)")
+                raise EnsembleError(f"a worker process died (killed, or out of memory) "
+                                    f"after {len(rows)} of {spec.count} realisations; the "
+                                    f"finished ones are kept {kept}") from None
             finally:
                 pool.shutdown(wait=False, cancel_futures=True)
         elif engine == "dask":

@@ -182,6 +182,25 @@ def test_a_killed_worker_loses_no_realisation():
     assert rows == E.run_ensemble(spec, engine="serial")
 
 
+def test_a_killed_local_worker_is_one_clear_error_and_the_run_resumes(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    spec = small(samples=8)
+    partial = tmp_path / "partial.jsonl"
+
+    def kill_one(_n):
+        workers = [p for p in psutil.Process().children(recursive=True)
+                   if "spawn_main" in " ".join(p.cmdline())]
+        if workers:
+            workers[-1].kill()
+
+    with pytest.raises(E.EnsembleError, match="a worker process died .* the same command "
+                                              "resumes"):
+        E.run_ensemble(spec, engine="processes", workers=2, batch_size=1, partial=partial,
+                       progress=kill_one)
+    assert E.run_ensemble(spec, engine="processes", workers=2, partial=partial) == \
+        E.run_ensemble(spec, engine="serial")
+
+
 def test_an_interrupted_ensemble_resumes_to_the_same_table(tmp_path):
     args = ["ensemble", "--samples", "12", "--duration", "120", "--rate", str(RATE),
             "--seed", "4", "--serial", "--batch-size", "1"]
