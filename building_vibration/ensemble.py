@@ -498,6 +498,11 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
             try:
                 for f in as_completed(futures):
                     take(f.result())
+            except KeyboardInterrupt:
+                # stop now: the rows finished so far are in the partial file, and the
+                # workers' current realisations would be thrown away anyway
+                _terminate_workers(pool)
+                raise
             except BrokenProcessPool:
                 kept = ("in the partial file: the same command resumes" if partial else
                         "(the dask engine, --workers, retries a lost worker's tasks)")
@@ -518,6 +523,16 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
 
 #: the thread-count variables of the BLAS libraries numpy may use
 _BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _terminate_workers(pool) -> None:
+    """End a process pool's workers at once (Python 3.14's terminate_workers, or by pid)."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
 
 
 def _ignore_interrupts() -> None:
