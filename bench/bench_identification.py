@@ -46,7 +46,7 @@ os.environ.setdefault("TQDM_DISABLE", "1")  # pyOMA2 draws a progress bar per ru
 
 from building_vibration import oma  # noqa: E402
 from building_vibration.config import load_config, with_values  # noqa: E402
-from building_vibration.excitation import Excitation, build_scenario, input_spectra  # noqa: E402
+from building_vibration.excitation import Excitation, build_scenario  # noqa: E402
 from building_vibration.integrate import discretise, simulate  # noqa: E402
 from building_vibration.parameters import resolve  # noqa: E402
 from building_vibration.structure import assemble  # noqa: E402
@@ -65,8 +65,7 @@ def setup(excitation: str, rate: float):
     params = resolve(config)
     model = assemble(params)
     scenario = replace(build_scenario(config, params), rate=rate)
-    refs = oma.reference_modes(model, params.c, lambda f: input_spectra(scenario, f),
-                               rate / 2)
+    refs = oma.OperationalModalAnalysis.for_scenario(model, params.c, scenario, rate).refs
     return params, model, scenario, refs
 
 

@@ -464,7 +464,7 @@ def run_ensemble(spec: EnsembleSpec, *, engine: str = "processes", workers: int 
             progress(len(rows))
     workers = workers or os.cpu_count() or 1
     size = batch_size or max(1, min(50, math.ceil(len(todo) / (4 * workers))))
-    sink = _Sink(Path(partial), spec, rows) if partial is not None else None
+    sink = _Sink(Path(partial), spec) if partial is not None else None
 
     def take(batch_rows: list[dict[str, Any]]) -> None:
         for row in batch_rows:
@@ -589,7 +589,7 @@ def _run_dask(spec: EnsembleSpec, todo: list[Realisation], size: int, workers: i
 class _Sink:
     """Appends finished rows to the partial file (JSON lines, first line the spec)."""
 
-    def __init__(self, path: Path, spec: EnsembleSpec, rows: dict[int, Any]) -> None:
+    def __init__(self, path: Path, spec: EnsembleSpec) -> None:
         new = not path.exists()
         cut = not new and path.stat().st_size > 0 and not path.read_bytes().endswith(b"\n")
         self.fh = path.open("a", encoding="utf-8")

@@ -122,8 +122,7 @@ def wind():
     params = resolve(config)
     model = assemble(params)
     scenario = replace(build_scenario(config, params), rate=RATE)
-    refs = oma.reference_modes(model, params.c, lambda f: input_spectra(scenario, f),
-                               RATE / 2)
+    refs = oma.OperationalModalAnalysis.for_scenario(model, params.c, scenario, RATE).refs
     return params, model, scenario, refs
 
 
