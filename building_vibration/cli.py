@@ -289,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "ROS_DOMAIN_ID), stream for --duration simulated seconds, stop "
                          "them with SIGINT and print samples streamed and simulated, dropped "
                          "samples, the RMS of each DOF against its analytic value and the "
-                         "identified frequencies against the eigenfrequencies.")
+                         "modes identified from the IMUs against the exact complex modes "
+                         "(or why a mode is not identified).")
     run.add_argument("--config", metavar="FILE", help="building YAML (default: the "
                      "reference building)")
     run.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
