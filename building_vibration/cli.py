@@ -46,6 +46,7 @@ from building_vibration.config import (
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
+from building_vibration.link import MAX_BATCH, OFF_REAL_TIME_BATCH
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.parameters import resolve
@@ -307,6 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="executor of the simulator and the excitation node: single "
                      "(default) or events (rclpy's EventsExecutor: less CPU per message; "
                      "see the README's latency table)")
+    run.add_argument("--link-batch", type=int, metavar="K", help="excitation samples per "
+                     "message on the internal excitation -> simulator link (1 to "
+                     f"{MAX_BATCH}; default {OFF_REAL_TIME_BATCH} when the real-time factor "
+                     "is not 1, else 1; every other topic stays one message per sample)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
@@ -819,6 +824,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     if not (np.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
         raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
+    if args.link_batch is not None and not 1 <= args.link_batch <= MAX_BATCH:
+        raise CliError(f"--link-batch {args.link_batch}: allowed 1 to {MAX_BATCH} samples")
     # The configuration is loaded once, here, and handed to every node as one resolved
     # file: a bad one is refused before any process starts.
     config = load_config(args.config, [*args.overrides, *(
@@ -850,7 +857,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
                       seed=args.seed, config=config, log_dir=args.log_dir,
                       record_dir=record_dir, record_name=record_name,
-                      executor=args.executor)
+                      executor=args.executor, link_batch=args.link_batch)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from building_vibration.excitation import SEED_MAX
+from building_vibration.link import MAX_BATCH
 from building_vibration.recorder import RecorderSettings
 from building_vibration.topics import TOPICS
 
@@ -80,6 +81,9 @@ SIMULATOR = (
     Parameter("duration", 0.0, "free vibration length [s]; 0: until stopped", 0.0, 1e9),
     Parameter("max_gap", 1.0, "longest gap in the excitation stamps filled by interpolation "
               "[s]; a larger jump restarts the stream (counted, reported)", 0.0, 60.0),
+    Parameter("input_batches", False, "read the excitation from the internal topic "
+              "excitation/batch (several samples per message, the runner's choice faster "
+              "than real time; docs/ros_interface.md) instead of excitation"),
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR,
 )
 
@@ -98,6 +102,9 @@ EXCITATION = (
     Parameter("wait_for_subscribers", 1, "wait until this many subscribers of excitation "
               "are matched before streaming", 0, 100),
     _WAIT_TIMEOUT,
+    Parameter("batch", 1, "samples per message on the internal topic excitation/batch, "
+              "read by a simulator with input_batches (1: not published); excitation and "
+              "wind/load stay one message per sample", 1, MAX_BATCH),
     Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
               "generators' block bursts at any real_time_factor; at most 600 s of "
               "simulated wind)", 1.0, 600.0),

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
+from building_vibration.link import link_batch
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.oma import Identification
 from building_vibration.streaming import STREAM_STARTED
@@ -95,17 +96,22 @@ class RunOptions:
     record_name: str = ""
     grace: float = 30.0  # s beyond the expected wall time before giving up
     executor: str = EXECUTORS[0]  # of the simulator and the excitation node
+    link_batch: int | None = None  # samples per link message; None: link.link_batch
 
 
 def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
     args = ["--ros-args", "--params-file", str(config_file(name)),
             "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
+    batch = link_batch(opts.real_time_factor, opts.link_batch)
     if name in ("excitation", "simulator"):
         args += ["-p", f"executor:={opts.executor}"]
+    if name == "simulator" and batch > 1:
+        args += ["-p", "input_batches:=true"]
     if name == "excitation":
         args += ["-p", f"duration:={float(opts.duration)}",
                  "-p", f"real_time_factor:={float(opts.real_time_factor)}",
                  "-p", f"seed:={int(opts.seed)}",
+                 "-p", f"batch:={batch}",
                  "-p", "wait_for_subscribers:=2"]
     elif opts.real_time_factor != 1.0:
         args += ["-p", "use_sim_time:=true"]

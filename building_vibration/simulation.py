@@ -37,7 +37,7 @@ from building_vibration.parameters import PhysicalParameters
 from building_vibration.sensors import BODIES, body_accelerations, sensor_readings
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 from building_vibration.summaries import SimulatorSummary
-from building_vibration.synchronise import Synchroniser
+from building_vibration.synchronise import Rejected, Synchroniser
 from building_vibration.topics import IMU_FRAMES
 
 __all__ = ["StepOutput", "LiveSimulation", "LatencyLog", "INPUT_BOUNDS"]
@@ -139,6 +139,33 @@ class LiveSimulation:
                 break
             out.append(step)
         return out
+
+    def accept_batch(self, stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike
+                     ) -> tuple[list[StepOutput], list[Rejected]]:
+        """
+        Integrate the samples of one batch message (:mod:`building_vibration.link`).
+
+        Each row is taken exactly as :meth:`accept` takes a one-sample message, so a
+        batched stream gives the same states; returns the steps in order and the
+        refusals (each counted), which do not stop the rest of the batch.
+        """
+        steps: list[StepOutput] = []
+        refused: list[Rejected] = []
+        for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64),
+                              np.asarray(rows, dtype=float)):
+            try:
+                steps.extend(self.accept(int(stamp), names, row))
+            except Rejected as exc:
+                refused.append(exc)
+        return steps, refused
+
+    def refuse_message(self, reason: str) -> Rejected:
+        """Count a message that carried no readable sample (layout); the refusal."""
+        try:
+            self.sync.refuse(reason)
+        except Rejected as exc:
+            return exc
+        raise AssertionError("Synchroniser.refuse returned")  # pragma: no cover
 
     def step(self, stamp_ns: int, u: ArrayLike) -> StepOutput:
         """One exact step with the input u (6,) held over the step."""

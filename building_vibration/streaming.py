@@ -202,32 +202,38 @@ class Pacer:
         self.max_lateness = 0.0
 
     def run(self, source: SampleSource, emit: Callable[[int, NDArray[np.float64]], None],
-            stop: threading.Event, total: int | None = None) -> bool:
+            stop: threading.Event, total: int | None = None, batch: int = 1) -> bool:
         """
         Pace ``total`` samples (None: until stopped or a replay ends).
 
-        Returns True when every sample was handed over, False when stopped first.
+        ``emit(k, row)`` gets sample k when it is due; with ``batch`` > 1,
+        ``emit(k, rows)`` gets samples k, k+1, ... (up to ``batch`` rows, 2-D) when the
+        last of them is due (one sleep per group).  Returns True when every sample was
+        handed over, False when stopped first.
         """
         start = time.monotonic()
         k = 0
+        size = max(self.chunk, batch) if batch > 1 else self.chunk
+        size -= size % batch
         while not stop.is_set() and (total is None or k < total):
-            n = self.chunk if total is None else min(self.chunk, total - k)
+            n = size if total is None else min(size, total - k)
             values = source.block(n)
             if values is None:
                 return False
             if len(values) == 0:
                 return True  # a replay ended
-            for row in values:
-                delay = start + k * self.period - time.monotonic()
+            for i in range(0, len(values), batch):
+                rows = values[i:i + batch]
+                delay = start + (k + len(rows) - 1) * self.period - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
                 else:
                     self.max_lateness = max(self.max_lateness, -delay)
                     if -delay > self.period:
                         self.overruns += 1
-                emit(k, row)
-                self.published += 1
-                k += 1
+                emit(k, rows if batch > 1 else rows[0])
+                self.published += len(rows)
+                k += len(rows)
         return not stop.is_set()
 
 

@@ -22,7 +22,8 @@ namespace (an absolute ``/`` name is global); a recorded file holds absolute nam
 QoS (see the README's topic table):
 
 - ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM`): the simulator
-  integrates every sample.
+  integrates every sample; so does the internal ``excitation/batch`` (several samples
+  per message, :mod:`building_vibration.link`).
 - ``state``, the IMUs, the bodies' accelerations and the wind load: RELIABLE,
   VOLATILE, KEEP_LAST 200 (:data:`OUTPUT`): what a default (reliable) subscriber matches
   (REP 2003: sensor publishers offer reliable, consumers choose); a reader may subscribe
@@ -76,6 +77,7 @@ class Topic(NamedTuple):
 
 TOPICS = {t.name: t for t in [
     Topic("excitation", "sensor_msgs/msg/JointState", STREAM),
+    Topic("excitation/batch", "sensor_msgs/msg/JointState", STREAM),
     Topic("state", "sensor_msgs/msg/JointState", OUTPUT),
     Topic("roof/imu", "sensor_msgs/msg/Imu", OUTPUT),
     Topic("foundation/imu", "sensor_msgs/msg/Imu", OUTPUT),
@@ -91,8 +93,10 @@ TOPICS = {t.name: t for t in [
     Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR),
 ]}
 
-#: everything but ``wind/load``, which repeats the excitation's W and M_W
-RECORDED_BY_DEFAULT = tuple(name for name in TOPICS if name != "wind/load")
+#: everything but ``wind/load``, which repeats the excitation's W and M_W, and the
+#: internal batched link (building_vibration.link), which repeats the excitation
+RECORDED_BY_DEFAULT = tuple(name for name in TOPICS
+                            if name not in ("wind/load", "excitation/batch"))
 
 
 def absolute(name: str, namespace: str = "/") -> str:

@@ -45,6 +45,7 @@ from std_srvs.srv import SetBool, Trigger
 from building_vibration import cdr
 from building_vibration.config import load_config
 from building_vibration.integrate import discretise, simulate
+from building_vibration.link import link_batch
 from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS, stamp_ns
 from building_vibration.nodes.testing import NodeProcess, Probe, node_environment
 from building_vibration.nodes.testing import wait_until as wait_for
@@ -97,10 +98,14 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     state_box = probe.collect_raw(JointState, "state")
     roof_box = probe.collect_raw(Imu, "roof/imu") if rtf == 1 else None
     clock_box = probe.collect(Clock, "/clock")
-    sim_params = [("rate", rate)] + ([("use_sim_time", "true")] if rtf != 1 else [])
+    # Off real time through the batched link, as the runner does (building_vibration.link):
+    # excitation and state must still come one message per sample.
+    batch = link_batch(rtf)
+    sim_params = [("rate", rate), ("input_batches", batch > 1)] + (
+        [("use_sim_time", "true")] if rtf != 1 else [])
     sim = start("simulator", sim_params)
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = start("excitation", [("rate", rate), ("duration", duration),
+    exc = start("excitation", [("rate", rate), ("duration", duration), ("batch", batch),
                                      ("real_time_factor", rtf), ("wait_for_subscribers", 2),
                                      ("summary_file", tmp_path / "exc.json")])
     n = int(duration * rate)
@@ -134,7 +139,10 @@ def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
         assert list(m.effort) == [0.0] * 6
 
 
-def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng):
+@pytest.mark.parametrize("batch", [1, 10], ids=["per-sample link", "batched link"])
+def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, batch):
+    # batch 10: the internal excitation/batch link (building_vibration.link); every
+    # output topic must still carry one message per sample, equal to the offline values
     rate, n = 200.0, 1000
     t = np.arange(n) / rate
     u = np.zeros((n, 6))
@@ -149,12 +157,14 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng):
     accel_box = {body: probe.collect(AccelStamped, f"{body}/accel")
                  for body in ("foundation", "tower")}
     load_box = probe.collect(WrenchStamped, "wind/load")
-    sim = start("simulator", [("rate", rate)])
+    sim = start("simulator", [("rate", rate), ("input_batches", batch > 1)])
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = start("excitation", [("rate", rate), ("input_csv", path)])
+    exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch)])
     assert wait_for(lambda: len(state_box) >= n and len(load_box) >= n
                     and all(len(b) >= n for b in accel_box.values()), timeout=60), exc.log()
     stop_all(exc, sim)
+    assert len(state_box) == len(load_box) == n
+    assert [stamp_ns(m) for _, m in state_box] == [stamp_ns(m) for _, m in load_box]
     streamed = np.array([list(m.position) + list(m.velocity) for _, m in state_box])
     params = resolve(load_config())
     offline = simulate(discretise(assemble(params), 1 / rate), u)
@@ -185,7 +195,7 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     stats_box = probe.collect(Float64MultiArray, "statistics")
     modes_box = probe.collect(String, "modes/identified")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
-    sim = start("simulator", common + [("use_sim_time", "true")])
+    sim = start("simulator", common + [("use_sim_time", "true"), ("input_batches", True)])
     # 1,000 samples/s: the monitor records what fits at that rate, excitation and state.
     mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
                                      ("publish_period", 20.0), ("record_name", "eigen"),
@@ -196,7 +206,7 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     # The monitor's state subscription is known to the graph before the stream starts.
     assert wait_for(lambda: probe.node.count_subscribers("state") >= 1, 30), mon.log()
     time.sleep(0.5)
-    exc = start("excitation", common + [("duration", duration), ("seed", 3),
+    exc = start("excitation", common + [("duration", duration), ("seed", 3), ("batch", 10),
                                         ("real_time_factor", rtf), ("wait_for_subscribers", 2),
                                         ("summary_file", tmp_path / "exc.json")])
     assert wait_for(lambda: (tmp_path / "exc.json").exists(), duration / rtf + 90), exc.log()

@@ -327,9 +327,10 @@ class RateMeter:
         self.window = window
         self._times: list[float] = []
 
-    def tick(self) -> None:
+    def tick(self, count: int = 1) -> None:
+        """Count ``count`` events now."""
         now = time.monotonic()
-        self._times.append(now)
+        self._times.extend([now] * count)
         cut = now - self.window
         if self._times[0] < cut:
             i = 0

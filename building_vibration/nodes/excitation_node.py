@@ -42,6 +42,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from building_vibration.link import BATCH_TOPIC, ExcitationPayloads, encode_batch
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
     LEVELS,
@@ -84,6 +85,7 @@ class ExcitationNode(Node):
         self.rate, self.rtf, self.duration = p["rate"], p["real_time_factor"], p["duration"]
         self.wait_count, self.wait_timeout = p["wait_for_subscribers"], p["wait_timeout"]
         self.prefetch, self.summary_file = p["prefetch"], p["summary_file"]
+        self.batch = p["batch"]
         seed, csv_path, wind_on, quake_on = p["seed"], p["input_csv"], p["wind"], \
             p["earthquake"]
         period = p["diagnostics_period"]
@@ -102,6 +104,10 @@ class ExcitationNode(Node):
         self.add_post_set_parameters_callback(self._after_parameters)
 
         self.pub = self.create_publisher(JointState, "excitation", STREAM_QOS)
+        # The internal batched link to a simulator with input_batches (building_vibration.
+        # link); the per-sample topics stay for every other reader.
+        self.batch_pub = (self.create_publisher(JointState, BATCH_TOPIC, STREAM_QOS)
+                          if self.batch > 1 else None)
         # The wind load alone as a wrench about s2 (force.y = W, torque.x = -M_W), for
         # tools that plot wrenches; the simulator reads the one named vector above.
         self.load_pub = self.create_publisher(WrenchStamped, "wind/load", rclpy_qos(OUTPUT))
@@ -147,27 +153,31 @@ class ExcitationNode(Node):
         return response
 
     # -- threads --------------------------------------------------------------------------
+    def _subscribers(self) -> int:
+        batched = self.batch_pub.get_subscription_count() if self.batch_pub else 0
+        return self.pub.get_subscription_count() + batched
+
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + self.wait_timeout
-        while (self.pub.get_subscription_count() < self.wait_count
+        while (self._subscribers() < self.wait_count
                and time.monotonic() < deadline and not self._stop.is_set()):
             time.sleep(0.05)
-        if self.pub.get_subscription_count() < self.wait_count:
-            self.get_logger().warn(f"only {self.pub.get_subscription_count()} of "
-                                   f"{self.wait_count} subscribers after {self.wait_timeout} "
-                                   f"s; streaming anyway")
+        if self._subscribers() < self.wait_count:
+            self.get_logger().warn(f"only {self._subscribers()} of {self.wait_count} "
+                                   f"subscribers after {self.wait_timeout} s; streaming "
+                                   f"anyway")
         time.sleep(0.2)  # let the matched subscriptions settle
 
     def _stream(self) -> None:
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         self._wait_for_subscribers()
-        self.get_logger().info(f"{STREAM_STARTED} ({self.pub.get_subscription_count()} "
-                               f"subscribers)")
+        self.get_logger().info(f"{STREAM_STARTED} ({self._subscribers()} subscribers)")
         total = (self.source.length if self.source.replay is not None else
                  (int(round(self.duration * self.rate)) if self.duration > 0 else None))
         try:
-            done = self.pacer.run(self.source, self._emitter(), self._stop, total)
+            emit = self._emitter() if self.batch == 1 else self._batch_emitter()
+            done = self.pacer.run(self.source, emit, self._stop, total, self.batch)
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
                 raise
@@ -201,6 +211,30 @@ class ExcitationNode(Node):
             load.wrench.force.y, load.wrench.torque.x = values[4], -values[5]
             self.load_pub.publish(load)
             self.meter.tick()
+
+        return emit
+
+    def _batch_emitter(self) -> Callable[[int, np.ndarray], None]:
+        """Publish samples k.. at once: /clock, the batch, then per-sample CDR bytes."""
+        batch_pub = self.batch_pub
+        assert batch_pub is not None
+        dt_ns = round(1e9 / self.rate)
+        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
+        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
+        payloads, channels, clock = ExcitationPayloads(self.source.channels), \
+            self.source.channels, Clock()
+
+        def emit(k: int, rows: np.ndarray) -> None:
+            stamps = t0_ns + (k + np.arange(len(rows), dtype=np.int64)) * dt_ns
+            if self.clock_pub is not None and (k + len(rows) - 1) // clock_every >= \
+                    -(-k // clock_every):  # a multiple of clock_every among k..
+                clock.clock = to_time(int(stamps[-1]))
+                self.clock_pub.publish(clock)
+            batch_pub.publish(encode_batch(stamps, channels, rows))
+            for excitation, load in zip(*payloads.encode(stamps, rows)):
+                self.pub.publish(excitation)
+                self.load_pub.publish(load)
+            self.meter.tick(len(rows))
 
         return emit
 

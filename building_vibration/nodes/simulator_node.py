@@ -38,6 +38,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from building_vibration.cdr import CdrError
+from building_vibration.link import BATCH_TOPIC, StepPayloads, decode_batch
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
 from building_vibration.nodes.common import (
@@ -100,6 +102,10 @@ class SimulatorNode(Node):
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
+        elif p["input_batches"]:
+            self.payloads = StepPayloads()
+            self.create_subscription(JointState, BATCH_TOPIC, self._on_batch, STREAM_QOS,
+                                     raw=True)
         else:
             self.create_subscription(JointState, "excitation", self._on_excitation, STREAM_QOS)
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
@@ -126,6 +132,29 @@ class SimulatorNode(Node):
         if self._wall_stamps:
             # Sample time (ROS time = system time here) to its state being published.
             self.sim.stream_latency.add(1e-9 * (time.time_ns() - stamp))
+        self.sim.latency.add(time.perf_counter() - received)
+
+    def _on_batch(self, data: bytes, info=None) -> None:
+        """Several samples in one message (the batched link): per-sample outputs as bytes."""
+        received = time.perf_counter()
+        self.input_watch.seen()
+        last = None
+        with self._lock:
+            try:
+                stamps, names, rows = decode_batch(data)
+            except CdrError as exc:
+                refused = [self.sim.refuse_message(str(exc))]
+            else:
+                outputs, refused = self.sim.accept_batch(stamps, names, rows)
+                if outputs:
+                    self.outputs.publish_payloads(self.payloads.encode(outputs))
+                    self.meter.tick(len(outputs))
+                    last = outputs[-1].stamp_ns
+        if refused:
+            self.get_logger().warn(f"excitation sample rejected: {refused[0]}",
+                                   throttle_duration_sec=1.0)
+        if self._wall_stamps and last is not None:
+            self.sim.stream_latency.add(1e-9 * (time.time_ns() - last))
         self.sim.latency.add(time.perf_counter() - received)
 
     def _publish(self, out: StepOutput) -> None:

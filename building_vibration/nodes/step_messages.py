@@ -61,6 +61,18 @@ class StepPublishers:
         for body, msg in self._accel.items():
             msg.header.frame_id = ACCEL_FRAMES[body]
 
+    def publish_payloads(self, payloads: dict[str, list[bytes]]) -> None:
+        """Publish pre-serialised steps, sample by sample.
+
+        ``payloads`` is {topic: CDR payloads} (:class:`building_vibration.link.StepPayloads`).
+        """
+        pubs = [(self.state_pub, payloads["state"])]
+        pubs += [(self.accel_pub[b], payloads[f"{b}/accel"]) for b in self.accel_pub]
+        pubs += [(self.imu_pub[n], payloads[f"{n}/imu"]) for n in self.imu_pub]
+        for k in range(len(pubs[0][1])):
+            for pub, data in pubs:
+                pub.publish(data[k])
+
     def publish(self, out: StepOutput) -> None:
         """Fill and publish the messages of one step."""
         y, header_stamp = out.y, to_time(out.stamp_ns)

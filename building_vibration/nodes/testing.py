@@ -339,7 +339,9 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
     ``duration`` (simulated s; 0: until stopped), ``config`` (building YAML),
     ``overrides`` (section.key=value), ``replay`` (a log to play instead of the
     excitation node), ``params`` ({node: {name: value}} extra ROS parameters),
-    ``wait`` (wait for the first state, default True).
+    ``wait`` (wait for the first state, default True), ``link_batch`` (samples per
+    message from the excitation to the simulator; default as the runner's: 10 when
+    ``real_time_factor`` is not 1, else 1).
     """
     pytest.importorskip("rclpy", reason="rclpy is not importable: the pipeline fixture "
                         "needs ROS 2")
@@ -349,7 +351,9 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
                 seed: int = 0, real_time_factor: float = 1.0, duration: float = 0.0,
                 config: str | None = None, overrides: Sequence[str] = (),
                 replay: str | None = None, params: dict | None = None,
-                wait: bool = True) -> Pipeline:
+                wait: bool = True, link_batch: int | None = None) -> Pipeline:
+        from building_vibration.link import link_batch as default_batch
+        batch = default_batch(real_time_factor, link_batch) if "excitation" in nodes else 1
         pipeline = Pipeline(Path(tempfile.mkdtemp(prefix="building_pipeline_")),
                             session_domain_id())
         started.append(pipeline)
@@ -369,11 +373,13 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
             p = dict(common) if name != "replay" else {}
             if name in ("simulator", "monitor") and sim_time:
                 p["use_sim_time"] = True
+            if name == "simulator" and batch > 1:
+                p["input_batches"] = True
             if name == "monitor":
                 p.update(record=False, publish_period=1.0)
             if name == "excitation":
                 p.update(seed=int(seed), real_time_factor=float(real_time_factor),
-                         duration=float(duration),
+                         duration=float(duration), batch=batch,
                          wait_for_subscribers=sum(n in nodes for n in ("simulator",
                                                                       "monitor")))
             if name == "replay":

@@ -1,0 +1,181 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The batched excitation link and the pre-serialised per-sample messages (no ROS).
+
+Faster than real time one message per sample is what limits the pipeline: rclpy spends
+about 150-200 us of CPU on every message it delivers to a callback.  The excitation node
+can therefore hand the simulator ``k`` samples per message on the internal topic
+``excitation/batch`` (excitation parameter ``batch``, simulator parameter
+``input_batches``; the runner uses k = 10 whenever the real-time factor is not 1).  It
+is a sensor_msgs/JointState whose
+
+- ``header.stamp`` is the first sample's stamp,
+- ``name`` are the excitation channels (:data:`~building_vibration.topics.
+  EXCITATION_CHANNELS`),
+- ``position`` the k x len(name) samples, row after row (SI),
+- ``effort`` each sample's stamp less the first [ns] (exact integers as float64),
+- ``velocity`` empty.
+
+Every other topic stays one message per sample, for every reader: the excitation node
+still publishes ``excitation`` and ``wind/load``, the simulator ``state``, the IMUs and
+the accelerations.  Those it publishes as CDR bytes built here in numpy for the whole
+batch at once (the encoders of :mod:`building_vibration.cdr`: the bytes Fast DDS carries
+for the same messages, and what rclpy deserialises from them equals the messages the
+per-sample path publishes; tested), which saves rclpy's per-message conversion.
+See docs/ros_interface.md.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from building_vibration.cdr import (
+    CdrError,
+    ImuBatch,
+    JointStateBatch,
+    VectorPairBatch,
+    decode_joint_state,
+    encode_joint_state,
+)
+from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
+
+__all__ = ["BATCH_TOPIC", "MAX_BATCH", "OFF_REAL_TIME_BATCH", "link_batch", "encode_batch",
+           "decode_batch", "ExcitationPayloads", "StepPayloads"]
+
+#: the internal topic of the batched link (relative to the nodes' namespace)
+BATCH_TOPIC = "excitation/batch"
+#: the most samples one batch message may carry
+MAX_BATCH = 1000
+#: samples per batch the runner uses when the real-time factor is not 1: at 10,000
+#: samples/s one message per sample lost about half the samples here (README), ten per
+#: message none
+OFF_REAL_TIME_BATCH = 10
+_EXACT_NS = 2 ** 53  # offsets up to this are exact in float64
+
+
+def link_batch(real_time_factor: float, requested: int | None = None) -> int:
+    """Samples per message on the link: ``requested``, else 10 off real time, 1 in it."""
+    if requested is not None:
+        return int(requested)
+    return 1 if real_time_factor == 1.0 else OFF_REAL_TIME_BATCH
+
+
+def encode_batch(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike) -> bytes:
+    """
+    The CDR payload of one batch message.
+
+    Parameters
+    ----------
+    stamps_ns : (k,) array_like of int
+        The samples' stamps [ns], strictly increasing.
+    names : sequence of str
+        The channels.
+    rows : (k, len(names)) array_like
+        The samples (SI).
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    values = np.asarray(rows, dtype=float).reshape(len(stamps), len(names))
+    offsets = stamps - stamps[0]
+    if len(stamps) == 0 or len(stamps) > MAX_BATCH or offsets.max() >= _EXACT_NS or \
+            np.any(np.diff(stamps) <= 0):
+        raise CdrError(f"a batch carries 1 to {MAX_BATCH} samples with increasing stamps "
+                       f"within {_EXACT_NS} ns of the first; got {len(stamps)}")
+    return encode_joint_state(int(stamps[0]), names, values, (), offsets.astype(float))
+
+
+def decode_batch(payload: bytes) -> tuple[NDArray[np.int64], list[str], NDArray[np.float64]]:
+    """
+    Stamps (k,) [ns], channel names and samples (k, len(names)) of one batch payload.
+
+    Raises :class:`~building_vibration.cdr.CdrError` for a payload that is not a batch:
+    no names, a position length that is not k times the names', a velocity, or stamp
+    offsets that are not whole, finite, increasing nanoseconds starting at 0.
+    """
+    msg = decode_joint_state(payload)
+    k, width = len(msg.effort), len(msg.names)
+    if width == 0 or not 0 < k <= MAX_BATCH or len(msg.position) != k * width or \
+            len(msg.velocity):
+        raise CdrError(f"not a batch: {width} names, {len(msg.position)} positions, "
+                       f"{len(msg.velocity)} velocities and {k} stamp offsets (expected "
+                       f"1 to {MAX_BATCH} offsets, positions = offsets x names, no velocity)")
+    offsets = msg.effort
+    if not (np.all(np.isfinite(offsets)) and offsets[0] == 0.0
+            and np.all(offsets == np.round(offsets)) and np.all(np.diff(offsets) > 0)
+            and offsets[-1] < _EXACT_NS):
+        raise CdrError("not a batch: the stamp offsets are not whole, increasing "
+                       "nanoseconds from 0")
+    stamps = msg.stamp_ns + offsets.astype(np.int64)
+    return stamps, msg.names, msg.position.reshape(k, width)
+
+
+class ExcitationPayloads:
+    """
+    Per-sample ``excitation`` and ``wind/load`` payloads of many samples at once.
+
+    ``wind/load`` is the WrenchStamped the excitation node publishes: force.y = W,
+    torque.x = -M_W (columns 4 and 5 of the samples), frame
+    :data:`~building_vibration.topics.WIND_LOAD_FRAME`.
+    """
+
+    def __init__(self, channels: Sequence[str]) -> None:
+        self.excitation = JointStateBatch(channels, (len(channels), 0, 0))
+        self.load = VectorPairBatch(WIND_LOAD_FRAME)
+
+    def encode(self, stamps_ns: ArrayLike, rows: ArrayLike) -> tuple[list[bytes], list[bytes]]:
+        """(excitation payloads, wind/load payloads) of samples (k, channels)."""
+        rows = np.asarray(rows, dtype=float)
+        force, torque = np.zeros((len(rows), 3)), np.zeros((len(rows), 3))
+        force[:, 1], torque[:, 0] = rows[:, 4], -rows[:, 5]
+        return (self.excitation.encode(stamps_ns, rows),
+                self.load.encode(stamps_ns, force, torque))
+
+
+class StepPayloads:
+    """
+    Per-sample payloads of the simulator's outputs for a list of steps.
+
+    The same fields as the simulator's messages: ``state`` (position, velocity, effort),
+    ``<body>/accel`` (linear y, z and angular x; the rest 0) and ``<name>/imu`` (the
+    specific force, the angular velocity about x and the quaternion's x and w; the rest
+    0), each a list of bytes in step order.
+    """
+
+    def __init__(self) -> None:
+        self.state = JointStateBatch(STATE_NAMES, (6, 6, 6))
+        self.accel = {body: VectorPairBatch(frame) for body, frame in ACCEL_FRAMES.items()}
+        self.imu = {name: ImuBatch(frame) for name, frame in IMU_FRAMES.items()}
+
+    def encode(self, steps: Sequence) -> dict[str, list[bytes]]:
+        """{topic: payloads} of :class:`~building_vibration.simulation.StepOutput` steps."""
+        stamps = np.array([s.stamp_ns for s in steps], dtype=np.int64)
+        y = np.array([s.y for s in steps])
+        out = {"state": self.state.encode(stamps, y[:, :6], y[:, 6:12],
+                                          np.array([s.effort for s in steps]))}
+        for body, pair in self.accel.items():
+            first, second = np.zeros((len(steps), 3)), np.zeros((len(steps), 3))
+            first[:, 1:] = [s.accel[body][0][1:3] for s in steps]
+            second[:, 0] = [s.accel[body][1][0] for s in steps]
+            out[f"{body}/accel"] = pair.encode(stamps, first, second)
+        for name, imu in self.imu.items():
+            quat, gyro = np.zeros((len(steps), 4)), np.zeros((len(steps), 3))
+            quat[:, [0, 3]] = [s.imu[name][2][[0, 3]] for s in steps]
+            gyro[:, 0] = [s.imu[name][1][0] for s in steps]
+            out[f"{name}/imu"] = imu.encode(stamps, quat, gyro,
+                                              [s.imu[name][0] for s in steps])
+        return out

@@ -1,0 +1,250 @@
+# Copyright 2026 building_vibration developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The batched excitation link and the pre-serialised per-sample messages.
+
+No ROS, but for the comparisons with rclpy's own serialisation (skipped without it).
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+from building_vibration.cdr import CdrError, encode_joint_state
+from building_vibration.config import load_config
+from building_vibration.link import (
+    MAX_BATCH,
+    ExcitationPayloads,
+    StepPayloads,
+    decode_batch,
+    encode_batch,
+    link_batch,
+)
+from building_vibration.parameters import resolve
+from building_vibration.simulation import LiveSimulation
+from building_vibration.streaming import Pacer
+from building_vibration.structure import INPUT_NAMES
+from building_vibration.topics import EXCITATION_CHANNELS
+
+RATE = 200.0
+DT_NS = 5_000_000
+
+
+def excitation_rows(n, seed=0):
+    rng = np.random.default_rng(seed)
+    rows = np.zeros((n, len(EXCITATION_CHANNELS)))
+    rows[:, 0:4] = 1e-3 * rng.normal(size=(n, 4))
+    rows[:, 4] = 1e6 * rng.normal(size=n)
+    rows[:, 5] = 1e8 * rng.normal(size=n)
+    rows[:, 6:] = rng.normal(size=(n, 2))
+    return rows
+
+
+def test_a_batch_round_trips_exactly_and_the_defaults_follow_the_real_time_factor():
+    stamps = 1_797_000_000_123_456_789 + np.arange(10, dtype=np.int64) * DT_NS
+    rows = excitation_rows(10)
+    got_stamps, names, got = decode_batch(encode_batch(stamps, EXCITATION_CHANNELS, rows))
+    assert got_stamps.tolist() == stamps.tolist()  # wall-clock stamps to the nanosecond
+    assert names == list(EXCITATION_CHANNELS)
+    assert np.array_equal(got, rows)
+    assert (link_batch(1.0), link_batch(20.0), link_batch(0.5), link_batch(20.0, 1)) == \
+        (1, 10, 10, 1)
+
+
+@pytest.mark.parametrize("payload, words", [
+    (encode_joint_state(0, ["a", "b"], [1.0, 2.0, 3.0, 4.0]), "offsets"),  # no offsets
+    (encode_joint_state(0, ["a", "b"], [1.0, 2.0, 3.0], (), [0.0, 1.0]), "positions"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], [1.0], [0.0, 1.0]), "velocities"),
+    (encode_joint_state(0, [], [], (), [0.0]), "0 names"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], (), [0.0, 0.5]), "whole, increasing"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], (), [0.0, 0.0]), "whole, increasing"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], (), [1.0, 2.0]), "from 0"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], (), [0.0, np.nan]), "whole, increasing"),
+    (encode_joint_state(0, ["a"], [1.0, 2.0], (), [0.0, 1e300]), "whole, increasing"),
+    (encode_joint_state(0, ["a"], [1.0] * (MAX_BATCH + 1), (),
+                        np.arange(MAX_BATCH + 1.0)), "1 to 1000"),
+    (b"\x00\x01\x00\x00garbage", "JointState"),
+])
+def test_what_is_not_a_batch_is_refused_with_its_reason(payload, words):
+    with pytest.raises(CdrError, match=words):
+        decode_batch(payload)
+
+
+def test_a_batch_of_too_many_samples_or_of_stamps_that_do_not_increase_is_not_encoded():
+    with pytest.raises(CdrError, match="1 to 1000"):
+        encode_batch(np.arange(MAX_BATCH + 1), ["a"], np.zeros((MAX_BATCH + 1, 1)))
+    with pytest.raises(CdrError, match="increasing"):
+        encode_batch([5, 5], ["a"], np.zeros((2, 1)))
+
+
+def simulation():
+    return LiveSimulation(resolve(load_config()), RATE, np.zeros(12), max_gap=1.0)
+
+
+def test_batches_give_the_states_of_the_per_sample_link_exactly():
+    # Including what the synchroniser does inside a batch: a gap filled (sample 23 and
+    # 24 missing), a non-finite sample refused, a stamp that does not advance refused.
+    n = 200
+    stamps = np.arange(n, dtype=np.int64) * DT_NS + 10 ** 9
+    rows = excitation_rows(n, seed=4)
+    keep = np.ones(n, dtype=bool)
+    keep[[23, 24]] = False
+    rows[57, 4] = np.nan
+    stamps, rows = stamps[keep], rows[keep]
+    stamps[98] = stamps[97]  # the first of a batch (a batch itself must increase)
+    single, batched = simulation(), simulation()
+    expected, refused = [], 0
+    for stamp, row in zip(stamps, rows):
+        try:
+            expected += single.accept(int(stamp), EXCITATION_CHANNELS, row)
+        except Exception:
+            refused += 1
+    got, reasons = [], []
+    for i in range(0, len(stamps), 7):  # batches of 7 straddle every event above
+        steps, no = batched.accept_batch(*decode_batch(encode_batch(
+            stamps[i:i + 7], EXCITATION_CHANNELS, rows[i:i + 7])))
+        got += steps
+        reasons += no
+    # 23, 24 missing, 57 refused (NaN), 100 refused (its stamp repeats 99's): all four
+    # filled by interpolation, so every slot of the timeline is integrated once
+    assert refused == len(reasons) == 2 and single.sync.filled == batched.sync.filled == 4
+    assert [s.stamp_ns for s in got] == [s.stamp_ns for s in expected]
+    assert [s.stamp_ns for s in got] == (10 ** 9 + np.arange(n) * DT_NS).tolist()
+    y1, y0 = np.array([s.y for s in got]), np.array([s.y for s in expected])
+    assert np.max(np.abs(y1 - y0) / np.max(np.abs(y0), axis=0)) <= 1e-12
+    assert batched.summary()["rejected_by_reason"] == single.summary()["rejected_by_reason"]
+
+
+def test_an_unreadable_batch_is_counted_as_a_rejected_layout():
+    sim = simulation()
+    exc = sim.refuse_message("not a batch")
+    assert exc.kind == "layout" and sim.sync.rejected == 1
+
+
+class Rows:
+    """A SampleSource stand-in: numbered rows in blocks."""
+
+    channels = list(EXCITATION_CHANNELS)
+
+    def __init__(self):
+        self.k = 0
+
+    def block(self, n):
+        out = np.arange(self.k, self.k + n, dtype=float)[:, None] * np.ones(8)
+        self.k += n
+        return out
+
+
+@pytest.mark.parametrize("batch", [1, 3, 10])
+def test_the_pacer_hands_every_sample_once_in_order_in_groups(batch):
+    got, groups = [], []
+
+    def emit(k, rows):
+        rows = np.atleast_2d(rows)
+        groups.append(len(rows))
+        assert rows[0, 0] == k
+        got.extend(rows[:, 0])
+
+    pacer = Pacer(0.0, chunk=2)
+    assert pacer.run(Rows(), emit, threading.Event(), 95, batch)
+    assert got == list(range(95)) and pacer.published == 95
+    assert max(groups) == batch and sum(groups) == 95
+    assert all(g == batch for g in groups[:-1])
+
+
+# -- the pre-serialised messages against rclpy's own serialisation --------------------------
+def _rclpy():
+    pytest.importorskip("rclpy", reason="rclpy is not importable")
+    from rclpy.serialization import deserialize_message, serialize_message
+    return serialize_message, deserialize_message
+
+
+def _same_message(ours, theirs, kind):
+    # The same fields.  Not the same bytes: rclpy leaves its alignment padding
+    # uninitialised and its serialiser's buffer may run past the payload (Fast DDS sends
+    # what cdr.py writes, tested against live recordings in test_recording).
+    _, deserialize = _rclpy()
+    assert deserialize(ours, kind) == deserialize(theirs, kind)
+
+
+def test_the_step_payloads_are_the_simulators_messages_field_for_field():
+    serialize, deserialize = _rclpy()
+    from geometry_msgs.msg import AccelStamped
+    from sensor_msgs.msg import Imu, JointState
+
+    from building_vibration.nodes.step_messages import StepPublishers
+
+    sim = simulation()
+    rows = excitation_rows(30, seed=8)
+    steps = []
+    for k, row in enumerate(rows):
+        steps += sim.accept(10 ** 9 + k * DT_NS, EXCITATION_CHANNELS, row)
+    payloads = StepPayloads().encode(steps)
+
+    class Recording:  # stands in for a node: StepPublishers' messages, serialised
+        def __init__(self):
+            self.sent = {}
+
+        def create_publisher(self, kind, topic, qos, qos_overriding_options=None):
+            sent = self.sent.setdefault(topic, [])
+
+            class Pub:
+                def publish(self, msg):
+                    sent.append(serialize(msg))
+            return Pub()
+
+    node = Recording()
+    publishers = StepPublishers(node)
+    for step in steps:
+        publishers.publish(step)
+    types = {"state": JointState, "roof/imu": Imu, "foundation/imu": Imu,
+             "foundation/accel": AccelStamped, "tower/accel": AccelStamped}
+    assert set(payloads) == set(node.sent) == set(types)
+    for topic, kind in types.items():
+        assert len(payloads[topic]) == len(node.sent[topic]) == 30
+        for ours, theirs in zip(payloads[topic], node.sent[topic]):
+            _same_message(ours, theirs, kind)
+    state = deserialize(payloads["state"][-1], JointState)
+    assert list(state.position) == steps[-1].y[:6].tolist()
+    assert list(state.effort) == steps[-1].effort.tolist()
+
+
+def test_the_excitation_payloads_are_the_excitation_nodes_messages_field_for_field():
+    serialize, deserialize = _rclpy()
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from building_vibration.nodes.common import to_time
+    from building_vibration.topics import WIND_LOAD_FRAME
+
+    rows = excitation_rows(12, seed=2)
+    stamps = 1_797_000_000_000_000_000 + np.arange(12, dtype=np.int64) * DT_NS
+    excitation, load = ExcitationPayloads(EXCITATION_CHANNELS).encode(stamps, rows)
+    for k, (row, stamp) in enumerate(zip(rows, stamps)):
+        msg = JointState(name=list(EXCITATION_CHANNELS))
+        msg.header.stamp = to_time(int(stamp))
+        msg.position = row.tolist()
+        _same_message(excitation[k], serialize(msg), JointState)
+        wrench = WrenchStamped()
+        wrench.header.stamp, wrench.header.frame_id = to_time(int(stamp)), WIND_LOAD_FRAME
+        wrench.wrench.force.y, wrench.wrench.torque.x = row[4], -row[5]
+        _same_message(load[k], serialize(wrench), WrenchStamped)
+        assert deserialize(load[k], WrenchStamped).wrench.torque.x == -row[5]
+    batch = deserialize(encode_batch(stamps, EXCITATION_CHANNELS, rows), JointState)
+    assert list(batch.name) == list(EXCITATION_CHANNELS)
+    assert list(batch.position) == rows.ravel().tolist()
+    assert list(batch.effort) == (stamps - stamps[0]).astype(float).tolist()
+    assert INPUT_NAMES == EXCITATION_CHANNELS[:6]
