@@ -28,9 +28,15 @@ side by side in the same run:
   sample's time stamp (its scheduled publication) to its state being published;
 - period jitter p99: |interval between excitation arrivals - 1/rate|;
 - lost samples (state stamps missing) and the excitation node's overruns;
-- CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat.
+- CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat;
+- off real time, each link in turn: one excitation message per sample (today's) and the
+  batched link of building_vibration.link (``--links``, samples per message).
 
-    python bench/bench_latency.py [--seconds 30] [--executors single events]
+The monitor records every default topic into a temporary directory (``--no-record``:
+not).  The probe takes raw payloads (no Python message conversion), so it competes
+less with the nodes for the two cores.
+
+    python bench/bench_latency.py [--seconds 30] [--executors single events] [--links 1 10]
 """
 
 from __future__ import annotations
@@ -46,8 +52,8 @@ from pathlib import Path
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from building_vibration.cdr import decode_stamp
 from building_vibration.node_parameters import EXECUTORS
-from building_vibration.nodes.common import stamp_ns
 from building_vibration.nodes.testing import NodeProcess, Probe
 from building_vibration.nodes.testing import wait_until as wait_for
 
@@ -60,21 +66,24 @@ def cpu_seconds(pid: int) -> float:
 
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
-        factor: float = 1.0, depth: int = 200) -> dict:
+        factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True) -> dict:
     """One pipeline run streaming ``seconds`` of simulated time."""
-    tag = f"{executor}{rate:g}x{factor:g}d{depth}"
+    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}"
     probe = Probe("latency_probe")
-    exc_box = probe.collect(JointState, "excitation")
-    state_box = probe.collect(JointState, "state")
+    exc_box = probe.collect_raw(JointState, "excitation")
+    state_box = probe.collect_raw(JointState, "state")
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
-                                             ("executor", executor)], tmp)
-    mon = NodeProcess("monitor", common + [("record", False), ("subscription_depth", depth),
+                                             ("executor", executor),
+                                             ("input_batches", batch > 1)], tmp)
+    mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
+                                           ("record_name", tag),
+                                           ("subscription_depth", depth),
                                            ("summary_file", tmp / f"mon{tag}.json")], tmp)
     probe.wait_for_publisher("state")
     exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
                                      ("duration", seconds), ("wait_for_subscribers", 3),
-                                     ("executor", executor),
+                                     ("executor", executor), ("batch", batch),
                                      ("summary_file", tmp / f"exc{tag}.json")], tmp)
     wait_for(lambda: len(exc_box) > 0, 60)
     start = time.monotonic()
@@ -82,22 +91,24 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
     wall = time.monotonic() - start
     cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in (exc, sim, mon)}
-    time.sleep(0.5)
+    time.sleep(1.0)
     for n in (exc, sim, mon):
         n.stop()
     summary = json.loads((tmp / f"exc{tag}.json").read_text())
     sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
     mon_summary = json.loads((tmp / f"mon{tag}.json").read_text())
     probe.close()
-    exc_t = {stamp_ns(m): t for t, m in exc_box}
-    state_t = {stamp_ns(m): t for t, m in state_box}
+    exc_t = {decode_stamp(m): t for t, m in exc_box}
+    state_t = {decode_stamp(m): t for t, m in state_box}
     common_stamps = sorted(set(exc_t) & set(state_t))
     latency = np.array([state_t[s] - exc_t[s] for s in common_stamps])
     arrivals = np.array([t for t, _ in exc_box])
     jitter = np.abs(np.diff(arrivals) - 1.0 / (rate * factor))
     expected = int(round(seconds * rate))
+    recorded = (mon_summary.get("recording") or {}).get("topics", {})
     return {"rate": rate, "factor": factor, "executor": executor, "depth": depth,
-            "monitor_missing": mon_summary["samples_missing"],
+            "batch": batch, "monitor_missing": mon_summary["samples_missing"],
+            "recorded_states": recorded.get("/state"),
             "latency_p50_ms": 1e3 * np.percentile(latency, 50),
             "latency_p99_ms": 1e3 * np.percentile(latency, 99),
             "latency_max_ms": 1e3 * latency.max(),
@@ -119,19 +130,27 @@ def main() -> None:
                         help="monitor subscription depths compared (default: 200)")
     parser.add_argument("--cases", nargs="+", default=["200x1", "1000x1", "200x20", "200x50"],
                         help="RATExFACTOR cases (default: 200x1 1000x1 200x20 200x50)")
+    parser.add_argument("--links", nargs="+", type=int, default=[1, 10],
+                        help="samples per excitation -> simulator message compared off real "
+                        "time (default: 1 10; real time always 1)")
+    parser.add_argument("--no-record", action="store_true", help="the monitor does not "
+                        "record")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
     cases = [tuple(float(v) for v in c.split("x")) for c in args.cases]
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
-            for executor, depth in [(e, d) for e in args.executors for d in args.depths]:
+            links = args.links if factor != 1.0 else [1]
+            for executor, depth, batch in [(e, d, k) for e in args.executors
+                                           for d in args.depths for k in links]:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
-                        executor, factor, depth)
+                        executor, factor, depth, batch, not args.no_record)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
-                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5}: monitor "
-                      f"missed {r['monitor_missing']}; probe latency p50 "
+                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
+                      f"{batch:<3}: monitor missed {r['monitor_missing']} (recorded states "
+                      f"{r['recorded_states']}); probe latency p50 "
                       f"{r['latency_p50_ms']:.3f} / p99 {r['latency_p99_ms']:.3f} / max "
                       f"{r['latency_max_ms']:.1f} ms; jitter p99 {r['jitter_p99_ms']:.3f} ms;"
                       f" lost {r['lost']} of {r['expected']} (filled "
