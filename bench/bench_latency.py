@@ -78,6 +78,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
                                              ("input_batches", batch > 1)], tmp)
     mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
                                            ("record_name", tag),
+                                           ("input_batches", batch > 1),
                                            ("subscription_depth", depth),
                                            ("summary_file", tmp / f"mon{tag}.json")], tmp)
     probe.wait_for_publisher("state")
@@ -92,8 +93,11 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     wall = time.monotonic() - start
     cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in (exc, sim, mon)}
     time.sleep(1.0)
+    codes = {n.name: n.stop() for n in (exc, sim, mon)}
     for n in (exc, sim, mon):
-        n.stop()
+        if codes[n.name] != 0:
+            print(f"{n.name} exited with {codes[n.name]} (None: killed 20 s after SIGINT); "
+                  f"the end of its log:\n{n.log()[-3000:]}", flush=True)
     summary = json.loads((tmp / f"exc{tag}.json").read_text())
     sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
     mon_summary = json.loads((tmp / f"mon{tag}.json").read_text())

@@ -312,6 +312,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "message on the internal excitation -> simulator link (1 to "
                      f"{MAX_BATCH}; default {OFF_REAL_TIME_BATCH} when the real-time factor "
                      "is not 1, else 1; every other topic stays one message per sample)")
+    run.add_argument("--fifo-priority", type=int, default=0, metavar="P", help="run the "
+                     "excitation's pacer and the simulator's stepping under SCHED_FIFO at "
+                     "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "
+                     "'ulimit -r'), else a warning from the node and the normal scheduler; "
+                     "default 0: off")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
@@ -824,6 +829,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--duration {args.duration}: must be a positive number of seconds")
     if not (np.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
         raise CliError(f"--real-time-factor {args.real_time_factor}: allowed 0.01 to 1000")
+    if not 0 <= args.fifo_priority <= 99:
+        raise CliError(f"--fifo-priority {args.fifo_priority}: allowed 0 (off) to 99")
     if args.link_batch is not None and not 1 <= args.link_batch <= MAX_BATCH:
         raise CliError(f"--link-batch {args.link_batch}: allowed 1 to {MAX_BATCH} samples")
     # The configuration is loaded once, here, and handed to every node as one resolved
@@ -857,7 +864,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     opts = RunOptions(duration=args.duration, real_time_factor=args.real_time_factor,
                       seed=args.seed, config=config, log_dir=args.log_dir,
                       record_dir=record_dir, record_name=record_name,
-                      executor=args.executor, link_batch=args.link_batch)
+                      executor=args.executor, link_batch=args.link_batch,
+                      fifo_priority=args.fifo_priority)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

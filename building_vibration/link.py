@@ -29,13 +29,18 @@ is a sensor_msgs/JointState whose
 - ``effort`` each sample's stamp less the first [ns] (exact integers as float64),
 - ``velocity`` empty.
 
+A simulator reading batches answers in kind: besides its per-sample topics it publishes
+``state/batch``, the same layout with the :data:`STEP_COLUMNS` of each step, which a
+monitor with ``input_batches`` reads instead of ``state`` and the IMUs (it records the
+per-sample messages rebuilt from the batches here, the same bytes).
+
 Every other topic stays one message per sample, for every reader: the excitation node
 still publishes ``excitation`` and ``wind/load``, the simulator ``state``, the IMUs and
-the accelerations.  Those it publishes as CDR bytes built here in numpy for the whole
+the accelerations.  Those they publish as CDR bytes built here in numpy for the whole
 batch at once (the encoders of :mod:`building_vibration.cdr`: the bytes Fast DDS carries
 for the same messages, and what rclpy deserialises from them equals the messages the
 per-sample path publishes; tested), which saves rclpy's per-message conversion.
-See docs/ros_interface.md.
+See docs/realtime.md.
 """
 
 from __future__ import annotations
@@ -55,11 +60,14 @@ from building_vibration.cdr import (
 )
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
-__all__ = ["BATCH_TOPIC", "MAX_BATCH", "OFF_REAL_TIME_BATCH", "link_batch", "encode_batch",
-           "decode_batch", "ExcitationPayloads", "StepPayloads"]
+__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "step_rows", "MAX_BATCH",
+           "OFF_REAL_TIME_BATCH", "link_batch", "encode_batch", "decode_batch",
+           "ExcitationPayloads", "StepPayloads"]
 
 #: the internal topic of the batched link (relative to the nodes' namespace)
 BATCH_TOPIC = "excitation/batch"
+#: the simulator's batched output for a monitor with ``input_batches``
+STATE_BATCH_TOPIC = "state/batch"
 #: the most samples one batch message may carry
 MAX_BATCH = 1000
 #: samples per batch the runner uses when the real-time factor is not 1: at 10,000
@@ -146,9 +154,35 @@ class ExcitationPayloads:
                 self.load.encode(stamps_ns, force, torque))
 
 
+#: the columns of one step in ``state/batch`` (the simulator's batched output to a monitor
+#: with ``input_batches``): everything its per-sample messages carry, SI
+STEP_COLUMNS = (*STATE_NAMES, *(f"{d}_rate" for d in STATE_NAMES),
+                *(f"{d}_effort" for d in STATE_NAMES),
+                *(f"{body}_{q}" for body in ACCEL_FRAMES
+                  for q in ("accel_y", "accel_z", "alpha_x")),
+                *(f"{name}_{q}" for name in IMU_FRAMES
+                  for q in ("force_x", "force_y", "force_z", "gyro_x", "quat_x", "quat_w")))
+
+
+def step_rows(steps: Sequence) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Stamps (n,) [ns] and rows (n, len(STEP_COLUMNS)) of simulation.StepOutput steps."""
+    stamps = np.array([s.stamp_ns for s in steps], dtype=np.int64)
+    rows = np.empty((len(steps), len(STEP_COLUMNS)))
+    for i, s in enumerate(steps):
+        parts = [s.y[:12], s.effort]
+        for body in ACCEL_FRAMES:
+            linear, angular = s.accel[body]
+            parts.append([linear[1], linear[2], angular[0]])
+        for name in IMU_FRAMES:
+            force, gyro, quat = s.imu[name]
+            parts.append([*force, gyro[0], quat[0], quat[3]])
+        rows[i] = np.concatenate(parts)
+    return stamps, rows
+
+
 class StepPayloads:
     """
-    Per-sample payloads of the simulator's outputs for a list of steps.
+    Per-sample payloads of the simulator's outputs from step rows (:data:`STEP_COLUMNS`).
 
     The same fields as the simulator's messages: ``state`` (position, velocity, effort),
     ``<body>/accel`` (linear y, z and angular x; the rest 0) and ``<name>/imu`` (the
@@ -160,22 +194,29 @@ class StepPayloads:
         self.state = JointStateBatch(STATE_NAMES, (6, 6, 6))
         self.accel = {body: VectorPairBatch(frame) for body, frame in ACCEL_FRAMES.items()}
         self.imu = {name: ImuBatch(frame) for name, frame in IMU_FRAMES.items()}
+        self.topics = ("state", *(f"{b}/accel" for b in ACCEL_FRAMES),
+                       *(f"{n}/imu" for n in IMU_FRAMES))
 
-    def encode(self, steps: Sequence) -> dict[str, list[bytes]]:
-        """{topic: payloads} of :class:`~building_vibration.simulation.StepOutput` steps."""
-        stamps = np.array([s.stamp_ns for s in steps], dtype=np.int64)
-        y = np.array([s.y for s in steps])
-        out = {"state": self.state.encode(stamps, y[:, :6], y[:, 6:12],
-                                          np.array([s.effort for s in steps]))}
-        for body, pair in self.accel.items():
-            first, second = np.zeros((len(steps), 3)), np.zeros((len(steps), 3))
-            first[:, 1:] = [s.accel[body][0][1:3] for s in steps]
-            second[:, 0] = [s.accel[body][1][0] for s in steps]
-            out[f"{body}/accel"] = pair.encode(stamps, first, second)
-        for name, imu in self.imu.items():
-            quat, gyro = np.zeros((len(steps), 4)), np.zeros((len(steps), 3))
-            quat[:, [0, 3]] = [s.imu[name][2][[0, 3]] for s in steps]
-            gyro[:, 0] = [s.imu[name][1][0] for s in steps]
-            out[f"{name}/imu"] = imu.encode(stamps, quat, gyro,
-                                              [s.imu[name][0] for s in steps])
+    def encode(self, stamps_ns: ArrayLike, rows: ArrayLike,
+               topics: Sequence[str] | None = None) -> dict[str, list[bytes]]:
+        """{topic: payloads} of step rows (n, len(STEP_COLUMNS)) (``topics``: only those)."""
+        rows = np.asarray(rows, dtype=float)
+        wanted = self.topics if topics is None else [t for t in self.topics if t in topics]
+        n, out = len(rows), {}
+        if "state" in wanted:
+            out["state"] = self.state.encode(stamps_ns, rows[:, :6], rows[:, 6:12],
+                                             rows[:, 12:18])
+        for i, (body, pair) in enumerate(self.accel.items()):
+            if f"{body}/accel" in wanted:
+                first, second = np.zeros((n, 3)), np.zeros((n, 3))
+                col = 18 + 3 * i
+                first[:, 1:], second[:, 0] = rows[:, col:col + 2], rows[:, col + 2]
+                out[f"{body}/accel"] = pair.encode(stamps_ns, first, second)
+        for i, (name, imu) in enumerate(self.imu.items()):
+            if f"{name}/imu" in wanted:
+                col = 24 + 6 * i
+                quat, gyro = np.zeros((n, 4)), np.zeros((n, 3))
+                gyro[:, 0] = rows[:, col + 3]
+                quat[:, 0], quat[:, 3] = rows[:, col + 4], rows[:, col + 5]
+                out[f"{name}/imu"] = imu.encode(stamps_ns, quat, gyro, rows[:, col:col + 3])
         return out

@@ -68,6 +68,9 @@ _EXECUTOR = Parameter("executor", EXECUTORS[0], "the executor that runs the node
                       "conversion) or events (rclpy.experimental.EventsExecutor: less CPU "
                       "per message, see the README's latency figures; not the monitor's, "
                       "whose raw subscriptions it cannot take in rclpy 7.1.6)")
+_FIFO = Parameter("fifo_priority", 0, "SCHED_FIFO priority of the node's pacing or "
+                  "stepping thread (1-99; 0: the normal scheduler); where the OS does not "
+                  "permit it, a warning and the normal scheduler", 0, 99)
 _WAIT_TIMEOUT = Parameter("wait_timeout", 30.0, "longest wait for subscribers [s]", 0.0,
                           3600.0)
 
@@ -83,8 +86,8 @@ SIMULATOR = (
               "[s]; a larger jump restarts the stream (counted, reported)", 0.0, 60.0),
     Parameter("input_batches", False, "read the excitation from the internal topic "
               "excitation/batch (several samples per message, the runner's choice faster "
-              "than real time; docs/ros_interface.md) instead of excitation"),
-    _SUMMARY, _DIAGNOSTICS, _EXECUTOR,
+              "than real time; docs/realtime.md) instead of excitation"),
+    _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
 )
 
 EXCITATION = (
@@ -108,7 +111,7 @@ EXCITATION = (
     Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
               "generators' block bursts at any real_time_factor; at most 600 s of "
               "simulated wind)", 1.0, 600.0),
-    _SUMMARY, _DIAGNOSTICS, _EXECUTOR,
+    _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
     Parameter("mean_wind_speed", float, "mean wind speed U(H) at the top [m/s] (live: "
               "cross-faded in after the prefetch horizon)", 0.1, 100.0, read_only=False,
               config_key="wind.mean_speed"),
@@ -134,6 +137,10 @@ MONITOR = (
     Parameter("identification_period", 30.0, "period of the live modal identification "
               "(SSI-cov on the two IMUs, published on modes/identified) [s] (node clock; "
               "0: off, and the IMUs are not subscribed unless recorded)", 0.0, 86400.0),
+    Parameter("input_batches", False, "read the internal batched topics excitation/batch "
+              "and state/batch instead of excitation, state and the IMUs (the runner's "
+              "choice faster than real time; the per-sample topics are recorded as rebuilt "
+              "from the batches; docs/realtime.md)"),
     Parameter("subscription_depth", 200, "queue depth of the monitor's stream "
               "subscriptions [messages] (excitation at least 2000): a burst longer than "
               "this is lost, counted as missing samples", 10, 100_000),

@@ -97,6 +97,7 @@ class RunOptions:
     grace: float = 30.0  # s beyond the expected wall time before giving up
     executor: str = EXECUTORS[0]  # of the simulator and the excitation node
     link_batch: int | None = None  # samples per link message; None: link.link_batch
+    fifo_priority: int = 0  # SCHED_FIFO of the pacer and the stepping (0: off)
 
 
 def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
@@ -104,8 +105,9 @@ def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> li
             "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
     batch = link_batch(opts.real_time_factor, opts.link_batch)
     if name in ("excitation", "simulator"):
-        args += ["-p", f"executor:={opts.executor}"]
-    if name == "simulator" and batch > 1:
+        args += ["-p", f"executor:={opts.executor}",
+                 "-p", f"fifo_priority:={int(opts.fifo_priority)}"]
+    if name in ("simulator", "monitor") and batch > 1:
         args += ["-p", "input_batches:=true"]
     if name == "excitation":
         args += ["-p", f"duration:={float(opts.duration)}",

@@ -44,7 +44,7 @@ from building_vibration.records import RecordError, read_input_csv
 from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS
 
-__all__ = ["SampleSource", "Pacer", "InputWatch", "WIND_CHUNK_S", "STREAM_STARTED",
+__all__ = ["SampleSource", "Pacer", "InputWatch", "use_fifo", "WIND_CHUNK_S", "STREAM_STARTED",
            "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
            "PREFETCH_MAX_S", "paced", "build_source", "SourceError"]
 
@@ -235,6 +235,28 @@ class Pacer:
                 self.published += len(rows)
                 k += len(rows)
         return not stop.is_set()
+
+
+def use_fifo(priority: int) -> tuple[bool, str]:
+    """
+    Run the calling thread under SCHED_FIFO at ``priority`` (1-99), where the OS permits.
+
+    Returns (done, one line saying so or why not); never raises for a refusal: real-time
+    scheduling is an option (it protects the pacing and the stepping from other load),
+    never a requirement.  The caller logs the line, as a warning when not done.
+    """
+    import os
+    if not hasattr(os, "sched_setscheduler"):
+        return False, "SCHED_FIFO is not available on this system; running with the " \
+                      "normal scheduler"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (PermissionError, OSError) as exc:
+        return False, (f"SCHED_FIFO priority {priority} not permitted here "
+                       f"({exc.strerror or exc}; needs CAP_SYS_NICE or an RLIMIT_RTPRIO of "
+                       f"at least {priority}, e.g. 'ulimit -r {priority}'); running with "
+                       f"the normal scheduler")
+    return True, f"running under SCHED_FIFO priority {priority}"
 
 
 class InputWatch:

@@ -22,8 +22,8 @@ namespace (an absolute ``/`` name is global); a recorded file holds absolute nam
 QoS (see the README's topic table):
 
 - ``excitation``: RELIABLE, VOLATILE, KEEP_LAST 2000 (:data:`STREAM`): the simulator
-  integrates every sample; so does the internal ``excitation/batch`` (several samples
-  per message, :mod:`building_vibration.link`).
+  integrates every sample; so do the internal ``excitation/batch`` and ``state/batch``
+  (several samples per message, :mod:`building_vibration.link`).
 - ``state``, the IMUs, the bodies' accelerations and the wind load: RELIABLE,
   VOLATILE, KEEP_LAST 200 (:data:`OUTPUT`): what a default (reliable) subscriber matches
   (REP 2003: sensor publishers offer reliable, consumers choose); a reader may subscribe
@@ -43,7 +43,7 @@ from building_vibration.structure import DOF_NAMES, INPUT_NAMES
 
 __all__ = ["STREAM", "SENSOR", "OUTPUT", "STATIC", "DEFAULT", "Topic", "TOPICS",
            "EXCITATION_CHANNELS", "IMU_FRAMES", "ACCEL_FRAMES", "WIND_LOAD_FRAME",
-           "RECORDED_BY_DEFAULT", "absolute", "STATE_NAMES"]
+           "RECORDED_BY_DEFAULT", "BATCHED", "absolute", "STATE_NAMES"]
 
 STREAM = QosProfile(depth=2000, reliability="reliable", durability="volatile")
 SENSOR = QosProfile(depth=200, reliability="best_effort", durability="volatile")
@@ -79,6 +79,7 @@ TOPICS = {t.name: t for t in [
     Topic("excitation", "sensor_msgs/msg/JointState", STREAM),
     Topic("excitation/batch", "sensor_msgs/msg/JointState", STREAM),
     Topic("state", "sensor_msgs/msg/JointState", OUTPUT),
+    Topic("state/batch", "sensor_msgs/msg/JointState", STREAM),
     Topic("roof/imu", "sensor_msgs/msg/Imu", OUTPUT),
     Topic("foundation/imu", "sensor_msgs/msg/Imu", OUTPUT),
     Topic("foundation/accel", "geometry_msgs/msg/AccelStamped", OUTPUT),
@@ -93,10 +94,12 @@ TOPICS = {t.name: t for t in [
     Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR),
 ]}
 
+#: the internal batched topics (building_vibration.link): they repeat per-sample topics
+BATCHED = ("excitation/batch", "state/batch")
 #: everything but ``wind/load``, which repeats the excitation's W and M_W, and the
-#: internal batched link (building_vibration.link), which repeats the excitation
+#: batched topics
 RECORDED_BY_DEFAULT = tuple(name for name in TOPICS
-                            if name not in ("wind/load", "excitation/batch"))
+                            if name not in ("wind/load", *BATCHED))
 
 
 def absolute(name: str, namespace: str = "/") -> str:

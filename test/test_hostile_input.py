@@ -202,7 +202,8 @@ class _Started(Exception):
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[
     HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(option=st.sampled_from(["--duration", "--rate", "--real-time-factor", "--seed"]),
+@given(option=st.sampled_from(["--duration", "--rate", "--real-time-factor", "--seed",
+                                "--link-batch", "--fifo-priority"]),
        value=st.sampled_from(NUMBERS))
 def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_starts(
         monkeypatch, option, value):
@@ -215,7 +216,8 @@ def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_start
         raise _Started
 
     monkeypatch.setattr(runner, "run_pipeline", pipeline)
-    if option == "--seed" and value not in ("0", "3", "-1"):
+    integers = ("--seed", "--link-batch", "--fifo-priority")
+    if option in integers and value not in ("0", "3", "-1"):
         return  # argparse takes integers only: its own usage error, exit 2
     argv = ["run", "--no-record", f"{option}={value}"]
     try:
@@ -225,8 +227,19 @@ def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_start
         assert math.isfinite(opts.duration) and opts.duration > 0, argv
         assert 0.01 <= opts.real_time_factor <= 1000, argv
         assert 1 <= opts.config["excitation"]["rate"] <= 5000, argv
+        assert opts.link_batch is None or 1 <= opts.link_batch <= 1000, argv
+        assert 0 <= opts.fifo_priority <= 99, argv
         return
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and len(lines[0]) < 300, (argv, err)
     assert option in lines[0], (argv, err)
     assert not started
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--link-batch", "1001"], "--link-batch 1001: allowed 1 to 1000 samples"),
+    (["--fifo-priority", "100"], "--fifo-priority 100: allowed 0 (off) to 99"),
+])
+def test_run_refuses_a_link_batch_or_fifo_priority_above_its_range(argv, words):
+    code, _, err = run("run", "--no-record", *argv)
+    assert code == 2 and err.strip().splitlines() == [f"building-vibration: error: {words}"]

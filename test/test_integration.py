@@ -20,6 +20,7 @@ a test node subscribing.
 """
 
 import json
+import re
 import signal
 import time
 from pathlib import Path
@@ -43,6 +44,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from building_vibration import cdr
+from building_vibration.bag import read_bag
 from building_vibration.config import load_config
 from building_vibration.integrate import discretise, simulate
 from building_vibration.link import link_batch
@@ -101,13 +103,15 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     # Off real time through the batched link, as the runner does (building_vibration.link):
     # excitation and state must still come one message per sample.
     batch = link_batch(rtf)
-    sim_params = [("rate", rate), ("input_batches", batch > 1)] + (
+    # and, off real time, under SCHED_FIFO where permitted (reported either way)
+    fifo = [("fifo_priority", 10)] if rtf != 1 else []
+    sim_params = [("rate", rate), ("input_batches", batch > 1)] + fifo + (
         [("use_sim_time", "true")] if rtf != 1 else [])
     sim = start("simulator", sim_params)
     assert probe.wait_for_publisher("state"), sim.log()
     exc = start("excitation", [("rate", rate), ("duration", duration), ("batch", batch),
                                      ("real_time_factor", rtf), ("wait_for_subscribers", 2),
-                                     ("summary_file", tmp_path / "exc.json")])
+                                     ("summary_file", tmp_path / "exc.json")] + fifo)
     n = int(duration * rate)
     assert wait_for(lambda: len(state_box) >= n, timeout=duration / rtf + 60), exc.log()
     wait_for(lambda: (tmp_path / "exc.json").exists(), 5)
@@ -123,6 +127,9 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     assert decoded[0].names == ["z1", "y1", "phi1", "z2", "y2", "phi2"]
     if rtf != 1:
         assert len(clock_box) > 0 and _stamp(exc_box[0][1]) == 0
+        for node, thread in ((sim, "stepping"), (exc, "pacer")):
+            assert re.search(f"{thread}: (running under SCHED_FIFO priority 10|SCHED_FIFO "
+                             f"priority 10 not permitted here)", node.log()), node.log()
     else:
         assert not clock_box
 
@@ -194,10 +201,13 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     modal_box = probe.collect(String, "modal", STATIC_QOS)
     stats_box = probe.collect(Float64MultiArray, "statistics")
     modes_box = probe.collect(String, "modes/identified")
+    state_box = probe.collect_raw(JointState, "state")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
     sim = start("simulator", common + [("use_sim_time", "true"), ("input_batches", True)])
-    # 1,000 samples/s: the monitor records what fits at that rate, excitation and state.
+    # 1,000 samples/s through the batched topics, as the runner does off real time
+    # (building_vibration.link): the monitor records excitation and state rebuilt from them.
     mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
+                                     ("input_batches", True),
                                      ("publish_period", 20.0), ("record_name", "eigen"),
                                      ("identification_period", 300.0),
                                      ("record_topics", "['excitation', 'state']"),
@@ -217,6 +227,16 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     assert summary["samples_missing"] == 0
     assert summary["recording"]["topics"] == {"/excitation": int(duration * rate),
                                               "/state": int(duration * rate)}
+    # what it recorded is what the simulator published, sample by sample
+    recorded = {cdr.decode_stamp(m.data): m.data
+                for m in read_bag(tmp_path / "eigen").by_topic("/state")}
+    assert len(state_box) > 0.9 * duration * rate  # the probe may miss a few itself
+    for _, data in state_box:
+        ours, theirs = cdr.decode_joint_state(recorded[cdr.decode_stamp(data)]), \
+            cdr.decode_joint_state(data)
+        assert ours.names == theirs.names and ours.stamp_ns == theirs.stamp_ns
+        for field in ("position", "velocity", "effort"):
+            assert np.array_equal(getattr(ours, field), getattr(theirs, field))
     modal = json.loads(modal_box[0][1].data)
     bin_hz = summary["bin_hz"]
     assert bin_hz == pytest.approx(rate / 512)

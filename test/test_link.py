@@ -32,6 +32,7 @@ from building_vibration.link import (
     decode_batch,
     encode_batch,
     link_batch,
+    step_rows,
 )
 from building_vibration.parameters import resolve
 from building_vibration.simulation import LiveSimulation
@@ -192,7 +193,7 @@ def test_the_step_payloads_are_the_simulators_messages_field_for_field():
     steps = []
     for k, row in enumerate(rows):
         steps += sim.accept(10 ** 9 + k * DT_NS, EXCITATION_CHANNELS, row)
-    payloads = StepPayloads().encode(steps)
+    payloads = StepPayloads().encode(*step_rows(steps))
 
     class Recording:  # stands in for a node: StepPublishers' messages, serialised
         def __init__(self):

@@ -407,3 +407,36 @@ def test_the_monitor_pairs_the_imus_by_stamp_and_restarts_the_covariances_at_a_g
     monitor.statistics()   # a publish period absorbs the paired rows
     assert ident.acc.samples == 399 and len(restarts) == 1
     assert monitor.imu_peak["roof"] > 0
+
+
+def test_fifo_is_taken_by_the_calling_thread_only_or_refused_in_one_line(monkeypatch):
+    import os
+
+    from building_vibration.streaming import use_fifo
+    result = {}
+
+    def worker():
+        result["fifo"] = use_fifo(5)
+        result["policy"] = os.sched_getscheduler(0)
+
+    before = os.sched_getscheduler(0)
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    done, line = result["fifo"]
+    if done:  # permitted here (root or CAP_SYS_NICE): that thread only
+        assert result["policy"] == os.SCHED_FIFO and line == "running under SCHED_FIFO " \
+            "priority 5"
+    else:
+        assert result["policy"] == before and "not permitted" in line
+    assert os.sched_getscheduler(0) == before  # the calling process's main thread kept
+
+    def refuse(*args):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    done, line = use_fifo(7)
+    assert not done and line == (
+        "SCHED_FIFO priority 7 not permitted here (Operation not permitted; needs "
+        "CAP_SYS_NICE or an RLIMIT_RTPRIO of at least 7, e.g. 'ulimit -r 7'); running "
+        "with the normal scheduler")

@@ -68,6 +68,7 @@ from building_vibration.streaming import (
     prefetch_horizon,
     stream_health,
     stream_summary,
+    use_fifo,
 )
 from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import OUTPUT, WIND_LOAD_FRAME
@@ -85,7 +86,7 @@ class ExcitationNode(Node):
         self.rate, self.rtf, self.duration = p["rate"], p["real_time_factor"], p["duration"]
         self.wait_count, self.wait_timeout = p["wait_for_subscribers"], p["wait_timeout"]
         self.prefetch, self.summary_file = p["prefetch"], p["summary_file"]
-        self.batch = p["batch"]
+        self.batch, self.fifo = p["batch"], p["fifo_priority"]
         seed, csv_path, wind_on, quake_on = p["seed"], p["input_csv"], p["wind"], \
             p["earthquake"]
         period = p["diagnostics_period"]
@@ -169,6 +170,9 @@ class ExcitationNode(Node):
         time.sleep(0.2)  # let the matched subscriptions settle
 
     def _stream(self) -> None:
+        if self.fifo:  # this thread only: the wind producer keeps the normal scheduler
+            done, line = use_fifo(self.fifo)
+            (self.get_logger().info if done else self.get_logger().warn)(f"pacer: {line}")
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         self._wait_for_subscribers()

@@ -51,6 +51,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from building_vibration.cdr import decode_imu, decode_joint_state
+from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC, STEP_COLUMNS
 from building_vibration.monitor import BackgroundIdentification, array_layout, build_monitor
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
@@ -64,11 +65,20 @@ from building_vibration.nodes.common import (
     run_node,
     write_summary,
 )
-from building_vibration.nodes.raw_topics import offered_qos, subscribe_raw
+from building_vibration.nodes.raw_topics import (
+    BATCH_COVERS,
+    offered_qos,
+    subscribe_batches,
+    subscribe_raw,
+)
 from building_vibration.recorder import RecorderSettings, Recording
 from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
+from building_vibration.topics import IMU_FRAMES
+
+#: IMU name -> column of its specific force x in a state/batch row
+IMU_COLUMNS = {name: STEP_COLUMNS.index(f"{name}_force_x") for name in IMU_FRAMES}
 
 
 def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:
@@ -90,6 +100,7 @@ class MonitorNode(Node):
         p = declare_all(self, MONITOR + RECORDING, config)
         self.rate, self._depth, self.summary_file = p["rate"], p["subscription_depth"], \
             p["summary_file"]
+        self._batched = p["input_batches"]
         _, params, scenario = build_model(config, {"excitation.wind": p["wind"],
                                                    "excitation.earthquake": p["earthquake"],
                                                    "excitation.rate": self.rate})
@@ -141,8 +152,15 @@ class MonitorNode(Node):
                     "roof/imu": lambda d: self._on_imu("roof", d),
                     "foundation/imu": lambda d: self._on_imu("foundation", d)}
         imus = ["roof/imu", "foundation/imu"] if self.monitor.identification else []
-        subscribe_raw(self, list(dict.fromkeys(["state", "excitation", *imus, *recorded])),
-                      analysed, self.recording.recorder, recorded, self._count_undecodable,
+        names = list(dict.fromkeys(["state", "excitation", *imus, *recorded]))
+        rec = self.recording.recorder
+        if self._batched:  # the batches carry these (building_vibration.link)
+            subscribe_batches(self, {BATCH_TOPIC: self._on_excitation_rows,
+                                     STATE_BATCH_TOPIC: self._on_step_rows},
+                              rec, recorded, self._count_undecodable, self._depth)
+            covered = {t for topics in BATCH_COVERS.values() for t in topics}
+            names = [t for t in names if t not in covered]
+        subscribe_raw(self, names, analysed, rec, recorded, self._count_undecodable,
                       self._depth)
 
     def _count_undecodable(self) -> None:
@@ -155,6 +173,19 @@ class MonitorNode(Node):
 
     def _on_excitation(self, data: bytes) -> None:
         self.monitor.add_excitation(decode_joint_state(data).position)
+
+    def _on_excitation_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
+        for row in rows:
+            self.monitor.add_excitation(row)
+
+    def _on_step_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
+        self.state_watch.seen()
+        imus = IMU_COLUMNS if self.monitor.identification is not None else {}
+        for stamp, row in zip(stamps.tolist(), rows):
+            self.monitor.add_state(stamp, row[:6])
+            for name, col in imus.items():
+                self.monitor.add_imu(name, stamp, row[col:col + 3],
+                                     np.array([row[col + 3], 0.0, 0.0]))
 
     def _on_imu(self, name: str, data: bytes) -> None:
         msg = decode_imu(data)

@@ -24,12 +24,19 @@ topic that does both; :func:`offered_qos` gives a recorder the publishers' QoS.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 from rclpy.node import Node
 
 from building_vibration import topics
 from building_vibration.cdr import CdrError
+from building_vibration.link import (
+    BATCH_TOPIC,
+    STATE_BATCH_TOPIC,
+    ExcitationPayloads,
+    StepPayloads,
+    decode_batch,
+)
 from building_vibration.msgdefs import QosProfile
 from building_vibration.nodes.common import (
     NodeStartError,
@@ -40,7 +47,12 @@ from building_vibration.nodes.common import (
 from building_vibration.recorder import Recorder
 from building_vibration.topics import TOPICS, absolute
 
-__all__ = ["offered_qos", "subscribe_raw", "subscription_qos"]
+__all__ = ["offered_qos", "subscribe_raw", "subscription_qos", "subscribe_batches",
+           "BATCH_COVERS"]
+
+#: the per-sample topics each batched topic carries (building_vibration.link)
+BATCH_COVERS = {BATCH_TOPIC: ("excitation", "wind/load"),
+                STATE_BATCH_TOPIC: StepPayloads().topics}
 
 
 def offered_qos(node: Node, topic: str) -> list[QosProfile]:
@@ -119,3 +131,57 @@ def _callback(topic: str, type_name: str, handler: Callable[[bytes], None] | Non
             except CdrError:
                 undecodable()
     return on_message
+
+
+def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], None]],
+                      recorder: Recorder | None, recorded: Iterable[str],
+                      undecodable: Callable[[], None], depth: int | None = None) -> None:
+    """
+    Raw subscriptions of ``excitation/batch`` and ``state/batch``, for a monitor.
+
+    A monitor with ``input_batches`` reads these in place of the per-sample topics they
+    carry (:data:`BATCH_COVERS`).
+    ``handlers[topic](stamps, rows)`` gets each batch's samples; the covered per-sample
+    topics among ``recorded`` are recorded as the messages rebuilt from the batch by
+    :mod:`building_vibration.link` (the bytes their publishers send), each logged at the
+    batch's receive time.  An undecodable batch is counted through ``undecodable()``.
+    """
+    recorded = set(recorded) if recorder is not None else set()
+    steps = StepPayloads()
+    excitation: dict[tuple[str, ...], ExcitationPayloads] = {}
+
+    def rebuild(topic: str, stamps, names, rows) -> dict[str, list[bytes]]:
+        wanted = [t for t in BATCH_COVERS[topic] if t in recorded]
+        if not wanted:
+            return {}
+        if topic == STATE_BATCH_TOPIC:
+            return steps.encode(stamps, rows, wanted)
+        key = tuple(names)
+        if key not in excitation:
+            excitation[key] = ExcitationPayloads(names)
+        exc, load = excitation[key].encode(stamps, rows)
+        return {t: p for t, p in (("excitation", exc), ("wind/load", load)) if t in wanted}
+
+    def callback(topic: str):
+        handler = handlers[topic]
+        full = {t: absolute(node.resolve_topic_name(t)) for t in BATCH_COVERS[topic]}
+
+        def on_message(data: bytes, info: dict) -> None:
+            try:
+                stamps, names, rows = decode_batch(data)
+                payloads = rebuild(topic, stamps, names, rows)
+            except CdrError:
+                undecodable()
+                return
+            for name, messages in payloads.items():
+                for message in messages:
+                    if recorder is not None:
+                        recorder.write(full[name], TOPICS[name].type, message,
+                                       info["received_timestamp"], info["source_timestamp"])
+            handler(stamps, rows)
+        return on_message
+
+    for topic in BATCH_COVERS:
+        node.create_subscription(message_class(TOPICS[topic].type), topic, callback(topic),
+                                 rclpy_qos(subscription_qos(TOPICS[topic].qos, depth)),
+                                 raw=True)

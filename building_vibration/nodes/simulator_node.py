@@ -39,7 +39,15 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from building_vibration.cdr import CdrError
-from building_vibration.link import BATCH_TOPIC, StepPayloads, decode_batch
+from building_vibration.link import (
+    BATCH_TOPIC,
+    STATE_BATCH_TOPIC,
+    STEP_COLUMNS,
+    StepPayloads,
+    decode_batch,
+    encode_batch,
+    step_rows,
+)
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
 from building_vibration.nodes.common import (
@@ -59,7 +67,7 @@ from building_vibration.nodes.common import (
 from building_vibration.nodes.step_messages import StepPublishers
 from building_vibration.runlog import modal_json
 from building_vibration.simulation import LiveSimulation, StepOutput
-from building_vibration.streaming import InputWatch, duplicate_publishers, paced
+from building_vibration.streaming import InputWatch, duplicate_publishers, paced, use_fifo
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected
 
@@ -78,6 +86,9 @@ class SimulatorNode(Node):
             raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
                                  f"{list(x0)}")
         self.sim = LiveSimulation(params, self.rate, x0, max_gap=p["max_gap"])
+        if p["fifo_priority"]:  # the thread that spins the callbacks (and free vibration)
+            done, line = use_fifo(p["fifo_priority"])
+            (self.get_logger().info if done else self.get_logger().warn)(f"stepping: {line}")
 
         self.outputs = StepPublishers(self)
         # Transient local for late joiners, and published again whenever a subscriber
@@ -104,6 +115,8 @@ class SimulatorNode(Node):
             self._thread.start()
         elif p["input_batches"]:
             self.payloads = StepPayloads()
+            # answered in kind for a monitor with input_batches (building_vibration.link)
+            self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
             self.create_subscription(JointState, BATCH_TOPIC, self._on_batch, STREAM_QOS,
                                      raw=True)
         else:
@@ -147,8 +160,7 @@ class SimulatorNode(Node):
             else:
                 outputs, refused = self.sim.accept_batch(stamps, names, rows)
                 if outputs:
-                    self.outputs.publish_payloads(self.payloads.encode(outputs))
-                    self.meter.tick(len(outputs))
+                    self._publish_steps(*step_rows(outputs))
                     last = outputs[-1].stamp_ns
         if refused:
             self.get_logger().warn(f"excitation sample rejected: {refused[0]}",
@@ -156,6 +168,17 @@ class SimulatorNode(Node):
         if self._wall_stamps and last is not None:
             self.sim.stream_latency.add(1e-9 * (time.time_ns() - last))
         self.sim.latency.add(time.perf_counter() - received)
+
+    def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray) -> None:
+        """The batch on state/batch, then each step's messages as CDR bytes."""
+        try:
+            self.batch_pub.publish(encode_batch(stamps, STEP_COLUMNS, rows))
+        except CdrError:  # stamps more than 104 days apart after a restart: one by one
+            for k in range(len(stamps)):
+                self.batch_pub.publish(encode_batch(stamps[k:k + 1], STEP_COLUMNS,
+                                                    rows[k:k + 1]))
+        self.outputs.publish_payloads(self.payloads.encode(stamps, rows))
+        self.meter.tick(len(stamps))
 
     def _publish(self, out: StepOutput) -> None:
         self.outputs.publish(out)

@@ -373,7 +373,7 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
             p = dict(common) if name != "replay" else {}
             if name in ("simulator", "monitor") and sim_time:
                 p["use_sim_time"] = True
-            if name == "simulator" and batch > 1:
+            if name in ("simulator", "monitor") and batch > 1:
                 p["input_batches"] = True
             if name == "monitor":
                 p.update(record=False, publish_period=1.0)
