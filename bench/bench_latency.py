@@ -56,6 +56,7 @@ from building_vibration.cdr import decode_stamp
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.nodes.testing import NodeProcess, Probe
 from building_vibration.nodes.testing import wait_until as wait_for
+from building_vibration.streaming import STREAM_STARTED
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -65,13 +66,36 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
+def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
+    """Wait until the nodes use under 5 % of a core; the time [monotonic s] they last worked."""
+    end = time.monotonic() + timeout
+    last = {n.name: cpu_seconds(n.proc.pid) for n in nodes}
+    while time.monotonic() < end:
+        time.sleep(step)
+        now = {n.name: cpu_seconds(n.proc.pid) for n in nodes}
+        if sum(now.values()) - sum(last.values()) < 0.05 * step:
+            return time.monotonic() - step
+        last = now
+    return time.monotonic()
+
+
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True) -> dict:
-    """One pipeline run streaming ``seconds`` of simulated time."""
+    """
+    One pipeline run streaming ``seconds`` of simulated time.
+
+    In real time a probe takes excitation and state (latency, lost states); off real
+    time it takes nothing (it would compete for the cores at thousands of messages per
+    second) and the counts come from the nodes' summaries.  The run ends when the
+    simulator and the monitor fall idle after the stream: ``drain_s`` is how long they
+    worked on after the last sample was published (a pipeline that keeps up: ~0).
+    """
     tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}"
+    real_time = factor == 1.0
     probe = Probe("latency_probe")
-    exc_box = probe.collect_raw(JointState, "excitation")
-    state_box = probe.collect_raw(JointState, "state")
+    if real_time:
+        exc_box = probe.collect_raw(JointState, "excitation")
+        state_box = probe.collect_raw(JointState, "state")
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
                                              ("executor", executor),
@@ -83,16 +107,18 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
                                            ("summary_file", tmp / f"mon{tag}.json")], tmp)
     probe.wait_for_publisher("state")
     exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
-                                     ("duration", seconds), ("wait_for_subscribers", 3),
+                                     ("duration", seconds),
+                                     ("wait_for_subscribers", 3 if real_time else 2),
                                      ("executor", executor), ("batch", batch),
                                      ("summary_file", tmp / f"exc{tag}.json")], tmp)
-    wait_for(lambda: len(exc_box) > 0, 60)
+    wait_for(lambda: STREAM_STARTED in exc.log(), 120)
     start = time.monotonic()
     cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in (exc, sim, mon)}
     wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
-    wall = time.monotonic() - start
+    streamed = time.monotonic()
+    done = wait_idle((sim, mon), 600)
+    wall = done - start
     cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in (exc, sim, mon)}
-    time.sleep(1.0)
     codes = {n.name: n.stop() for n in (exc, sim, mon)}
     for n in (exc, sim, mon):
         if codes[n.name] != 0:
@@ -102,26 +128,30 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
     mon_summary = json.loads((tmp / f"mon{tag}.json").read_text())
     probe.close()
-    exc_t = {decode_stamp(m): t for t, m in exc_box}
-    state_t = {decode_stamp(m): t for t, m in state_box}
-    common_stamps = sorted(set(exc_t) & set(state_t))
-    latency = np.array([state_t[s] - exc_t[s] for s in common_stamps])
-    arrivals = np.array([t for t, _ in exc_box])
-    jitter = np.abs(np.diff(arrivals) - 1.0 / (rate * factor))
     expected = int(round(seconds * rate))
     recorded = (mon_summary.get("recording") or {}).get("topics", {})
-    return {"rate": rate, "factor": factor, "executor": executor, "depth": depth,
-            "batch": batch, "monitor_missing": mon_summary["samples_missing"],
-            "recorded_states": recorded.get("/state"),
-            "latency_p50_ms": 1e3 * np.percentile(latency, 50),
-            "latency_p99_ms": 1e3 * np.percentile(latency, 99),
-            "latency_max_ms": 1e3 * latency.max(),
-            "jitter_p99_ms": 1e3 * np.percentile(jitter, 99),
-            "states_received": len(state_box), "expected": expected,
-            "lost": expected - len(state_t), "simulator_filled":
-            sim_summary["gap_samples_filled"], "overruns": summary["overruns"], "cpu": cpu,
-            "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
-            "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
+    out = {"rate": rate, "factor": factor, "executor": executor, "depth": depth,
+           "batch": batch, "expected": expected, "drain_s": max(0.0, done - streamed),
+           "monitor_received": mon_summary["samples_received"],
+           "monitor_missing": mon_summary["samples_missing"],
+           "recorded_states": recorded.get("/state"),
+           "simulator_filled": sim_summary["gap_samples_filled"],
+           "simulator_steps": sim_summary["steps"],
+           "overruns": summary["overruns"], "cpu": cpu,
+           "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
+           "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
+    if real_time:
+        exc_t = {decode_stamp(m): t for t, m in exc_box}
+        state_t = {decode_stamp(m): t for t, m in state_box}
+        common_stamps = sorted(set(exc_t) & set(state_t))
+        latency = np.array([state_t[s] - exc_t[s] for s in common_stamps])
+        jitter = np.abs(np.diff([t for t, _ in exc_box]) - 1.0 / rate)
+        out.update({"latency_p50_ms": 1e3 * np.percentile(latency, 50),
+                    "latency_p99_ms": 1e3 * np.percentile(latency, 99),
+                    "latency_max_ms": 1e3 * latency.max(),
+                    "jitter_p99_ms": 1e3 * np.percentile(jitter, 99),
+                    "lost": expected - len(state_t)})
+    return out
 
 
 def main() -> None:
@@ -152,18 +182,21 @@ def main() -> None:
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
                         executor, factor, depth, batch, not args.no_record)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
-                print(f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
-                      f"{batch:<3}: monitor missed {r['monitor_missing']} (recorded states "
-                      f"{r['recorded_states']}); probe latency p50 "
-                      f"{r['latency_p50_ms']:.3f} / p99 {r['latency_p99_ms']:.3f} / max "
-                      f"{r['latency_max_ms']:.1f} ms; jitter p99 {r['jitter_p99_ms']:.3f} ms;"
-                      f" lost {r['lost']} of {r['expected']} (filled "
-                      f"{r['simulator_filled']}); overruns {r['overruns']}; CPU {cpu}",
-                      flush=True)
+                head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
+                        f"{batch:<3}:")
+                counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
+                          f"monitor received {r['monitor_received']}, missed "
+                          f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "
+                          f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; CPU {cpu}")
                 if factor == 1.0:
-                    print(f"{'':24}in the simulator, sample time to state published: p50 "
-                          f"{r['stream_p50_ms']:.3f} ms, p99 {r['stream_p99_ms']:.3f} ms",
-                          flush=True)
+                    print(f"{head} probe latency p50 {r['latency_p50_ms']:.3f} / p99 "
+                          f"{r['latency_p99_ms']:.3f} / max {r['latency_max_ms']:.1f} ms; "
+                          f"jitter p99 {r['jitter_p99_ms']:.3f} ms; probe lost {r['lost']}; "
+                          f"in the simulator, sample time to state published: p50 "
+                          f"{r['stream_p50_ms']:.3f} ms, p99 {r['stream_p99_ms']:.3f} ms; "
+                          f"{counts}", flush=True)
+                else:
+                    print(f"{head} {counts}", flush=True)
 
 
 if __name__ == "__main__":

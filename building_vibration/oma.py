@@ -806,17 +806,27 @@ class OperationalModalAnalysis:
         poles: list[IdentifiedPole] = []
         used = None
         enough = samples > 4 * (2 * self.block_rows) * self.lag_step
-        if enough and solve:
+        # Lagged products exist only within runs of consecutive samples: a record broken
+        # by many gaps has too few of them at the longest lag for the Hankel matrix.
+        paired = int(_total(parts).pairs[-1]) if parts else 0
+        gapped = None
+        if enough and paired < samples // 2:
+            gapped = (f"too many gaps: {paired} of {samples} samples have a partner "
+                      f"{(len(parts[0].pairs) - 1) * self.step_s:.3g} s earlier")
+        if enough and solve and gapped is None:
             used = significant_channels(np.sqrt(np.maximum(
                 np.diag(_covariances(_total(parts))[0]), 0.0)))
-            poles = identify(parts, self.step_s, block_rows=self.block_rows,
-                             max_order=self.max_order, criterion=self.criterion,
-                             channels=used)
+            try:
+                poles = identify(parts, self.step_s, block_rows=self.block_rows,
+                                 max_order=self.max_order, criterion=self.criterion,
+                                 channels=used)
+            except ValueError as exc:  # a jackknife group without every lag: gaps
+                gapped = f"too many gaps: {exc}"
         modes = match(poles, self.refs, record_s, used, self.criterion)
-        if not enough:
+        if not enough or gapped is not None:
             for m in modes:
                 if m["reason"] != "not excited by this excitation":
-                    m["reason"] = f"record too short: {record_s:.0f} s so far"
+                    m["reason"] = gapped or f"record too short: {record_s:.0f} s so far"
         return Identification(channels=list(SENSOR_CHANNELS), record_s=record_s,
                               samples=samples, step_s=self.step_s, poles=len(poles),
                               modes=modes)

@@ -224,6 +224,24 @@ def test_a_short_record_says_so_instead_of_a_number(wind):
     assert mode1["reason"].startswith("record too short: 60 s, needs")
 
 
+def test_a_record_broken_by_gaps_gets_a_reason_not_an_exception(wind):
+    # Found by the 50x latency bench: a monitor that missed most samples raised
+    # "not enough samples for the covariances at every lag" in its summary and exited 1.
+    params, model, scenario, refs = wind
+    ident = oma.OperationalModalAnalysis(refs, RATE)
+    y = channels(params, model, scenario, 600.0, 6)
+    run = ident.lag_step * 2 * ident.block_rows // 2   # shorter than the longest lag
+    for k in range(0, len(y), run):
+        ident.add(y[k:k + run])
+        ident.restart()
+    result = ident.update()
+    assert result["samples"] == len(y)
+    for mode in result["modes"]:
+        assert not mode["identified"], mode
+        assert mode["reason"] == "not excited by this excitation" or mode["reason"].startswith(
+            f"too many gaps: 0 of {len(y)} samples have a partner"), mode
+
+
 def test_a_pole_is_given_to_one_mode_at_most_and_never_to_another_mode(wind):
     *_, refs = wind
     ref = refs[0]
