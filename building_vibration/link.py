@@ -60,7 +60,7 @@ from building_vibration.cdr import (
 )
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
-__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "step_rows", "MAX_BATCH",
+__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH",
            "OFF_REAL_TIME_BATCH", "link_batch", "encode_batch", "decode_batch",
            "ExcitationPayloads", "StepPayloads"]
 
@@ -162,22 +162,6 @@ STEP_COLUMNS = (*STATE_NAMES, *(f"{d}_rate" for d in STATE_NAMES),
                   for q in ("accel_y", "accel_z", "alpha_x")),
                 *(f"{name}_{q}" for name in IMU_FRAMES
                   for q in ("force_x", "force_y", "force_z", "gyro_x", "quat_x", "quat_w")))
-
-
-def step_rows(steps: Sequence) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """Stamps (n,) [ns] and rows (n, len(STEP_COLUMNS)) of simulation.StepOutput steps."""
-    stamps = np.array([s.stamp_ns for s in steps], dtype=np.int64)
-    rows = np.empty((len(steps), len(STEP_COLUMNS)))
-    for i, s in enumerate(steps):
-        parts = [s.y[:12], s.effort]
-        for body in ACCEL_FRAMES:
-            linear, angular = s.accel[body]
-            parts.append([linear[1], linear[2], angular[0]])
-        for name in IMU_FRAMES:
-            force, gyro, quat = s.imu[name]
-            parts.append([*force, gyro[0], quat[0], quat[3]])
-        rows[i] = np.concatenate(parts)
-    return stamps, rows
 
 
 class StepPayloads:

@@ -33,12 +33,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.integrate import Stepper, discretise
+from building_vibration.link import STEP_COLUMNS
 from building_vibration.parameters import PhysicalParameters
-from building_vibration.sensors import BODIES, body_accelerations, sensor_readings
+from building_vibration.sensors import BODIES, body_accelerations, sensor_readings, sensor_records
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected, Synchroniser
-from building_vibration.topics import IMU_FRAMES
+from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES
 
 __all__ = ["StepOutput", "LiveSimulation", "LatencyLog", "INPUT_BOUNDS"]
 
@@ -106,16 +107,9 @@ class LiveSimulation:
         """The current [q, q'] (12,)."""
         return self.stepper.state
 
-    def accept(self, stamp_ns: int, names: Sequence[str], values: Sequence[float]
-               ) -> list[StepOutput]:
-        """
-        Integrate one stamped excitation message: the steps it completes, in order.
-
-        ``names`` must start with the six input names, one value each (more channels,
-        such as the ground accelerations, are ignored).  Raises
-        :class:`~building_vibration.synchronise.Rejected` (counted) otherwise, for a
-        non-finite value or a stamp that does not advance.
-        """
+    def _todo(self, stamp_ns: int, names: Sequence[str], values: Sequence[float]
+              ) -> list[tuple[int, NDArray[np.float64]]]:
+        """Check one stamped sample; the (stamp, input) steps it completes (Rejected: not)."""
         if list(names[:6]) != list(INPUT_NAMES) or len(values) != len(names):
             self.sync.refuse(f"layout: {len(names)} names {list(names)[:6]}... with "
                              f"{len(values)} values; expected names starting "
@@ -130,8 +124,20 @@ class LiveSimulation:
         if self._first is None or self.sync.restarts != restarts:
             self._first = (stamp_ns, self.sync.accepted)
         self._last_stamp = stamp_ns
+        return todo
+
+    def accept(self, stamp_ns: int, names: Sequence[str], values: Sequence[float]
+               ) -> list[StepOutput]:
+        """
+        Integrate one stamped excitation message: the steps it completes, in order.
+
+        ``names`` must start with the six input names, one value each (more channels,
+        such as the ground accelerations, are ignored).  Raises
+        :class:`~building_vibration.synchronise.Rejected` (counted) otherwise, for a
+        non-finite value or a stamp that does not advance.
+        """
         out = []
-        for k_stamp, uk in todo:
+        for k_stamp, uk in self._todo(stamp_ns, names, values):
             step = self.step(k_stamp, uk)
             if not np.all(np.isfinite(step.y)):
                 self.diverged += 1
@@ -141,23 +147,58 @@ class LiveSimulation:
         return out
 
     def accept_batch(self, stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike
-                     ) -> tuple[list[StepOutput], list[Rejected]]:
+                     ) -> tuple[NDArray[np.int64], NDArray[np.float64], list[Rejected]]:
         """
         Integrate the samples of one batch message (:mod:`building_vibration.link`).
 
-        Each row is taken exactly as :meth:`accept` takes a one-sample message, so a
-        batched stream gives the same states; returns the steps in order and the
+        Each row is checked and synchronised exactly as :meth:`accept` takes a one-sample
+        message, so a batched stream gives the same states; the outputs of the steps are
+        computed for the whole batch at once.  Returns the steps' stamps (m,) [ns], their
+        outputs as rows of :data:`building_vibration.link.STEP_COLUMNS` (m, 36), and the
         refusals (each counted), which do not stop the rest of the batch.
         """
-        steps: list[StepOutput] = []
         refused: list[Rejected] = []
-        for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64),
+        stamps: list[int] = []
+        ys: list[NDArray[np.float64]] = []
+        us: list[NDArray[np.float64]] = []
+        for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(),
                               np.asarray(rows, dtype=float)):
             try:
-                steps.extend(self.accept(int(stamp), names, row))
+                todo = self._todo(stamp, names, row)
             except Rejected as exc:
                 refused.append(exc)
-        return steps, refused
+                continue
+            for k_stamp, uk in todo:
+                y = self.stepper.step(uk)
+                self.steps += 1
+                if not np.all(np.isfinite(y)):
+                    self.diverged += 1
+                    self.reset()
+                    break
+                stamps.append(k_stamp)
+                ys.append(y)
+                us.append(uk)
+        if not ys:
+            return np.zeros(0, np.int64), np.zeros((0, len(STEP_COLUMNS))), refused
+        return np.array(stamps, dtype=np.int64), self.step_table(np.array(ys), np.array(us)), \
+            refused
+
+    def step_table(self, y: NDArray[np.float64], u: NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+        """
+        What :meth:`step` returns, for many steps at once.
+
+        Rows of :data:`building_vibration.link.STEP_COLUMNS` for outputs y (m, 18) and
+        inputs u (m, 6).
+        """
+        parts = [y[:, :12], self.reactions.forces(y[:, :6], y[:, 6:12], u)]
+        for body in ACCEL_FRAMES:
+            linear, angular = body_accelerations(y, body)
+            parts.append(np.column_stack([linear[:, 1:3], angular[:, 0]]))
+        for name in IMU_FRAMES:
+            accel, gyro, quat = sensor_records(y, self.c, name)
+            parts.append(np.column_stack([accel, gyro[:, 0], quat[:, 0], quat[:, 3]]))
+        return np.hstack(parts)
 
     def refuse_message(self, reason: str) -> Rejected:
         """Count a message that carried no readable sample (layout); the refusal."""

@@ -27,18 +27,18 @@ from building_vibration.cdr import CdrError, encode_joint_state
 from building_vibration.config import load_config
 from building_vibration.link import (
     MAX_BATCH,
+    STEP_COLUMNS,
     ExcitationPayloads,
     StepPayloads,
     decode_batch,
     encode_batch,
     link_batch,
-    step_rows,
 )
 from building_vibration.parameters import resolve
 from building_vibration.simulation import LiveSimulation
 from building_vibration.streaming import Pacer
 from building_vibration.structure import INPUT_NAMES
-from building_vibration.topics import EXCITATION_CHANNELS
+from building_vibration.topics import ACCEL_FRAMES, EXCITATION_CHANNELS, IMU_FRAMES
 
 RATE = 200.0
 DT_NS = 5_000_000
@@ -91,6 +91,21 @@ def test_a_batch_of_too_many_samples_or_of_stamps_that_do_not_increase_is_not_en
         encode_batch([5, 5], ["a"], np.zeros((2, 1)))
 
 
+def step_rows(steps):
+    """The per-sample path's StepOutputs as rows of STEP_COLUMNS (what its messages carry)."""
+    rows = []
+    for s in steps:
+        row = [*s.y[:12], *s.effort]
+        for body in ACCEL_FRAMES:
+            linear, angular = s.accel[body]
+            row += [linear[1], linear[2], angular[0]]
+        for name in IMU_FRAMES:
+            force, gyro, quat = s.imu[name]
+            row += [*force, gyro[0], quat[0], quat[3]]
+        rows.append(row)
+    return np.array([s.stamp_ns for s in steps], dtype=np.int64), np.array(rows)
+
+
 def simulation():
     return LiveSimulation(resolve(load_config()), RATE, np.zeros(12), max_gap=1.0)
 
@@ -113,19 +128,24 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly():
             expected += single.accept(int(stamp), EXCITATION_CHANNELS, row)
         except Exception:
             refused += 1
-    got, reasons = [], []
+    got, tables, reasons = [], [], []
     for i in range(0, len(stamps), 7):  # batches of 7 straddle every event above
-        steps, no = batched.accept_batch(*decode_batch(encode_batch(
+        steps, table, no = batched.accept_batch(*decode_batch(encode_batch(
             stamps[i:i + 7], EXCITATION_CHANNELS, rows[i:i + 7])))
-        got += steps
+        got += steps.tolist()
+        tables.append(table)
         reasons += no
     # 23, 24 missing, 57 refused (NaN), 100 refused (its stamp repeats 99's): all four
     # filled by interpolation, so every slot of the timeline is integrated once
     assert refused == len(reasons) == 2 and single.sync.filled == batched.sync.filled == 4
-    assert [s.stamp_ns for s in got] == [s.stamp_ns for s in expected]
-    assert [s.stamp_ns for s in got] == (10 ** 9 + np.arange(n) * DT_NS).tolist()
-    y1, y0 = np.array([s.y for s in got]), np.array([s.y for s in expected])
-    assert np.max(np.abs(y1 - y0) / np.max(np.abs(y0), axis=0)) <= 1e-12
+    assert got == [s.stamp_ns for s in expected]
+    assert got == (10 ** 9 + np.arange(n) * DT_NS).tolist()
+    table, (_, reference) = np.vstack(tables), step_rows(expected)
+    assert table.shape == (n, len(STEP_COLUMNS))
+    assert np.array_equal(table[:, :12], reference[:, :12])  # the states: bit for bit
+    # the outputs computed for the whole batch at once: to rounding
+    scale = np.maximum(np.max(np.abs(reference), axis=0), 1e-300)  # a column may be all 0
+    assert np.max(np.abs(table - reference) / scale) <= 1e-12
     assert batched.summary()["rejected_by_reason"] == single.summary()["rejected_by_reason"]
 
 
@@ -194,6 +214,10 @@ def test_the_step_payloads_are_the_simulators_messages_field_for_field():
     for k, row in enumerate(rows):
         steps += sim.accept(10 ** 9 + k * DT_NS, EXCITATION_CHANNELS, row)
     payloads = StepPayloads().encode(*step_rows(steps))
+    reference = step_rows(steps)[1]
+    scale = np.maximum(np.max(np.abs(reference), axis=0), 1e-300)
+    assert np.max(np.abs(sim.step_table(np.array([s.y for s in steps]), rows[:, :6])
+                         - reference) / scale) <= 1e-12
 
     class Recording:  # stands in for a node: StepPublishers' messages, serialised
         def __init__(self):

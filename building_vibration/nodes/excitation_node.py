@@ -235,9 +235,11 @@ class ExcitationNode(Node):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)
             batch_pub.publish(encode_batch(stamps, channels, rows))
-            for excitation, load in zip(*payloads.encode(stamps, rows)):
-                self.pub.publish(excitation)
-                self.load_pub.publish(load)
+            # the per-sample topics, for whoever reads them (nobody: no cost)
+            if self.pub.get_subscription_count() or self.load_pub.get_subscription_count():
+                for excitation, load in zip(*payloads.encode(stamps, rows)):
+                    self.pub.publish(excitation)
+                    self.load_pub.publish(load)
             self.meter.tick(len(rows))
 
         return emit

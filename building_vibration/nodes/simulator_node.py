@@ -46,7 +46,6 @@ from building_vibration.link import (
     StepPayloads,
     decode_batch,
     encode_batch,
-    step_rows,
 )
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
@@ -158,10 +157,10 @@ class SimulatorNode(Node):
             except CdrError as exc:
                 refused = [self.sim.refuse_message(str(exc))]
             else:
-                outputs, refused = self.sim.accept_batch(stamps, names, rows)
-                if outputs:
-                    self._publish_steps(*step_rows(outputs))
-                    last = outputs[-1].stamp_ns
+                steps, table, refused = self.sim.accept_batch(stamps, names, rows)
+                if len(steps):
+                    self._publish_steps(steps, table)
+                    last = int(steps[-1])
         if refused:
             self.get_logger().warn(f"excitation sample rejected: {refused[0]}",
                                    throttle_duration_sec=1.0)
@@ -170,14 +169,14 @@ class SimulatorNode(Node):
         self.sim.latency.add(time.perf_counter() - received)
 
     def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray) -> None:
-        """The batch on state/batch, then each step's messages as CDR bytes."""
+        """The batch on state/batch, then each step's messages (those read) as CDR bytes."""
         try:
             self.batch_pub.publish(encode_batch(stamps, STEP_COLUMNS, rows))
         except CdrError:  # stamps more than 104 days apart after a restart: one by one
             for k in range(len(stamps)):
                 self.batch_pub.publish(encode_batch(stamps[k:k + 1], STEP_COLUMNS,
                                                     rows[k:k + 1]))
-        self.outputs.publish_payloads(self.payloads.encode(stamps, rows))
+        self.outputs.publish_rows(stamps, rows, self.payloads)
         self.meter.tick(len(stamps))
 
     def _publish(self, out: StepOutput) -> None:

@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu, JointState
 
+from building_vibration.link import StepPayloads
 from building_vibration.nodes.common import rclpy_qos, to_time
 from building_vibration.simulation import StepOutput
 from building_vibration.structure import DOF_NAMES
@@ -61,17 +62,22 @@ class StepPublishers:
         for body, msg in self._accel.items():
             msg.header.frame_id = ACCEL_FRAMES[body]
 
-    def publish_payloads(self, payloads: dict[str, list[bytes]]) -> None:
-        """Publish pre-serialised steps, sample by sample.
-
-        ``payloads`` is {topic: CDR payloads} (:class:`building_vibration.link.StepPayloads`).
+    def publish_rows(self, stamps, rows, encoder: StepPayloads) -> None:
         """
-        pubs = [(self.state_pub, payloads["state"])]
-        pubs += [(self.accel_pub[b], payloads[f"{b}/accel"]) for b in self.accel_pub]
-        pubs += [(self.imu_pub[n], payloads[f"{n}/imu"]) for n in self.imu_pub]
-        for k in range(len(pubs[0][1])):
-            for pub, data in pubs:
-                pub.publish(data[k])
+        Publish steps given as rows of :data:`~building_vibration.link.STEP_COLUMNS`.
+
+        Each topic that has a subscriber gets one message per step, as CDR bytes built
+        for all the steps at once by ``encoder``; a topic nobody reads costs nothing.
+        """
+        pubs = {"state": self.state_pub, **{f"{b}/accel": p for b, p in self.accel_pub.items()},
+                **{f"{n}/imu": p for n, p in self.imu_pub.items()}}
+        read = [t for t, pub in pubs.items() if pub.get_subscription_count() > 0]
+        if not read:
+            return
+        payloads = encoder.encode(stamps, rows, read)
+        for k in range(len(stamps)):
+            for topic in read:
+                pubs[topic].publish(payloads[topic][k])
 
     def publish(self, out: StepOutput) -> None:
         """Fill and publish the messages of one step."""
