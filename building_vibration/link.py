@@ -45,7 +45,7 @@ See docs/realtime.md.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,6 +54,7 @@ from building_vibration.cdr import (
     CdrError,
     ImuBatch,
     JointStateBatch,
+    JointStateData,
     VectorPairBatch,
     decode_joint_state,
     encode_joint_state,
@@ -107,15 +108,19 @@ def encode_batch(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike) ->
     return encode_joint_state(int(stamps[0]), names, values, (), offsets.astype(float))
 
 
-def decode_batch(payload: bytes) -> tuple[NDArray[np.int64], list[str], NDArray[np.float64]]:
+def decode_batch(payload: bytes, decode: Callable[[bytes], JointStateData] = decode_joint_state
+                 ) -> tuple[NDArray[np.int64], list[str], NDArray[np.float64]]:
     """
     Stamps (k,) [ns], channel names and samples (k, len(names)) of one batch payload.
+
+    ``decode`` reads the JointState (a :class:`~building_vibration.cdr.JointStateDecoder`
+    per stream saves reading the same names again).
 
     Raises :class:`~building_vibration.cdr.CdrError` for a payload that is not a batch:
     no names, a position length that is not k times the names', a velocity, or stamp
     offsets that are not whole, finite, increasing nanoseconds starting at 0.
     """
-    msg = decode_joint_state(payload)
+    msg = decode(payload)
     k, width = len(msg.effort), len(msg.names)
     if width == 0 or not 0 < k <= MAX_BATCH or len(msg.position) != k * width or \
             len(msg.velocity):

@@ -22,6 +22,8 @@ a test node subscribing.
 import json
 import re
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -140,7 +142,8 @@ def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
                                                    "duration": 3.0}})
     states = run.wait_for_states(600)
     codes = run.stop()
-    assert codes == {"simulator": 0, "excitation": 0}, codes
+    assert codes == {"simulator": 0, "excitation": 0}, (codes, {
+        name: run.log(name)[-4000:] for name, code in codes.items() if code != 0})
     for m in states:
         assert list(m.position) == [0.0] * 6 and list(m.velocity) == [0.0] * 6
         assert list(m.effort) == [0.0] * 6
@@ -476,6 +479,30 @@ def test_sigint_during_free_vibration_and_before_any_subscriber_is_clean(start):
     for node in (sim, exc):
         log = node.log()
         assert "Traceback" not in log and "context is invalid" not in log, log
+
+
+def test_a_shutdown_that_hangs_ends_with_every_threads_stack_and_status_1(tmp_path):
+    # A node must never hang: a stop that does not finish within SHUTDOWN_TIMEOUT prints
+    # where each thread is and exits 1 (a stand-in node whose destroy_node never returns).
+    script = tmp_path / "stuck.py"
+    script.write_text(
+        "import time\n"
+        "from rclpy.node import Node\n"
+        "import building_vibration.nodes.common as common\n"
+        "common.SHUTDOWN_TIMEOUT = 1.0\n"
+        "class Stuck(Node):\n"
+        "    def __init__(self):\n"
+        "        super().__init__('stuck')\n"
+        "    def destroy_node(self):\n"
+        "        time.sleep(60)\n"
+        "raise SystemExit(common.run_node(Stuck, [], until=lambda node: True))\n")
+    started = time.monotonic()
+    proc = subprocess.run([sys.executable, str(script)], env=node_environment(),
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 1 and time.monotonic() - started < 20, proc.stderr
+    assert "building_vibration: shutdown did not finish within 1 s; the threads' stacks " \
+           "follow, exit status 1" in proc.stderr
+    assert "in destroy_node" in proc.stderr  # the stuck thread's stack
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

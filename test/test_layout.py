@@ -18,6 +18,7 @@ import ast
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -317,3 +318,39 @@ def test_the_launch_testing_example_launches_the_installed_bringup_and_checks_re
     assert any("post_shutdown_test" in ast.unparse(d) for c in classes
                for d in c.decorator_list)
     assert "assertExitCodes" in path.read_text()
+
+
+def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait():
+    """TolerantExecutor.drain (run_node's drain loop) against a real burst on loopback."""
+    _needs_rclpy()
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import UInt32
+
+    from building_vibration.nodes.common import TolerantExecutor
+    from building_vibration.nodes.testing import session_domain_id
+
+    context = Context()
+    rclpy.init(context=context, domain_id=session_domain_id())
+    try:
+        node = rclpy.create_node("drain_test", context=context)
+        got: list[int] = []
+        qos = QoSProfile(depth=1000)
+        sub = node.create_subscription(UInt32, "drain_burst", lambda data: got.append(
+            int.from_bytes(data[4:8], "little")), qos, raw=True)
+        pub = node.create_publisher(UInt32, "drain_burst", qos)
+        executor = TolerantExecutor(context=context)
+        executor.add_node(node)
+        for k in range(500):
+            pub.publish(UInt32(data=k))
+        time.sleep(0.5)  # the whole burst is in the reader's queue
+        executor.spin_once(timeout_sec=1.0)  # one wait, one message
+        assert got == [0]
+        assert executor.drain([sub], limit=300) == 300  # the limit holds
+        assert executor.drain([sub]) == 199 and executor.drain([sub]) == 0
+        assert got == list(range(500))
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -273,3 +273,25 @@ def test_the_excitation_payloads_are_the_excitation_nodes_messages_field_for_fie
     assert list(batch.position) == rows.ravel().tolist()
     assert list(batch.effort) == (stamps - stamps[0]).astype(float).tolist()
     assert INPUT_NAMES == EXCITATION_CHANNELS[:6]
+
+
+def test_the_joint_state_decoder_equals_the_full_decoder_whatever_the_stream_does():
+    from building_vibration.cdr import JointStateDecoder, decode_joint_state
+    payloads = [encode_joint_state(k, ["a", "b"], [k, 2.0 * k], [1.0], [], "f")
+                for k in range(3)]
+    payloads += [encode_joint_state(9, ["a", "c"], [1.0, 2.0]),       # other names
+                 encode_joint_state(10, ["a", "c"], [3.0, 4.0], (), [5.0], "g"),  # frame
+                 encode_joint_state(11, ["a", "c", "d"], [1.0]),      # one more name
+                 encode_joint_state(12, ["a", "c", "d"], np.arange(50.0))]
+    decode = JointStateDecoder()
+    for payload in payloads:
+        ours, full = decode(payload), decode_joint_state(payload)
+        assert (ours.stamp_ns, ours.frame_id, ours.names) == \
+            (full.stamp_ns, full.frame_id, full.names)
+        for field in ("position", "velocity", "effort"):
+            assert np.array_equal(getattr(ours, field), getattr(full, field))
+    for bad in (payloads[-1][:-8], payloads[-1] + b"\x01" * 8, b"\x00\x01\x00\x00"):
+        with pytest.raises(CdrError):
+            decode(bad)
+        with pytest.raises(CdrError):
+            decode_joint_state(bad)

@@ -33,9 +33,11 @@ The QoS profiles are built from the ROS-free descriptions of
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -371,6 +373,36 @@ class TolerantExecutor(SingleThreadedExecutor):
             TolerantExecutor.take_failures += 1
             return None
 
+    def drain(self, subscriptions: Sequence, limit: int = 1000) -> int:
+        """
+        Take and run the messages already waiting on ``subscriptions``; how many.
+
+        rclpy's executor waits once per message on a wait set rebuilt over every entity
+        of the node (about 150 us of CPU per message here); after one wait, taking every
+        ready message costs a fraction of that.  ``run_node`` calls this after each
+        ``spin_once`` for the node's raw subscriptions, at most ``limit`` messages at a
+        time so timers and services still get their turn.  It takes through the same
+        hook as the executor (``_take_subscription``, whose handler it runs at once), so
+        nothing else of rclpy's is relied on; the callbacks must be plain functions.
+        """
+        taken = 0
+        for sub in subscriptions:
+            while taken < limit:
+                handler = self._take_subscription(sub)
+                if handler is None:
+                    break
+                run = handler()
+                try:
+                    run.send(None)
+                except StopIteration:
+                    pass
+                else:
+                    run.close()
+                    raise RuntimeError(f"{sub.topic_name}: an asynchronous callback "
+                                       f"cannot be drained")
+                taken += 1
+        return taken
+
 
 def _executor(node: Node):
     """
@@ -396,6 +428,10 @@ def _rcl_reason(exc: BaseException) -> str:
     return text.split(", at /")[0]
 
 
+#: longest a node may take to stop its threads and shut down after SIGINT/SIGTERM [s]
+SHUTDOWN_TIMEOUT = 10.0
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              until: Callable[[Node], bool] | None = None) -> int:
     """
@@ -409,6 +445,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     threads.  SIGINT and SIGTERM set a flag the spin loop checks every 0.1 s.
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
+    A shutdown that takes longer than :data:`SHUTDOWN_TIMEOUT` is never waited out: the
+    process prints every thread's stack and exits with status 1.
     """
     try:
         rclpy.init(args=None if args is None else list(args),
@@ -427,17 +465,34 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             raise NodeStartError(f"parameter: {exc}") from None
         executor = _executor(node)
         executor.add_node(node)
+        # The raw subscriptions (the streams) are drained after each wait (TolerantExecutor)
+        drained = ([sub for sub in node.subscriptions if sub.raw]
+                   if isinstance(executor, TolerantExecutor) else [])
         while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
             executor.spin_once(timeout_sec=0.1)
+            if drained:
+                executor.drain(drained)
     except BuildingVibrationError as exc:  # NodeStartError, or a core refusal at start
         rclpy.logging.get_logger("building_vibration").error(str(exc))
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        watchdog = threading.Timer(SHUTDOWN_TIMEOUT, _shutdown_stuck)
+        watchdog.daemon = True
+        watchdog.start()
         if node is not None:
             node.destroy_node()  # each node stops its threads there first
         rclpy.try_shutdown()
+        watchdog.cancel()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def _shutdown_stuck() -> None:
+    """A shutdown that did not finish: say so with every thread's stack, and exit 1."""
+    print(f"building_vibration: shutdown did not finish within {SHUTDOWN_TIMEOUT:g} s; "
+          f"the threads' stacks follow, exit status 1", file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    os._exit(1)

@@ -50,7 +50,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from building_vibration.cdr import decode_imu, decode_joint_state
+from building_vibration.cdr import JointStateDecoder, decode_imu
 from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC, STEP_COLUMNS
 from building_vibration.monitor import BackgroundIdentification, array_layout, build_monitor
 from building_vibration.node_parameters import MONITOR, RECORDING
@@ -101,6 +101,7 @@ class MonitorNode(Node):
         self.rate, self._depth, self.summary_file = p["rate"], p["subscription_depth"], \
             p["summary_file"]
         self._batched = p["input_batches"]
+        self._decode_state, self._decode_excitation = JointStateDecoder(), JointStateDecoder()
         _, params, scenario = build_model(config, {"excitation.wind": p["wind"],
                                                    "excitation.earthquake": p["earthquake"],
                                                    "excitation.rate": self.rate})
@@ -168,11 +169,11 @@ class MonitorNode(Node):
 
     def _on_state(self, data: bytes) -> None:
         self.state_watch.seen()
-        msg = decode_joint_state(data)
+        msg = self._decode_state(data)
         self.monitor.add_state(msg.stamp_ns, msg.position)
 
     def _on_excitation(self, data: bytes) -> None:
-        self.monitor.add_excitation(decode_joint_state(data).position)
+        self.monitor.add_excitation(self._decode_excitation(data).position)
 
     def _on_excitation_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
         for row in rows:

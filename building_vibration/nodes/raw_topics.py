@@ -29,7 +29,7 @@ from typing import Any, Callable, Iterable, Mapping
 from rclpy.node import Node
 
 from building_vibration import topics
-from building_vibration.cdr import CdrError
+from building_vibration.cdr import CdrError, JointStateDecoder
 from building_vibration.link import (
     BATCH_TOPIC,
     STATE_BATCH_TOPIC,
@@ -163,12 +163,12 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
         return {t: p for t, p in (("excitation", exc), ("wind/load", load)) if t in wanted}
 
     def callback(topic: str):
-        handler = handlers[topic]
+        handler, decode = handlers[topic], JointStateDecoder()
         full = {t: absolute(node.resolve_topic_name(t)) for t in BATCH_COVERS[topic]}
 
         def on_message(data: bytes, info: dict) -> None:
             try:
-                stamps, names, rows = decode_batch(data)
+                stamps, names, rows = decode_batch(data, decode)
                 payloads = rebuild(topic, stamps, names, rows)
             except CdrError:
                 undecodable()

@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from building_vibration.cdr import CdrError
+from building_vibration.cdr import CdrError, JointStateDecoder
 from building_vibration.link import (
     BATCH_TOPIC,
     STATE_BATCH_TOPIC,
@@ -113,7 +113,7 @@ class SimulatorNode(Node):
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
         elif p["input_batches"]:
-            self.payloads = StepPayloads()
+            self.payloads, self._decode = StepPayloads(), JointStateDecoder()
             # answered in kind for a monitor with input_batches (building_vibration.link)
             self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
             self.create_subscription(JointState, BATCH_TOPIC, self._on_batch, STREAM_QOS,
@@ -153,7 +153,7 @@ class SimulatorNode(Node):
         last = None
         with self._lock:
             try:
-                stamps, names, rows = decode_batch(data)
+                stamps, names, rows = decode_batch(data, self._decode)
             except CdrError as exc:
                 refused = [self.sim.refuse_message(str(exc))]
             else:
