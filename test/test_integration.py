@@ -674,8 +674,10 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     proc = _runner(tmp_path, "--duration", "1e-3", "--no-record")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "nothing was streamed" in err, out + err
+    # 20,000 samples/s one message per sample overloads two cores (the batched link the
+    # runner uses by default kept up with it here: 40,000 of 40,000, none filled)
     proc = _runner(tmp_path, "--duration", "20", "--rate", "2000", "--real-time-factor",
-                   "10", "--no-record")
+                   "10", "--link-batch", "1", "--no-record")
     out, err = proc.communicate(timeout=180)
     assert proc.returncode == 1, out + err
     assert "missing and filled by interpolation (more than 1%)" in err, err

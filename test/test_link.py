@@ -38,7 +38,12 @@ from building_vibration.parameters import resolve
 from building_vibration.simulation import LiveSimulation
 from building_vibration.streaming import Pacer
 from building_vibration.structure import INPUT_NAMES
-from building_vibration.topics import ACCEL_FRAMES, EXCITATION_CHANNELS, IMU_FRAMES
+from building_vibration.topics import (
+    ACCEL_FRAMES,
+    EXCITATION_CHANNELS,
+    IMU_FRAMES,
+    STATE_NAMES,
+)
 
 RATE = 200.0
 DT_NS = 5_000_000
@@ -201,11 +206,38 @@ def _same_message(ours, theirs, kind):
     assert deserialize(ours, kind) == deserialize(theirs, kind)
 
 
-def test_the_step_payloads_are_the_simulators_messages_field_for_field():
-    serialize, deserialize = _rclpy()
+def documented_messages(step):
+    """The messages of one step as the README's topic table describes them (rclpy)."""
     from geometry_msgs.msg import AccelStamped
     from sensor_msgs.msg import Imu, JointState
 
+    from building_vibration.nodes.common import to_time
+    stamp = to_time(step.stamp_ns)
+    state = JointState(name=list(STATE_NAMES), position=step.y[:6].tolist(),
+                       velocity=step.y[6:12].tolist(), effort=step.effort.tolist())
+    state.header.stamp = stamp
+    out = {"state": state}
+    for body, frame in ACCEL_FRAMES.items():
+        msg = AccelStamped()
+        msg.header.stamp, msg.header.frame_id = stamp, frame
+        linear, angular = step.accel[body]
+        msg.accel.linear.y, msg.accel.linear.z = float(linear[1]), float(linear[2])
+        msg.accel.angular.x = float(angular[0])
+        out[f"{body}/accel"] = msg
+    for name, frame in IMU_FRAMES.items():
+        msg = Imu()
+        msg.header.stamp, msg.header.frame_id = stamp, frame
+        force, gyro, quat = step.imu[name]
+        msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = \
+            (float(v) for v in force)
+        msg.angular_velocity.x = float(gyro[0])
+        msg.orientation.x, msg.orientation.w = float(quat[0]), float(quat[3])
+        out[f"{name}/imu"] = msg
+    return out
+
+
+def test_the_step_payloads_are_the_documented_messages_and_go_only_to_topics_read():
+    serialize, deserialize = _rclpy()
     from building_vibration.nodes.step_messages import StepPublishers
 
     sim = simulation()
@@ -213,38 +245,37 @@ def test_the_step_payloads_are_the_simulators_messages_field_for_field():
     steps = []
     for k, row in enumerate(rows):
         steps += sim.accept(10 ** 9 + k * DT_NS, EXCITATION_CHANNELS, row)
-    payloads = StepPayloads().encode(*step_rows(steps))
     reference = step_rows(steps)[1]
     scale = np.maximum(np.max(np.abs(reference), axis=0), 1e-300)
-    assert np.max(np.abs(sim.step_table(np.array([s.y for s in steps]), rows[:, :6])
-                         - reference) / scale) <= 1e-12
+    table = sim.step_table(np.array([s.y for s in steps]), rows[:, :6])
+    assert np.max(np.abs(table - reference) / scale) <= 1e-12
+    payloads = StepPayloads().encode(*step_rows(steps))
+    assert set(payloads) == {"state", "roof/imu", "foundation/imu", "foundation/accel",
+                             "tower/accel"}
+    for k, step in enumerate(steps):
+        for topic, msg in documented_messages(step).items():
+            _same_message(payloads[topic][k], serialize(msg), type(msg))
 
-    class Recording:  # stands in for a node: StepPublishers' messages, serialised
-        def __init__(self):
-            self.sent = {}
+    class Node:  # stands in for the simulator node: two of the topics have a reader
+        sent: dict = {}
 
         def create_publisher(self, kind, topic, qos, qos_overriding_options=None):
             sent = self.sent.setdefault(topic, [])
 
             class Pub:
-                def publish(self, msg):
-                    sent.append(serialize(msg))
+                def get_subscription_count(self):
+                    return int(topic in ("state", "roof/imu"))
+
+                def publish(self, data):
+                    sent.append(data)
             return Pub()
 
-    node = Recording()
-    publishers = StepPublishers(node)
-    for step in steps:
-        publishers.publish(step)
-    types = {"state": JointState, "roof/imu": Imu, "foundation/imu": Imu,
-             "foundation/accel": AccelStamped, "tower/accel": AccelStamped}
-    assert set(payloads) == set(node.sent) == set(types)
-    for topic, kind in types.items():
-        assert len(payloads[topic]) == len(node.sent[topic]) == 30
-        for ours, theirs in zip(payloads[topic], node.sent[topic]):
-            _same_message(ours, theirs, kind)
-    state = deserialize(payloads["state"][-1], JointState)
-    assert list(state.position) == steps[-1].y[:6].tolist()
-    assert list(state.effort) == steps[-1].effort.tolist()
+    node = Node()
+    StepPublishers(node).publish_rows(*step_rows(steps), StepPayloads())
+    assert {t: len(v) for t, v in node.sent.items()} == {
+        "state": 30, "roof/imu": 30, "foundation/imu": 0, "foundation/accel": 0,
+        "tower/accel": 0}
+    assert node.sent["state"] == payloads["state"]
 
 
 def test_the_excitation_payloads_are_the_excitation_nodes_messages_field_for_field():

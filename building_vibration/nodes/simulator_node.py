@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -60,15 +61,13 @@ from building_vibration.nodes.common import (
     diagnostic_array,
     load_model_config,
     run_node,
-    stamp_ns,
     write_summary,
 )
 from building_vibration.nodes.step_messages import StepPublishers
 from building_vibration.runlog import modal_json
-from building_vibration.simulation import LiveSimulation, StepOutput
+from building_vibration.simulation import LiveSimulation
 from building_vibration.streaming import InputWatch, duplicate_publishers, paced, use_fifo
 from building_vibration.summaries import SimulatorSummary
-from building_vibration.synchronise import Rejected
 
 
 class SimulatorNode(Node):
@@ -109,17 +108,19 @@ class SimulatorNode(Node):
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
+        self.payloads, self._decode = StepPayloads(), JointStateDecoder()
+        self.batch_pub = None
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
         elif p["input_batches"]:
-            self.payloads, self._decode = StepPayloads(), JointStateDecoder()
             # answered in kind for a monitor with input_batches (building_vibration.link)
             self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
-            self.create_subscription(JointState, BATCH_TOPIC, self._on_batch, STREAM_QOS,
+            self.create_subscription(JointState, BATCH_TOPIC, self._on_input, STREAM_QOS,
                                      raw=True)
-        else:
-            self.create_subscription(JointState, "excitation", self._on_excitation, STREAM_QOS)
+        else:  # raw: decoded here (JointStateDecoder), drained by run_node
+            self.create_subscription(JointState, "excitation", self._on_input, STREAM_QOS,
+                                     raw=True)
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
                                f"{modal.frequencies_hz[0]:.4f} Hz")
 
@@ -128,32 +129,21 @@ class SimulatorNode(Node):
             publisher.publish(self._modal_msg)
 
     # -- stepping -------------------------------------------------------------------------
-    def _on_excitation(self, msg: JointState) -> None:
-        received = time.perf_counter()
-        self.input_watch.seen()
-        stamp = stamp_ns(msg)
-        with self._lock:
-            try:
-                outputs = self.sim.accept(stamp, msg.name, msg.position)
-            except Rejected as exc:
-                self.get_logger().warn(f"excitation sample rejected: {exc}",
-                                       throttle_duration_sec=1.0)
-                return
-            for out in outputs:
-                self._publish(out)
-        if self._wall_stamps:
-            # Sample time (ROS time = system time here) to its state being published.
-            self.sim.stream_latency.add(1e-9 * (time.time_ns() - stamp))
-        self.sim.latency.add(time.perf_counter() - received)
+    def _samples(self, data: bytes) -> tuple[Any, list[str], Any]:
+        """Stamps, names and rows of one input message (a sample, or a batch)."""
+        if self.batch_pub is not None:
+            return decode_batch(data, self._decode)
+        msg = self._decode(data)
+        return [msg.stamp_ns], msg.names, [msg.position]
 
-    def _on_batch(self, data: bytes, info=None) -> None:
-        """Several samples in one message (the batched link): per-sample outputs as bytes."""
+    def _on_input(self, data: bytes, info=None) -> None:
+        """Integrate one excitation message; publish each step's messages (those read)."""
         received = time.perf_counter()
         self.input_watch.seen()
         last = None
         with self._lock:
             try:
-                stamps, names, rows = decode_batch(data, self._decode)
+                stamps, names, rows = self._samples(data)
             except CdrError as exc:
                 refused = [self.sim.refuse_message(str(exc))]
             else:
@@ -165,31 +155,31 @@ class SimulatorNode(Node):
             self.get_logger().warn(f"excitation sample rejected: {refused[0]}",
                                    throttle_duration_sec=1.0)
         if self._wall_stamps and last is not None:
+            # Sample time (ROS time = system time here) to its state being published.
             self.sim.stream_latency.add(1e-9 * (time.time_ns() - last))
         self.sim.latency.add(time.perf_counter() - received)
 
     def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray) -> None:
-        """The batch on state/batch, then each step's messages (those read) as CDR bytes."""
-        try:
-            self.batch_pub.publish(encode_batch(stamps, STEP_COLUMNS, rows))
-        except CdrError:  # stamps more than 104 days apart after a restart: one by one
-            for k in range(len(stamps)):
-                self.batch_pub.publish(encode_batch(stamps[k:k + 1], STEP_COLUMNS,
-                                                    rows[k:k + 1]))
+        """state/batch (batched link), then each step's messages (those read) as CDR bytes."""
+        if self.batch_pub is not None:
+            try:
+                self.batch_pub.publish(encode_batch(stamps, STEP_COLUMNS, rows))
+            except CdrError:  # stamps more than 104 days apart after a restart: one by one
+                for k in range(len(stamps)):
+                    self.batch_pub.publish(encode_batch(stamps[k:k + 1], STEP_COLUMNS,
+                                                        rows[k:k + 1]))
         self.outputs.publish_rows(stamps, rows, self.payloads)
         self.meter.tick(len(stamps))
-
-    def _publish(self, out: StepOutput) -> None:
-        self.outputs.publish(out)
-        self.meter.tick()
 
     def _free_vibration(self) -> None:
         total = int(round(self.duration * self.rate)) if self.duration > 0 else None
         dt_ns, t0 = round(1e9 / self.rate), self.get_clock().now().nanoseconds
-        zero = np.zeros(6)
+        zero = np.zeros((1, 6))
         for k in paced(self.rate, self._stop, total):
             with self._lock:
-                self._publish(self.sim.step(t0 + k * dt_ns, zero))
+                out = self.sim.step(t0 + k * dt_ns, zero[0])
+                self._publish_steps(np.array([out.stamp_ns]),
+                                    self.sim.step_table(out.y[None, :], zero))
 
     def _on_reset(self, request, response):
         with self._lock:
