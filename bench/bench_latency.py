@@ -80,7 +80,8 @@ def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
 
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
-        factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True) -> dict:
+        factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True,
+        code: str | None = None) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -89,8 +90,10 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     second) and the counts come from the nodes' summaries.  The run ends when the
     simulator and the monitor fall idle after the stream: ``drain_s`` is how long they
     worked on after the last sample was published (a pipeline that keeps up: ~0).
+    ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one.
     """
-    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}"
+    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}"
+    env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
     probe = Probe("latency_probe")
     if real_time:
@@ -99,18 +102,20 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
                                              ("executor", executor),
-                                             ("input_batches", batch > 1)], tmp)
+                                             ("input_batches", batch > 1)], tmp, env=env)
     mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
                                            ("record_name", tag),
                                            ("input_batches", batch > 1),
                                            ("subscription_depth", depth),
-                                           ("summary_file", tmp / f"mon{tag}.json")], tmp)
+                                           ("summary_file", tmp / f"mon{tag}.json")], tmp,
+                      env=env)
     probe.wait_for_publisher("state")
     exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
                                      ("duration", seconds),
                                      ("wait_for_subscribers", 3 if real_time else 2),
                                      ("executor", executor), ("batch", batch),
-                                     ("summary_file", tmp / f"exc{tag}.json")], tmp)
+                                     ("summary_file", tmp / f"exc{tag}.json")], tmp,
+                      env=env)
     wait_for(lambda: STREAM_STARTED in exc.log(), 120)
     start = time.monotonic()
     cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in (exc, sim, mon)}
@@ -169,6 +174,9 @@ def main() -> None:
                         "time (default: 1 10; real time always 1)")
     parser.add_argument("--no-record", action="store_true", help="the monitor does not "
                         "record")
+    parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
+                        "nodes of this source tree (e.g. a checkout of an older commit: "
+                        "git worktree add /tmp/old <commit>), one message per sample")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -176,14 +184,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
             links = args.links if factor != 1.0 else [1]
-            for executor, depth, batch in [(e, d, k) for e in args.executors
-                                           for d in args.depths for k in links]:
+            variants = [(e, d, k, None) for e in args.executors for d in args.depths
+                        for k in links]
+            if args.baseline:
+                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline))
+            for executor, depth, batch, code in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
-                        executor, factor, depth, batch, not args.no_record)
+                        executor, factor, depth, batch, not args.no_record, code)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
-                        f"{batch:<3}:")
+                        f"{batch:<3}{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "
                           f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "

@@ -87,13 +87,16 @@ class NodeProcess:
     One node executable started as a process on a private domain, output in a log file.
 
     ``params`` is a mapping or (name, value) pairs, given as ``-p name:=value`` (booleans
-    as ``true``/``false``); ``ros_args`` go before them.  :meth:`stop` sends SIGINT by
-    pid and returns the exit status (SIGKILL and ``None`` after the timeout).
+    as ``true``/``false``); ``ros_args`` go before them; ``env`` adds or replaces
+    environment variables (e.g. PYTHONPATH to run another checkout's nodes).
+    :meth:`stop` sends SIGINT by pid and returns the exit status (SIGKILL and ``None``
+    after the timeout).
     """
 
     def __init__(self, name: str, params=(), log_dir: str | Path | None = None, *,
                  domain_id: int | None = None, ros_args: Sequence[str] = (),
-                 preexec_fn: Callable[[], None] | None = None) -> None:
+                 preexec_fn: Callable[[], None] | None = None,
+                 env: dict[str, str] | None = None) -> None:
         from building_vibration.runner import node_command
         self.name = name
         items = params.items() if isinstance(params, dict) else params
@@ -106,7 +109,8 @@ class NodeProcess:
                          / f"{name}-{domain}-{time.monotonic_ns()}.log")
         with open(self.log_path, "w") as log:
             self.proc = subprocess.Popen(node_command(name) + args,
-                                         env=node_environment(domain), stdout=log,
+                                         env={**node_environment(domain), **(env or {})},
+                                         stdout=log,
                                          stderr=subprocess.STDOUT, preexec_fn=preexec_fn)
 
     @property
