@@ -79,6 +79,15 @@ def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
     return time.monotonic()
 
 
+def summary_of(path: Path) -> dict:
+    """A node's summary; a node that wrote none (it failed) reads as counts of -1."""
+    if path.exists():
+        return json.loads(path.read_text())
+    return {key: -1 for key in ("samples_received", "samples_missing", "gap_samples_filled",
+                                "steps", "overruns", "stream_latency_p50_ms",
+                                "stream_latency_p99_ms")}
+
+
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True,
         code: str | None = None) -> dict:
@@ -129,9 +138,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         if codes[n.name] != 0:
             print(f"{n.name} exited with {codes[n.name]} (None: killed 20 s after SIGINT); "
                   f"the end of its log:\n{n.log()[-3000:]}", flush=True)
-    summary = json.loads((tmp / f"exc{tag}.json").read_text())
-    sim_summary = json.loads((tmp / f"sim{tag}.json").read_text())
-    mon_summary = json.loads((tmp / f"mon{tag}.json").read_text())
+    summary, sim_summary, mon_summary = (summary_of(tmp / f"{n}{tag}.json")
+                                         for n in ("exc", "sim", "mon"))
     probe.close()
     expected = int(round(seconds * rate))
     recorded = (mon_summary.get("recording") or {}).get("topics", {})

@@ -46,7 +46,7 @@ from building_vibration.config import (
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
-from building_vibration.link import MAX_BATCH, OFF_REAL_TIME_BATCH
+from building_vibration.link import MAX_BATCH, OFF_REAL_TIME_BATCH, link_batch
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.parameters import resolve
@@ -70,9 +70,20 @@ from building_vibration.wind_loads import DirectWindLoad, discretisation
 __all__ = ["main", "build_parser"]
 
 EXIT_BAD_INPUT = 2
-SUSTAINED_SAMPLES_PER_S = 2000  # measured: 200 Hz x 10 without loss, 200 Hz x 20 with loss
 RECORD_TAIL_S = 30.0  # s of free decay after a recorded motion (excite's default duration)
-RECORDED_SAMPLES_PER_S = 1000  # measured: recorded without loss at 1 kHz, not at 2,000/s
+
+
+def sustained_samples_per_s(batch: int, recording: bool) -> int:
+    """
+    Samples/s the three nodes kept up with on a 2-core machine (bench_latency.py, README).
+
+    One message per sample: 2,000 without recording (200 Hz x 10; x 20 lost samples),
+    1,000 recorded (1 kHz; 2,000 lost).  The batched link (``batch`` > 1): 10,000 with the
+    recording (200 Hz x 50: none filled, missed or unrecorded).
+    """
+    if batch > 1:
+        return 10_000
+    return 1_000 if recording else 2_000
 
 
 class CliError(BuildingVibrationError):
@@ -843,16 +854,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         DirectWindLoad.check(scenario.wind, scenario.rate)  # before any node starts
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor
-    if not args.no_record and SUSTAINED_SAMPLES_PER_S >= throughput > RECORDED_SAMPLES_PER_S:
+    limit = sustained_samples_per_s(link_batch(args.real_time_factor, args.link_batch),
+                                    not args.no_record)
+    if throughput > limit:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
-              f"factor) is more than the {RECORDED_SAMPLES_PER_S} /s recorded without loss "
-              f"on a 2-core machine; the recording may miss state and IMU messages",
-              file=sys.stderr)
-    if throughput > SUSTAINED_SAMPLES_PER_S:
-        print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "
-              f"factor) is more than the {SUSTAINED_SAMPLES_PER_S} /s the three nodes "
-              f"sustained on a 2-core machine; samples may be lost (the summary counts them)",
-              file=sys.stderr)
+              f"factor) is more than the {limit:,} /s the three nodes kept up with on a "
+              f"2-core machine on this link{' with recording' if not args.no_record else ''}"
+              f"; samples may be lost (the summary counts them)", file=sys.stderr)
     record_dir = None if args.no_record else args.record_dir
     record_name = ""
     if record_dir is not None:

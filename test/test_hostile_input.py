@@ -243,3 +243,26 @@ def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_start
 def test_run_refuses_a_link_batch_or_fifo_priority_above_its_range(argv, words):
     code, _, err = run("run", "--no-record", *argv)
     assert code == 2 and err.strip().splitlines() == [f"building-vibration: error: {words}"]
+
+
+def test_run_warns_in_one_line_naming_the_measured_rate(monkeypatch, tmp_path, capsys):
+    from building_vibration import runner
+
+    def pipeline(opts):
+        raise _Started
+
+    monkeypatch.setattr(runner, "run_pipeline", pipeline)
+    for argv, words in ((["--real-time-factor", "60", "--no-record"], "10,000 /s"),
+                        (["--real-time-factor", "20", "--link-batch", "1", "--no-record"],
+                         "2,000 /s"),
+                        (["--real-time-factor", "10", "--link-batch", "1", "--record-dir",
+                          str(tmp_path)], "1,000 /s the three nodes kept up with on a "
+                                          "2-core machine on this link with recording"),
+                        (["--real-time-factor", "40", "--no-record"], None)):
+        with pytest.raises(_Started):
+            main(["run", *argv])
+        err = capsys.readouterr().err.strip().splitlines()
+        if words is None:
+            assert err == [], argv
+        else:
+            assert len(err) == 1 and words in err[0] and "warning" in err[0], (argv, err)
