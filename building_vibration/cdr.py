@@ -319,6 +319,21 @@ def _fill(template: bytes, dtype: np.dtype, n: int) -> NDArray:
     return np.frombuffer(bytearray(template * n), dtype=dtype)
 
 
+def _one(template: bytes, dtype: np.dtype, stamp_ns: int, values: dict[str, Any]) -> bytes:
+    """One payload of a template, by struct: what _fill and _split give for n = 1, faster."""
+    buf, fields = bytearray(template), dtype.fields
+    assert fields is not None
+    sec, nsec = _split_stamp(int(stamp_ns))
+    struct.pack_into("<iI", buf, fields["sec"][1], sec, nsec)
+    for key, value in values.items():
+        flat = np.asarray(value, dtype=float).ravel().tolist()
+        field, offset = fields[key][:2]
+        if len(flat) != field.shape[0]:
+            raise ValueError(f"{key}: {len(flat)} values for {field.shape[0]}")
+        struct.pack_into(f"<{len(flat)}d", buf, offset, *flat)
+    return bytes(buf)
+
+
 def _split(records: NDArray, size: int) -> list[bytes]:
     blob = records.tobytes()
     return [blob[i:i + size] for i in range(0, len(blob), size)]
@@ -368,6 +383,11 @@ class JointStateBatch:
                velocity: ArrayLike | None = None, effort: ArrayLike | None = None
                ) -> list[bytes]:
         """Payloads for stamps (n,) [ns] and arrays (n, width) each."""
+        if np.shape(stamps_ns) == (1,):
+            return [_one(self.template, self.dtype, np.asarray(stamps_ns).item(), {
+                key: values for key, values, width in zip(
+                    ("position", "velocity", "effort"), (position, velocity, effort),
+                    self.widths) if width})]
         sec, nsec = _stamps(stamps_ns)
         rec = _fill(self.template, self.dtype, len(sec))
         rec["sec"], rec["nsec"] = sec, nsec
@@ -424,6 +444,10 @@ class ImuBatch:
     def encode(self, stamps_ns: ArrayLike, orientation: ArrayLike, angular_velocity: ArrayLike,
                linear_acceleration: ArrayLike) -> list[bytes]:
         """Payloads for stamps (n,) [ns], quaternions (n, 4), rates and accelerations (n, 3)."""
+        if np.shape(stamps_ns) == (1,):
+            return [_one(self.template, self.dtype, np.asarray(stamps_ns).item(), {
+                "orientation": orientation, "angular_velocity": angular_velocity,
+                "linear_acceleration": linear_acceleration})]
         sec, nsec = _stamps(stamps_ns)
         rec = _fill(self.template, self.dtype, len(sec))
         rec["sec"], rec["nsec"] = sec, nsec
@@ -453,6 +477,9 @@ class VectorPairBatch:
 
     def encode(self, stamps_ns: ArrayLike, first: ArrayLike, second: ArrayLike) -> list[bytes]:
         """Payloads for stamps (n,) [ns] and the two vectors (n, 3) each."""
+        if np.shape(stamps_ns) == (1,):
+            return [_one(self.template, self.dtype, np.asarray(stamps_ns).item(),
+                         {"first": first, "second": second})]
         sec, nsec = _stamps(stamps_ns)
         rec = _fill(self.template, self.dtype, len(sec))
         rec["sec"], rec["nsec"] = sec, nsec

@@ -326,3 +326,20 @@ def test_the_joint_state_decoder_equals_the_full_decoder_whatever_the_stream_doe
             decode(bad)
         with pytest.raises(CdrError):
             decode_joint_state(bad)
+
+
+def test_one_sample_is_encoded_as_a_batch_of_many_would_encode_it():
+    # the struct path for a single sample (the per-sample link) against the numpy path
+    sim = simulation()
+    rows = excitation_rows(5, seed=3)
+    stamps, table, _ = sim.accept_batch(10 ** 9 + np.arange(5) * DT_NS, EXCITATION_CHANNELS,
+                                        rows)
+    many = StepPayloads().encode(stamps, table)
+    for k in range(5):
+        one = StepPayloads().encode(stamps[k:k + 1], table[k:k + 1])
+        assert {t: p[0] for t, p in one.items()} == {t: p[k] for t, p in many.items()}
+    exc_many = ExcitationPayloads(EXCITATION_CHANNELS).encode(stamps, rows)
+    exc_one = ExcitationPayloads(EXCITATION_CHANNELS).encode(stamps[2:3], rows[2:3])
+    assert (exc_one[0][0], exc_one[1][0]) == (exc_many[0][2], exc_many[1][2])
+    with pytest.raises(CdrError, match="outside builtin_interfaces/Time"):
+        StepPayloads().encode([2 ** 31 * 10 ** 9], table[:1])
