@@ -90,7 +90,7 @@ def summary_of(path: Path) -> dict:
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True,
-        code: str | None = None) -> dict:
+        code: str | None = None, fifo: int = 0) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -99,9 +99,10 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     second) and the counts come from the nodes' summaries.  The run ends when the
     simulator and the monitor fall idle after the stream: ``drain_s`` is how long they
     worked on after the last sample was published (a pipeline that keeps up: ~0).
-    ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one.
+    ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one;
+    ``fifo``: the SCHED_FIFO priority of the pacer and the stepping (0: off).
     """
-    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}"
+    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}f{fifo}"
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
     probe = Probe("latency_probe")
@@ -110,7 +111,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         state_box = probe.collect_raw(JointState, "state")
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
-                                             ("executor", executor),
+                                             ("executor", executor), ("fifo_priority", fifo),
                                              ("input_batches", batch > 1)], tmp, env=env)
     mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
                                            ("record_name", tag),
@@ -123,6 +124,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
                                      ("duration", seconds),
                                      ("wait_for_subscribers", 3 if real_time else 2),
                                      ("executor", executor), ("batch", batch),
+                                     ("fifo_priority", fifo),
                                      ("summary_file", tmp / f"exc{tag}.json")], tmp,
                       env=env)
     wait_for(lambda: STREAM_STARTED in exc.log(), 120)
@@ -182,6 +184,9 @@ def main() -> None:
                         "time (default: 1 10; real time always 1)")
     parser.add_argument("--no-record", action="store_true", help="the monitor does not "
                         "record")
+    parser.add_argument("--fifo", nargs="+", type=int, default=[0], metavar="P",
+                        help="SCHED_FIFO priorities of the pacer and the stepping compared "
+                        "(default: 0, off; e.g. 0 10)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
                         "nodes of this source tree (e.g. a checkout of an older commit: "
                         "git worktree add /tmp/old <commit>), one message per sample")
@@ -192,17 +197,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
             links = args.links if factor != 1.0 else [1]
-            variants = [(e, d, k, None) for e in args.executors for d in args.depths
-                        for k in links]
+            variants = [(e, d, k, None, f) for e in args.executors for d in args.depths
+                        for k in links for f in args.fifo]
             if args.baseline:
-                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline))
-            for executor, depth, batch, code in variants:
+                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline, 0))
+            for executor, depth, batch, code, fifo in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
-                        executor, factor, depth, batch, not args.no_record, code)
+                        executor, factor, depth, batch, not args.no_record, code, fifo)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
-                        f"{batch:<3}{' baseline ' + code if code else ''}:")
+                        f"{batch:<3}{' fifo ' + str(fifo) if fifo else ''}"
+                        f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "
                           f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "

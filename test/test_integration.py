@@ -40,6 +40,7 @@ from geometry_msgs.msg import AccelStamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -163,10 +164,13 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     path = tmp_path / "in.csv"
     np.savetxt(path, np.column_stack([t, u]), delimiter=",", comments="",
                header="t," + ",".join(INPUT_NAMES), fmt="%.17g")
-    state_box = probe.collect(JointState, "state")
-    accel_box = {body: probe.collect(AccelStamped, f"{body}/accel")
+    # Batched, the per-sample messages come in bursts of `batch`: a reader's queue must
+    # hold a burst (sensor-data QoS keeps 5), so the probe keeps 1,000, reliably.
+    qos = QoSProfile(depth=1000)
+    state_box = probe.collect(JointState, "state", qos)
+    accel_box = {body: probe.collect(AccelStamped, f"{body}/accel", qos)
                  for body in ("foundation", "tower")}
-    load_box = probe.collect(WrenchStamped, "wind/load")
+    load_box = probe.collect(WrenchStamped, "wind/load", qos)
     sim = start("simulator", [("rate", rate), ("input_batches", batch > 1)])
     assert probe.wait_for_publisher("state"), sim.log()
     exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch)])
