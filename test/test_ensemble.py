@@ -161,6 +161,23 @@ def test_exceedance_probabilities_match_an_independent_count():
     assert stats["gumbel"]["scale"] == pytest.approx(0.5, rel=0.35)
 
 
+def spawned_workers(psutil):
+    """
+    This process's spawned worker children that are alive.
+
+    A killed worker stays a zombie until reaped, and asking it for its command line
+    raises (seen once in a full-suite run).
+    """
+    alive = []
+    for p in psutil.Process().children(recursive=True):
+        try:
+            if "spawn_main" in " ".join(p.cmdline()):
+                alive.append(p)
+        except psutil.Error:
+            continue
+    return alive
+
+
 def test_a_killed_worker_loses_no_realisation():
     pytest.importorskip("dask.distributed")
     psutil = pytest.importorskip("psutil")
@@ -171,8 +188,7 @@ def test_a_killed_worker_loses_no_realisation():
         if killed:
             return
         # the LocalCluster's nannies run here; each starts its worker as a spawned child
-        workers = [p for p in psutil.Process().children(recursive=True)
-                   if "spawn_main" in " ".join(p.cmdline())]
+        workers = spawned_workers(psutil)
         if workers:
             workers[-1].kill()
             killed.append(workers[-1].pid)
@@ -188,8 +204,7 @@ def test_a_killed_local_worker_is_one_clear_error_and_the_run_resumes(tmp_path):
     partial = tmp_path / "partial.jsonl"
 
     def kill_one(_n):
-        workers = [p for p in psutil.Process().children(recursive=True)
-                   if "spawn_main" in " ".join(p.cmdline())]
+        workers = spawned_workers(psutil)
         if workers:
             workers[-1].kill()
 

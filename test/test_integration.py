@@ -204,14 +204,14 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
 
 
 def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
-    rate, duration, rtf = 50.0, 1200.0, 20.0
+    rate, duration, rtf = 50.0, 1200.0, 40.0
     modal_box = probe.collect(String, "modal", STATIC_QOS)
     stats_box = probe.collect(Float64MultiArray, "statistics")
     modes_box = probe.collect(String, "modes/identified")
     state_box = probe.collect_raw(JointState, "state")
     common = [("rate", rate), ("overrides", "['excitation.earthquake=true']")]
     sim = start("simulator", common + [("use_sim_time", "true"), ("input_batches", True)])
-    # 1,000 samples/s through the batched topics, as the runner does off real time
+    # 2,000 samples/s through the batched topics, as the runner does off real time
     # (building_vibration.link): the monitor records excitation and state rebuilt from them.
     mon = start("monitor", common + [("use_sim_time", "true"), ("segment_length", 512),
                                      ("input_batches", True),
