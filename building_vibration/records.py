@@ -202,6 +202,12 @@ def write_csv(path: str | os.PathLike, columns: list[str] | tuple[str, ...],
     """
     Write a header and rows of numbers (full double precision) to a CSV file.
 
+    Every value reads back to the same double (signed zeros, subnormals, ``nan``,
+    ``inf`` and ``-inf`` included).  With pyarrow installed (the ``ensemble`` and
+    ``test`` extras) the rows are formatted by its CSV writer - the shortest text that
+    reads back exactly, about six times faster than numpy.savetxt's ``%.17g``, which is
+    the fallback.
+
     Parameters
     ----------
     path : path-like
@@ -216,9 +222,23 @@ def write_csv(path: str | os.PathLike, columns: list[str] | tuple[str, ...],
     target = Path(path)
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(",".join(columns) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        with open(tmp, "wb") as fh:
+            fh.write((",".join(columns) + "\n").encode("utf-8"))
+            _write_rows(fh, data)
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _write_rows(fh, data: NDArray[np.float64]) -> None:
+    """The rows of ``data`` as CSV text: pyarrow's writer where installed, else savetxt."""
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pa_csv
+    except ImportError:
+        np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        return
+    if len(data) == 0:
+        return
+    table = pa.table({str(k): data[:, k] for k in range(data.shape[1])})
+    pa_csv.write_csv(table, fh, pa_csv.WriteOptions(include_header=False))

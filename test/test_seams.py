@@ -291,3 +291,37 @@ def test_the_configuration_is_loaded_into_frozen_typed_sections_of_the_schema(co
     faster = with_values(config, {"wind.mean_speed": "40 m/s", "excitation.rate": 100})
     assert (faster.wind.mean_speed, faster.excitation.rate) == (40.0, 100.0)
     assert config.wind.mean_speed == 30.0 and faster.building == config.building
+
+
+@pytest.mark.parametrize("writer", ["pyarrow", "savetxt"])
+def test_csv_values_read_back_to_the_same_doubles_with_either_writer(tmp_path, monkeypatch,
+                                                                     writer):
+    import builtins
+
+    from building_vibration.records import write_csv
+    if writer == "pyarrow":
+        pytest.importorskip("pyarrow")
+    else:  # as without pyarrow installed: numpy.savetxt
+        real_import = builtins.__import__
+
+        def no_pyarrow(name, *args, **kwargs):
+            if name.startswith("pyarrow"):
+                raise ImportError(name)
+            return real_import(name, *args, **kwargs)
+
+        monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+    rng = np.random.default_rng(5)
+    data = rng.normal(size=(500, 6)) * np.logspace(-300, 300, 6)
+    data[:9, 0] = [0.0, -0.0, 5e-324, -1e-310, 1e308, -1.7976931348623157e308, np.nan,
+                   np.inf, -np.inf]
+    out = tmp_path / "x.csv"
+    write_csv(out, ["a", "b", "c", "d", "e", "f"], data)
+    lines = out.read_text().splitlines()
+    assert lines[0] == "a,b,c,d,e,f" and len(lines) == 501
+    back = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert np.array_equal(back, data, equal_nan=True)
+    assert np.array_equal(np.signbit(back), np.signbit(data))
+    assert lines[7:10] == [f"{v}," + ",".join(lines[k].split(",")[1:])
+                           for v, k in (("nan", 7), ("inf", 8), ("-inf", 9))]
+    write_csv(out, ["a"], np.zeros((0, 1)))  # no rows: the header alone
+    assert out.read_text() == "a\n"
