@@ -181,10 +181,9 @@ class MonitorNode(Node):
 
     def _on_step_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
         self.state_watch.seen()
-        imus = IMU_COLUMNS if self.monitor.identification is not None else {}
         for stamp, row in zip(stamps.tolist(), rows):
             self.monitor.add_state(stamp, row[:6])
-            for name, col in imus.items():
+            for name, col in IMU_COLUMNS.items():  # the batch carries them: peaks kept
                 self.monitor.add_imu(name, stamp, row[col:col + 3],
                                      np.array([row[col + 3], 0.0, 0.0]))
 
