@@ -151,14 +151,15 @@ def test_an_output_that_is_an_input_is_refused_also_through_links(tmp_path):
 def test_a_full_disk_leaves_the_previous_output_whole_and_says_why(tmp_path, monkeypatch):
     import errno
 
-    import numpy as np
+    from building_vibration import records
     out = tmp_path / "exc.csv"
     out.write_text("the previous output\n")
 
-    def full(*args, **kwargs):
+    def full(fh, data):
+        fh.write(b"1,2,3\n")  # part of the rows, then the disk is full
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(np, "savetxt", full)  # the write fails as on a full disk
+    monkeypatch.setattr(records, "_write_rows", full)  # either writer, pyarrow or savetxt
     code, _, err = run("excite", "--duration", "1", "--output", str(out))
     assert code == 2 and err.strip().splitlines() == [
         f"building-vibration: error: --output {out}: not written: No space left on "

@@ -486,14 +486,15 @@ def test_sigint_during_free_vibration_and_before_any_subscriber_is_clean(start):
 
 
 def test_a_shutdown_that_hangs_ends_with_every_threads_stack_and_status_1(tmp_path):
-    # A node must never hang: a stop that does not finish within SHUTDOWN_TIMEOUT prints
-    # where each thread is and exits 1 (a stand-in node whose destroy_node never returns).
+    # A node must never hang: a stop still running after SHUTDOWN_TIMEOUT prints where
+    # each thread is, and after SHUTDOWN_LIMIT it exits 1 (a stand-in node whose
+    # destroy_node never returns).
     script = tmp_path / "stuck.py"
     script.write_text(
         "import time\n"
         "from rclpy.node import Node\n"
         "import building_vibration.nodes.common as common\n"
-        "common.SHUTDOWN_TIMEOUT = 1.0\n"
+        "common.SHUTDOWN_TIMEOUT, common.SHUTDOWN_LIMIT = 1.0, 3.0\n"
         "class Stuck(Node):\n"
         "    def __init__(self):\n"
         "        super().__init__('stuck')\n"
@@ -504,8 +505,11 @@ def test_a_shutdown_that_hangs_ends_with_every_threads_stack_and_status_1(tmp_pa
     proc = subprocess.run([sys.executable, str(script)], env=node_environment(),
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 1 and time.monotonic() - started < 20, proc.stderr
-    assert "building_vibration: shutdown did not finish within 1 s; the threads' stacks " \
-           "follow, exit status 1" in proc.stderr
+    slow, stuck = ("building_vibration: shutdown not finished after 1 s (exit status 1 "
+                   "after 3 s); the threads' stacks follow", "building_vibration: shutdown "
+                   "did not finish within 3 s; exit status 1")
+    assert slow in proc.stderr and stuck in proc.stderr
+    assert proc.stderr.index(slow) < proc.stderr.index(stuck)
     assert "in destroy_node" in proc.stderr  # the stuck thread's stack
 
 

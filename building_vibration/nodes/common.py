@@ -428,8 +428,11 @@ def _rcl_reason(exc: BaseException) -> str:
     return text.split(", at /")[0]
 
 
-#: longest a node may take to stop its threads and shut down after SIGINT/SIGTERM [s]
+#: after this long stopping (SIGINT/SIGTERM) a node prints every thread's stack [s] ...
 SHUTDOWN_TIMEOUT = 10.0
+#: ... and after this long it exits with status 1 instead of hanging (a long recording
+#: may take seconds to finalise, so this is well beyond any normal stop) [s]
+SHUTDOWN_LIMIT = 60.0
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -445,8 +448,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     threads.  SIGINT and SIGTERM set a flag the spin loop checks every 0.1 s.
 
     Returns 0 after a clean shutdown, 2 when the node could not start (one log line).
-    A shutdown that takes longer than :data:`SHUTDOWN_TIMEOUT` is never waited out: the
-    process prints every thread's stack and exits with status 1.
+    A shutdown still running after :data:`SHUTDOWN_TIMEOUT` prints every thread's stack;
+    one still running after :data:`SHUTDOWN_LIMIT` exits with status 1 (never a hang).
     """
     try:
         rclpy.init(args=None if args is None else list(args),
@@ -478,21 +481,32 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        watchdog = threading.Timer(SHUTDOWN_TIMEOUT, _shutdown_stuck)
-        watchdog.daemon = True
-        watchdog.start()
+        watchdogs = [threading.Timer(SHUTDOWN_TIMEOUT, _shutdown_slow),
+                     threading.Timer(SHUTDOWN_LIMIT, _shutdown_stuck)]
+        for watchdog in watchdogs:
+            watchdog.daemon = True
+            watchdog.start()
         if node is not None:
             node.destroy_node()  # each node stops its threads there first
         rclpy.try_shutdown()
-        watchdog.cancel()
+        for watchdog in watchdogs:
+            watchdog.cancel()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
 
 
+def _shutdown_slow() -> None:
+    """A shutdown still running: say so with every thread's stack (and go on waiting)."""
+    print(f"building_vibration: shutdown not finished after {SHUTDOWN_TIMEOUT:g} s "
+          f"(exit status 1 after {SHUTDOWN_LIMIT:g} s); the threads' stacks follow",
+          file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+
+
 def _shutdown_stuck() -> None:
-    """A shutdown that did not finish: say so with every thread's stack, and exit 1."""
-    print(f"building_vibration: shutdown did not finish within {SHUTDOWN_TIMEOUT:g} s; "
-          f"the threads' stacks follow, exit status 1", file=sys.stderr, flush=True)
+    """A shutdown that did not finish: exit 1 rather than hang."""
+    print(f"building_vibration: shutdown did not finish within {SHUTDOWN_LIMIT:g} s; exit "
+          f"status 1", file=sys.stderr, flush=True)
     faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
     os._exit(1)
