@@ -71,9 +71,9 @@ BATCH_TOPIC = "excitation/batch"
 STATE_BATCH_TOPIC = "state/batch"
 #: the most samples one batch message may carry
 MAX_BATCH = 1000
-#: samples per batch the runner uses when the real-time factor is not 1: at 10,000
-#: samples/s one message per sample lost about half the samples here (README), ten per
-#: message none
+#: samples per batch the runner uses when the real-time factor is not 1: at 4,000
+#: samples/s one message per sample lost most samples here, ten per message none
+#: (README, Benchmarks)
 OFF_REAL_TIME_BATCH = 10
 _EXACT_NS = 2 ** 53  # offsets up to this are exact in float64
 
@@ -98,10 +98,10 @@ def encode_batch(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike) ->
     rows : (k, len(names)) array_like
         The samples (SI).
     """
-    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
     values = np.asarray(rows, dtype=float).reshape(len(stamps), len(names))
-    offsets = stamps - stamps[0]
-    if len(stamps) == 0 or len(stamps) > MAX_BATCH or offsets.max() >= _EXACT_NS or \
+    offsets = stamps - stamps[0] if len(stamps) else stamps
+    if not 0 < len(stamps) <= MAX_BATCH or offsets.max() >= _EXACT_NS or \
             np.any(np.diff(stamps) <= 0):
         raise CdrError(f"a batch carries 1 to {MAX_BATCH} samples with increasing stamps "
                        f"within {_EXACT_NS} ns of the first; got {len(stamps)}")

@@ -94,6 +94,8 @@ def test_a_batch_of_too_many_samples_or_of_stamps_that_do_not_increase_is_not_en
         encode_batch(np.arange(MAX_BATCH + 1), ["a"], np.zeros((MAX_BATCH + 1, 1)))
     with pytest.raises(CdrError, match="increasing"):
         encode_batch([5, 5], ["a"], np.zeros((2, 1)))
+    with pytest.raises(CdrError, match="1 to 1000 samples"):
+        encode_batch([], ["a"], np.zeros((0, 1)))
 
 
 def step_rows(steps):
