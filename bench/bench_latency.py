@@ -102,7 +102,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one;
     ``fifo``: the SCHED_FIFO priority of the pacer and the stepping (0: off).
     """
-    tag = f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}f{fifo}"
+    tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}f{fifo}"
+           f"-{time.monotonic_ns()}")  # a case given twice gets its own files
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
     probe = Probe("latency_probe")
