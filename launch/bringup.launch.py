@@ -53,8 +53,12 @@ def generate_launch_description():
         "(float('", rtf, "') != 1.0) if '", LaunchConfiguration("use_sim_time"),
         "' == 'auto' else ('", LaunchConfiguration("use_sim_time"),
         "'.lower() in ('true', '1'))"])
+    # Off real time the nodes pass samples ten per message (building_vibration.link,
+    # docs/realtime.md), as building-vibration run does.
+    batched = PythonExpression(["float('", rtf, "') != 1.0"])
     common = {"building_config": building}
-    timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool)}
+    timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool),
+             "input_batches": ParameterValue(batched, value_type=bool)}
     return LaunchDescription([
         DeclareLaunchArgument("real_time_factor", default_value="1.0",
                               description="simulated seconds per wall second [-]"),
@@ -76,5 +80,7 @@ def generate_launch_description():
              namespace=namespace,
              parameters=[os.path.join(config, "excitation.yaml"), common,
                          {"real_time_factor": ParameterValue(rtf, value_type=float),
+                          "batch": ParameterValue(PythonExpression([
+                              "10 if float('", rtf, "') != 1.0 else 1"]), value_type=int),
                           "wait_for_subscribers": 2}]),
     ])
