@@ -808,14 +808,16 @@ class OperationalModalAnalysis:
         enough = samples > 4 * (2 * self.block_rows) * self.lag_step
         # Lagged products exist only within runs of consecutive samples: a record broken
         # by many gaps has too few of them at the longest lag for the Hankel matrix.
-        paired = int(_total(parts).pairs[-1]) if parts else 0
+        total = _total(parts) if parts else None
+        paired = int(total.pairs[-1]) if total is not None else 0
         gapped = None
         if enough and paired < samples // 2:
             gapped = (f"too many gaps: {paired} of {samples} samples have a partner "
                       f"{(len(parts[0].pairs) - 1) * self.step_s:.3g} s earlier")
         if enough and solve and gapped is None:
+            assert total is not None
             used = significant_channels(np.sqrt(np.maximum(
-                np.diag(_covariances(_total(parts))[0]), 0.0)))
+                np.diag(_covariances(total)[0]), 0.0)))
             try:
                 poles = identify(parts, self.step_s, block_rows=self.block_rows,
                                  max_order=self.max_order, criterion=self.criterion,

@@ -169,8 +169,7 @@ class LiveSimulation:
                 refused.append(exc)
                 continue
             for k_stamp, uk in todo:
-                y = self.stepper.step(uk)
-                self.steps += 1
+                y = self.advance(uk)
                 if not np.all(np.isfinite(y)):
                     self.diverged += 1
                     self.reset()
@@ -208,11 +207,16 @@ class LiveSimulation:
             return exc
         raise AssertionError("Synchroniser.refuse returned")  # pragma: no cover
 
+    def advance(self, u: ArrayLike) -> NDArray[np.float64]:
+        """One exact step with the input u (6,): the output [q, q', q''] (18,) only."""
+        y = self.stepper.step(u)
+        self.steps += 1
+        return y
+
     def step(self, stamp_ns: int, u: ArrayLike) -> StepOutput:
         """One exact step with the input u (6,) held over the step."""
         u = np.asarray(u, dtype=float)
-        y = self.stepper.step(u)
-        self.steps += 1
+        y = self.advance(u)
         accel = {}
         for body in BODIES:
             linear, angular = body_accelerations(y[None, :], body)

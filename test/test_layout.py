@@ -322,9 +322,11 @@ def test_the_launch_testing_example_launches_the_installed_bringup_and_checks_re
     assert "assertExitCodes" in path.read_text()
 
 
-def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait():
+def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait(monkeypatch):
     """TolerantExecutor.drain (run_node's drain loop) against a real burst on loopback."""
     _needs_rclpy()
+    if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:  # loopback, even in a bare pytest
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.context import Context
     from rclpy.qos import QoSProfile

@@ -150,8 +150,12 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
     steps = StepPayloads()
     excitation: dict[tuple[str, ...], ExcitationPayloads] = {}
 
+    # the per-sample topics each batch must be rebuilt into, decided once
+    rebuilt = {topic: [t for t in covers if t in recorded]
+               for topic, covers in BATCH_COVERS.items()}
+
     def rebuild(topic: str, stamps, names, rows) -> dict[str, list[bytes]]:
-        wanted = [t for t in BATCH_COVERS[topic] if t in recorded]
+        wanted = rebuilt[topic]
         if not wanted:
             return {}
         if topic == STATE_BATCH_TOPIC:

@@ -177,9 +177,9 @@ class SimulatorNode(Node):
         zero = np.zeros((1, 6))
         for k in paced(self.rate, self._stop, total):
             with self._lock:
-                out = self.sim.step(t0 + k * dt_ns, zero[0])
-                self._publish_steps(np.array([out.stamp_ns]),
-                                    self.sim.step_table(out.y[None, :], zero))
+                y = self.sim.advance(zero[0])  # the outputs once, by step_table
+                self._publish_steps(np.array([t0 + k * dt_ns]),
+                                    self.sim.step_table(y[None, :], zero))
 
     def _on_reset(self, request, response):
         with self._lock:
