@@ -29,14 +29,14 @@ side by side in the same run:
 - period jitter p99: |interval between excitation arrivals - 1/rate|;
 - lost samples (state stamps missing) and the excitation node's overruns;
 - CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat;
-- off real time, each link in turn: one excitation message per sample (today's) and the
-  batched link of building_vibration.link (``--links``, samples per message).
+- each link in turn (``--links``): one message per sample everywhere, and the batched
+  links of building_vibration.link as ``building-vibration run`` sets them.
 
 The monitor records every default topic into a temporary directory (``--no-record``:
 not).  The probe takes raw payloads (no Python message conversion), so it competes
 less with the nodes for the two cores.
 
-    python bench/bench_latency.py [--seconds 30] [--executors single events] [--links 1 10]
+    python bench/bench_latency.py [--seconds 30] [--executors single events] [--links 1 auto]
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from building_vibration.cdr import decode_stamp
+from building_vibration.link import link_parameters
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.nodes.testing import NodeProcess, Probe
 from building_vibration.nodes.testing import wait_until as wait_for
@@ -89,7 +90,7 @@ def summary_of(path: Path) -> dict:
 
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
-        factor: float = 1.0, depth: int = 200, batch: int = 1, record: bool = True,
+        factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
         code: str | None = None, fifo: int = 0) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
@@ -100,9 +101,12 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     simulator and the monitor fall idle after the stream: ``drain_s`` is how long they
     worked on after the last sample was published (a pipeline that keeps up: ~0).
     ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one;
-    ``fifo``: the SCHED_FIFO priority of the pacer and the stepping (0: off).
+    ``fifo``: the SCHED_FIFO priority of the pacer and the stepping (0: off);
+    ``batch``: the links as ``run --link-batch`` sets them (None: as ``run`` does by
+    default, building_vibration.link.link_parameters).
     """
-    tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch}{'b' if code else ''}f{fifo}"
+    link = link_parameters(factor, batch)
+    tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
            f"-{time.monotonic_ns()}")  # a case given twice gets its own files
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
@@ -113,10 +117,10 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
     sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
                                              ("executor", executor), ("fifo_priority", fifo),
-                                             ("input_batches", batch > 1)], tmp, env=env)
+                                             *link["simulator"].items()], tmp, env=env)
     mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
                                            ("record_name", tag),
-                                           ("input_batches", batch > 1),
+                                           *link["monitor"].items(),
                                            ("subscription_depth", depth),
                                            ("summary_file", tmp / f"mon{tag}.json")], tmp,
                       env=env)
@@ -124,7 +128,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
                                      ("duration", seconds),
                                      ("wait_for_subscribers", 3 if real_time else 2),
-                                     ("executor", executor), ("batch", batch),
+                                     ("executor", executor), *link["excitation"].items(),
                                      ("fifo_priority", fifo),
                                      ("summary_file", tmp / f"exc{tag}.json")], tmp,
                       env=env)
@@ -180,9 +184,11 @@ def main() -> None:
                         help="monitor subscription depths compared (default: 200)")
     parser.add_argument("--cases", nargs="+", default=["200x1", "1000x1", "200x20", "200x50"],
                         help="RATExFACTOR cases (default: 200x1 1000x1 200x20 200x50)")
-    parser.add_argument("--links", nargs="+", type=int, default=[1, 10],
-                        help="samples per excitation -> simulator message compared off real "
-                        "time (default: 1 10; real time always 1)")
+    parser.add_argument("--links", nargs="+", default=["1", "auto"],
+                        help="the links compared, as run --link-batch K sets them (auto: as "
+                        "run does by default; in real time the monitor batched, the "
+                        "simulator one sample a message; off real time batches of 10); "
+                        "default: 1 auto")
     parser.add_argument("--no-record", action="store_true", help="the monitor does not "
                         "record")
     parser.add_argument("--fifo", nargs="+", type=int, default=[0], metavar="P",
@@ -197,7 +203,7 @@ def main() -> None:
     cases = [tuple(float(v) for v in c.split("x")) for c in args.cases]
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
-            links = args.links if factor != 1.0 else [1]
+            links = [None if k == "auto" else int(k) for k in args.links]
             variants = [(e, d, k, None, f) for e in args.executors for d in args.depths
                         for k in links for f in args.fifo]
             if args.baseline:
@@ -208,7 +214,7 @@ def main() -> None:
                         executor, factor, depth, batch, not args.no_record, code, fifo)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
-                        f"{batch:<3}{' fifo ' + str(fifo) if fifo else ''}"
+                        f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
                         f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "

@@ -45,6 +45,7 @@ See docs/realtime.md.
 
 from __future__ import annotations
 
+import time
 from typing import Callable, Sequence
 
 import numpy as np
@@ -55,6 +56,7 @@ from building_vibration.cdr import (
     ImuBatch,
     JointStateBatch,
     JointStateData,
+    JointStateDecoder,
     VectorPairBatch,
     decode_joint_state,
     encode_joint_state,
@@ -62,8 +64,9 @@ from building_vibration.cdr import (
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
 __all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH",
-           "OFF_REAL_TIME_BATCH", "link_batch", "encode_batch", "decode_batch",
-           "ExcitationPayloads", "StepPayloads"]
+           "OFF_REAL_TIME_BATCH", "link_batch", "link_parameters", "encode_batch", "decode_batch",
+           "ExcitationPayloads", "StepPayloads", "InputReader", "encode_batches",
+           "BatchCollector"]
 
 #: the internal topic of the batched link (relative to the nodes' namespace)
 BATCH_TOPIC = "excitation/batch"
@@ -83,6 +86,27 @@ def link_batch(real_time_factor: float, requested: int | None = None) -> int:
     if requested is not None:
         return int(requested)
     return 1 if real_time_factor == 1.0 else OFF_REAL_TIME_BATCH
+
+
+def link_parameters(real_time_factor: float, requested: int | None = None
+                    ) -> dict[str, dict[str, int | bool]]:
+    """
+    The link's ROS parameters of each node ({node: {parameter: value}}).
+
+    Off real time, or with ``requested`` k > 1: excitation -> simulator -> monitor all in
+    batches of k (10 by default).  In real time by default the simulator reads one sample
+    a message (its latency) while the monitor reads the batches (``state/batch`` collected
+    by the simulator, ``excitation/batch``): a monitor reading every per-sample topic is
+    what costs most CPU at 1 kHz.  ``requested`` 1: one message per sample everywhere.
+    """
+    batch = link_batch(real_time_factor, requested)
+    if batch == 1 and requested is None:  # real time
+        return {"excitation": {"batch": OFF_REAL_TIME_BATCH},
+                "simulator": {"input_batches": False, "output_batch": OFF_REAL_TIME_BATCH},
+                "monitor": {"input_batches": True}}
+    return {"excitation": {"batch": batch},
+            "simulator": {"input_batches": batch > 1, "output_batch": 0},
+            "monitor": {"input_batches": batch > 1}}
 
 
 def encode_batch(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike) -> bytes:
@@ -135,6 +159,100 @@ def decode_batch(payload: bytes, decode: Callable[[bytes], JointStateData] = dec
                        "nanoseconds from 0")
     stamps = msg.stamp_ns + offsets.astype(np.int64)
     return stamps, msg.names, msg.position.reshape(k, width)
+
+
+def encode_batches(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike
+                   ) -> list[bytes]:
+    """
+    The batch payloads of samples: one, or one per sample where one cannot hold them.
+
+    Stamps more than 2^53 ns (104 days) apart, or more than :data:`MAX_BATCH` samples,
+    do not fit one batch (a restarted stream after a jump in time): each sample then
+    goes alone.
+    """
+    try:
+        return [encode_batch(stamps_ns, names, rows)]
+    except CdrError:
+        stamps, values = np.asarray(stamps_ns).reshape(-1), np.asarray(rows)
+        return [encode_batch(stamps[k:k + 1], names, values[k:k + 1])
+                for k in range(len(stamps))]
+
+
+class BatchCollector:
+    """
+    Samples collected into batch payloads of ``size`` samples (the last one shorter).
+
+    For a publisher whose samples come one (or a few) at a time but whose reader takes
+    batches: :meth:`add` returns the payloads that are full, :meth:`flush` the rest;
+    :meth:`age` says how long the oldest held sample has waited [s].  A stamp that does
+    not advance past the held ones (a restarted stream) first flushes them.
+    """
+
+    def __init__(self, size: int, names: Sequence[str] = (),
+                 clock: Callable[[], float] | None = None) -> None:
+        self.size, self.names = max(1, int(size)), list(names)
+        self._clock = clock or time.monotonic
+        self._stamps: list[int] = []
+        self._rows: list[NDArray[np.float64]] = []
+        self._since = 0.0
+
+    @property
+    def held(self) -> int:
+        """Samples held."""
+        return len(self._stamps)
+
+    def age(self) -> float:
+        """Seconds the oldest held sample has waited (0 when none is held)."""
+        return self._clock() - self._since if self._stamps else 0.0
+
+    def add(self, stamps_ns: ArrayLike | None, rows: ArrayLike | None,
+            names: Sequence[str] | None = None) -> list[bytes]:
+        """Hold samples (k,) stamps [ns] and (k, len(names)) rows; the full payloads."""
+        if names is not None:
+            self.names = list(names)
+        if stamps_ns is None or rows is None:
+            return self.flush()
+        out: list[bytes] = []
+        values = np.asarray(rows, dtype=float)
+        for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(), values):
+            if self._stamps and stamp <= self._stamps[-1]:
+                out += self.flush()
+            if not self._stamps:
+                self._since = self._clock()
+            self._stamps.append(stamp)
+            self._rows.append(row)
+            if len(self._stamps) >= self.size:
+                out += self.flush()
+        return out
+
+    def flush(self) -> list[bytes]:
+        """The payloads of every held sample (none when nothing is held)."""
+        if not self._stamps:
+            return []
+        out = encode_batches(self._stamps, self.names, np.vstack(self._rows))
+        self._stamps, self._rows = [], []
+        return out
+
+
+class InputReader:
+    """
+    Stamps, channel names and rows of one input message: a batch, or a single sample.
+
+    One per input stream (it keeps the stream's fixed layout,
+    :class:`~building_vibration.cdr.JointStateDecoder`); raises
+    :class:`~building_vibration.cdr.CdrError` for a payload it cannot read.
+    """
+
+    def __init__(self, batched: bool) -> None:
+        self.batched, self._decode = batched, JointStateDecoder()
+
+    def __call__(self, payload: bytes) -> tuple[NDArray[np.int64], list[str],
+                                                NDArray[np.float64]]:
+        if self.batched:
+            return decode_batch(payload, self._decode)
+        msg = self._decode(payload)
+        return (np.array([msg.stamp_ns], dtype=np.int64), msg.names,
+                np.asarray(msg.position, dtype=float)[None, :])
 
 
 class ExcitationPayloads:

@@ -32,18 +32,24 @@ from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from building_vibration.cdr import encode_float64_multi_array
 from building_vibration.excitation import Scenario, input_spectra
+from building_vibration.link import STEP_COLUMNS
 from building_vibration.modal import modal_analysis
 from building_vibration.oma import Identification, OperationalModalAnalysis, update_from
 from building_vibration.psd import AVERAGING, RunningWelch, fidelity, identify_peaks
 from building_vibration.spectra import frf, response_psd
 from building_vibration.structure import DOF_NAMES, INPUT_NAMES, StructuralModel
 from building_vibration.summaries import ResponseSummary
+from building_vibration.topics import IMU_FRAMES
 
-__all__ = ["ResponseMonitor", "exact_response_psd", "array_layout", "build_monitor",
-           "BackgroundIdentification"]
+__all__ = ["ResponseMonitor", "exact_response_psd", "array_layout", "array_payload",
+           "build_monitor", "BackgroundIdentification"]
+
+#: IMU name -> column of its specific force x in a ``state/batch`` row
+IMU_COLUMNS = {name: STEP_COLUMNS.index(f"{name}_force_x") for name in IMU_FRAMES}
 
 
 def array_layout(row_labels: list[str], column_label: str, shape: tuple[int, int]
@@ -60,6 +66,13 @@ def array_layout(row_labels: list[str], column_label: str, shape: tuple[int, int
     if len(row_labels) != rows:
         raise ValueError(f"{len(row_labels)} row labels for {rows} rows")
     return [("|".join(row_labels), rows, rows * columns), (column_label, columns, columns)]
+
+
+def array_payload(row_labels: list[str], column_label: str, data: ArrayLike) -> bytes:
+    """The std_msgs/Float64MultiArray CDR payload of a table, laid out by :func:`array_layout`."""
+    table = np.asarray(data, dtype=float)
+    return encode_float64_multi_array(array_layout(row_labels, column_label, table.shape),
+                                      table)
 
 
 def exact_response_psd(model: StructuralModel, scenario: Scenario,
@@ -153,6 +166,22 @@ class ResponseMonitor:
         """One excitation sample (its first six channels are the inputs, SI)."""
         if len(values) >= 6:
             self._pending_inputs.append(np.asarray(values[:6], dtype=float))
+
+    def add_excitation_rows(self, rows: NDArray[np.float64]) -> None:
+        """Excitation samples (k, channels), as from an ``excitation/batch`` message."""
+        for row in rows:
+            self.add_excitation(row)
+
+    def add_step_rows(self, stamps_ns: NDArray[np.int64], rows: NDArray[np.float64]) -> None:
+        """
+        Steps as from a ``state/batch`` message (rows of ``link.STEP_COLUMNS``).
+
+        Each row is one state sample and the two IMUs' readings of its stamp.
+        """
+        for stamp, row in zip(np.asarray(stamps_ns).tolist(), rows):
+            self.add_state(stamp, row[:6])
+            for name, col in IMU_COLUMNS.items():
+                self.add_imu(name, stamp, row[col:col + 3], np.array([row[col + 3], 0.0, 0.0]))
 
     def add_imu_acceleration(self, sensor: str, acceleration_y: float) -> None:
         """A virtual IMU's along-wind specific force [m/s^2] (its peak is kept)."""

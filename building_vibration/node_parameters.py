@@ -86,7 +86,12 @@ SIMULATOR = (
               "[s]; a larger jump restarts the stream (counted, reported)", 0.0, 60.0),
     Parameter("input_batches", False, "read the excitation from the internal topic "
               "excitation/batch (several samples per message, the runner's choice faster "
-              "than real time; docs/realtime.md) instead of excitation"),
+              "than real time; docs/realtime.md) instead of excitation, and answer on "
+              "state/batch"),
+    Parameter("output_batch", 0, "also publish state/batch for a monitor with "
+              "input_batches while reading excitation one sample a message: at most this "
+              "many steps a message, none held longer than 50 ms of wall time (0: off; the "
+              "runner's choice in real time)", 0, MAX_BATCH),
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
 )
 
@@ -106,8 +111,9 @@ EXCITATION = (
               "are matched before streaming", 0, 100),
     _WAIT_TIMEOUT,
     Parameter("batch", 1, "samples per message on the internal topic excitation/batch, "
-              "read by a simulator with input_batches (1: not published); excitation and "
-              "wind/load stay one message per sample", 1, MAX_BATCH),
+              "read by a simulator or a monitor with input_batches (1: not published); "
+              "excitation and wind/load stay one message per sample, paced one by one in "
+              "real time and a batch at a time otherwise", 1, MAX_BATCH),
     Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
               "generators' block bursts at any real_time_factor; at most 600 s of "
               "simulated wind)", 1.0, 600.0),

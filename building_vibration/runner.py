@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
-from building_vibration.link import link_batch
+from building_vibration.link import link_parameters
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.oma import Identification
 from building_vibration.streaming import STREAM_STARTED
@@ -100,20 +100,23 @@ class RunOptions:
     fifo_priority: int = 0  # SCHED_FIFO of the pacer and the stepping (0: off)
 
 
+def _ros(value) -> str:
+    """A parameter value as a -p argument writes it."""
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
 def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
     args = ["--ros-args", "--params-file", str(config_file(name)),
             "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
-    batch = link_batch(opts.real_time_factor, opts.link_batch)
+    link = link_parameters(opts.real_time_factor, opts.link_batch).get(name, {})
+    args += [a for key, value in link.items() for a in ("-p", f"{key}:={_ros(value)}")]
     if name in ("excitation", "simulator"):
         args += ["-p", f"executor:={opts.executor}",
                  "-p", f"fifo_priority:={int(opts.fifo_priority)}"]
-    if name in ("simulator", "monitor") and batch > 1:
-        args += ["-p", "input_batches:=true"]
     if name == "excitation":
         args += ["-p", f"duration:={float(opts.duration)}",
                  "-p", f"real_time_factor:={float(opts.real_time_factor)}",
                  "-p", f"seed:={int(opts.seed)}",
-                 "-p", f"batch:={batch}",
                  "-p", "wait_for_subscribers:=2"]
     elif opts.real_time_factor != 1.0:
         args += ["-p", "use_sim_time:=true"]

@@ -46,13 +46,16 @@ from building_vibration.topics import EXCITATION_CHANNELS
 
 __all__ = ["SampleSource", "Pacer", "InputWatch", "use_fifo", "WIND_CHUNK_S", "STREAM_STARTED",
            "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
-           "PREFETCH_MAX_S", "paced", "build_source", "SourceError"]
+           "PREFETCH_MAX_S", "paced", "build_source", "SourceError", "ClockTicks", "CLOCK_HZ"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 #: the most wind generated ahead [simulated s] (memory: 48 MB at 5 kHz)
 PREFETCH_MAX_S = 600.0
 #: what the excitation node logs at its first sample (the runner's deadline starts there)
 STREAM_STARTED = "stream started"
+#: the most /clock messages per wall second off real time (ros2 bag play --clock uses 40):
+#: enough for the nodes' timers, and every reader of /clock pays rclpy's ~150 us a message
+CLOCK_HZ = 100.0
 
 
 class SourceError(BuildingVibrationError):
@@ -335,6 +338,17 @@ def prefetch_horizon(wall_s: float, real_time_factor: float) -> float:
     Capped at :data:`PREFETCH_MAX_S`.
     """
     return min(wall_s * real_time_factor, PREFETCH_MAX_S)
+
+
+class ClockTicks:
+    """Which groups of samples carry a /clock message: at most ``hz`` per wall second."""
+
+    def __init__(self, rate: float, real_time_factor: float, hz: float = CLOCK_HZ) -> None:
+        self.every = max(1, int(round(rate * real_time_factor / hz)))
+
+    def due(self, k: int, n: int = 1) -> bool:
+        """True when samples k .. k + n - 1 include a multiple of :attr:`every`."""
+        return (k + n - 1) // self.every >= -(-k // self.every)
 
 
 def paced(rate: float, stop: threading.Event, total: int | None = None) -> Iterator[int]:

@@ -60,6 +60,11 @@ __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_T
 #: the relative error the converged spectra are built to (checked by load_spectra)
 CONVERGED_TOLERANCE = 1e-3
 _PANELS = 16  # panels per graded interval
+#: Gauss points per panel of the interpolation grid's rule: its estimated error (against
+#: 4 points) is below 1e-5 and its difference from the 16-point rule about 1e-8 on the
+#: reference building, 7 times faster than 12 points (5 s of every node's start-up on a
+#: slow machine)
+GRID_POINTS = 6
 _GROUND_PANEL = 1e-7  # the first outer panel at the ground [fraction of c]
 #: memory of the direct generator per kernel tap (kernel, its spectrum, set-up
 #: temporaries; measured 1.2 M taps: 520 MB above the interpreter) and the most allowed
@@ -176,6 +181,8 @@ class LoadSpectra:
         are integrated directly.
     per_decade : int
         Grid points per decade.
+    points : int
+        Gauss points per panel of the rule on the grid (:data:`GRID_POINTS`).
 
     Attributes
     ----------
@@ -188,13 +195,13 @@ class LoadSpectra:
     """
 
     def __init__(self, params: WindParameters, f_max: float = 2500.0, f_min: float = 1e-4,
-                 per_decade: int = 24) -> None:
+                 per_decade: int = 24, points: int = GRID_POINTS) -> None:
         import scipy.interpolate  # here, not at start-up
         self.params = params
         self.f_min, self.f_max = float(f_min), float(f_max)
         count = int(math.ceil(per_decade * math.log10(f_max / f_min))) + 1
         self.grid = np.geomspace(f_min, f_max, count)
-        g, error = integrate_load_spectra(params, self.grid)
+        g, error = integrate_load_spectra(params, self.grid, points)
         self.quadrature_error = float(error.max())
         x = np.log(self.grid)
         ys = self._curves(g)

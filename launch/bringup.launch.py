@@ -53,12 +53,14 @@ def generate_launch_description():
         "(float('", rtf, "') != 1.0) if '", LaunchConfiguration("use_sim_time"),
         "' == 'auto' else ('", LaunchConfiguration("use_sim_time"),
         "'.lower() in ('true', '1'))"])
-    # Off real time the nodes pass samples ten per message (building_vibration.link,
-    # docs/realtime.md), as building-vibration run does.
+    # The internal links as building-vibration run sets them (building_vibration.link.
+    # link_parameters, docs/realtime.md): the monitor always reads ten samples a message;
+    # the simulator too off real time, one sample a message in real time (its latency),
+    # collecting its steps for the monitor.
     batched = PythonExpression(["float('", rtf, "') != 1.0"])
+    collected = PythonExpression(["0 if float('", rtf, "') != 1.0 else 10"])
     common = {"building_config": building}
-    timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool),
-             "input_batches": ParameterValue(batched, value_type=bool)}
+    timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool)}
     return LaunchDescription([
         DeclareLaunchArgument("real_time_factor", default_value="1.0",
                               description="simulated seconds per wall second [-]"),
@@ -72,15 +74,17 @@ def generate_launch_description():
                               description="namespace of the nodes and their topics"),
         Node(package="building_vibration", executable="simulator", name="simulator",
              namespace=namespace,
-             parameters=[os.path.join(config, "simulator.yaml"), common, timed]),
+             parameters=[os.path.join(config, "simulator.yaml"), common, timed,
+                         {"input_batches": ParameterValue(batched, value_type=bool),
+                          "output_batch": ParameterValue(collected, value_type=int)}]),
         Node(package="building_vibration", executable="monitor", name="monitor",
              namespace=namespace,
-             parameters=[os.path.join(config, "monitor.yaml"), common, timed]),
+             parameters=[os.path.join(config, "monitor.yaml"), common, timed,
+                         {"input_batches": True}]),
         Node(package="building_vibration", executable="excitation", name="excitation",
              namespace=namespace,
              parameters=[os.path.join(config, "excitation.yaml"), common,
                          {"real_time_factor": ParameterValue(rtf, value_type=float),
-                          "batch": ParameterValue(PythonExpression([
-                              "10 if float('", rtf, "') != 1.0 else 1"]), value_type=int),
+                          "batch": 10,
                           "wait_for_subscribers": 2}]),
     ])

@@ -175,7 +175,8 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     assert probe.wait_for_publisher("state"), sim.log()
     exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch)])
     assert wait_for(lambda: len(state_box) >= n and len(load_box) >= n
-                    and all(len(b) >= n for b in accel_box.values()), timeout=60), exc.log()
+                    and all(len(b) >= n for b in accel_box.values()), timeout=60), (
+        f"{len(state_box)} states, {len(load_box)} loads of {n}\n{exc.log()}\n{sim.log()}")
     stop_all(exc, sim)
     assert len(state_box) == len(load_box) == n
     assert [stamp_ns(m) for _, m in state_box] == [stamp_ns(m) for _, m in load_box]
@@ -237,7 +238,9 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     # what it recorded is what the simulator published, sample by sample
     recorded = {cdr.decode_stamp(m.data): m.data
                 for m in read_bag(tmp_path / "eigen").by_topic("/state")}
-    assert len(state_box) > 0.9 * duration * rate  # the probe may miss a few itself
+    # the probe, one Python process taking 2,000 messages/s, may miss many itself on a
+    # slow machine (27,399 of 60,000 on one): at least a fifth are compared
+    assert len(state_box) > 0.2 * duration * rate
     for _, data in state_box:
         ours, theirs = cdr.decode_joint_state(recorded[cdr.decode_stamp(data)]), \
             cdr.decode_joint_state(data)

@@ -237,8 +237,10 @@ def test_launch_arguments_give_numbers_and_a_numeric_sim_time_decision(monkeypat
     assert isinstance(rtf, float) and rtf == float(given.get("real_time_factor", "1.0"))
     for name in ("simulator", "monitor"):
         assert nodes[name][0]["use_sim_time"] is sim_time
-        assert nodes[name][0]["input_batches"] is (rtf != 1.0)  # as the runner: off real
-    assert nodes["excitation"][0]["batch"] == (10 if rtf != 1.0 else 1)  # time, batched
+    # the links as the runner sets them (the same function decides)
+    from building_vibration.link import link_parameters
+    for name, link in link_parameters(rtf).items():
+        assert {key: nodes[name][0][key] for key in link} == link, name
     assert "use_sim_time" not in nodes["excitation"][0]  # the clock source runs on wall time
 
 

@@ -27,12 +27,17 @@ from building_vibration.cdr import CdrError, encode_joint_state
 from building_vibration.config import load_config
 from building_vibration.link import (
     MAX_BATCH,
+    OFF_REAL_TIME_BATCH,
     STEP_COLUMNS,
+    BatchCollector,
     ExcitationPayloads,
+    InputReader,
     StepPayloads,
     decode_batch,
     encode_batch,
+    encode_batches,
     link_batch,
+    link_parameters,
 )
 from building_vibration.parameters import resolve
 from building_vibration.simulation import LiveSimulation
@@ -345,3 +350,77 @@ def test_one_sample_is_encoded_as_a_batch_of_many_would_encode_it():
     assert (exc_one[0][0], exc_one[1][0]) == (exc_many[0][2], exc_many[1][2])
     with pytest.raises(CdrError, match="outside builtin_interfaces/Time"):
         StepPayloads().encode([2 ** 31 * 10 ** 9], table[:1])
+
+
+def test_an_input_reader_reads_one_sample_or_a_batch_and_refuses_what_it_cannot_read():
+    rows = excitation_rows(5, seed=6)
+    stamps = 10 ** 9 + np.arange(5, dtype=np.int64) * DT_NS
+    batched = InputReader(batched=True)
+    got_stamps, names, got = batched(encode_batch(stamps, EXCITATION_CHANNELS, rows))
+    assert got_stamps.tolist() == stamps.tolist() and names == list(EXCITATION_CHANNELS)
+    assert np.array_equal(got, rows)
+    single = InputReader(batched=False)
+    got_stamps, names, got = single(encode_joint_state(int(stamps[2]), EXCITATION_CHANNELS,
+                                                       rows[2]))
+    assert got_stamps.tolist() == [stamps[2]] and got.shape == (1, 8)
+    assert np.array_equal(got[0], rows[2])
+    # one sample is not a batch (no stamp offsets), and garbage is neither
+    with pytest.raises(CdrError, match="not a batch"):
+        batched(encode_joint_state(int(stamps[0]), EXCITATION_CHANNELS, rows[0]))
+    with pytest.raises(CdrError):
+        single(b"\x00\x01\x00\x00garbage")
+
+
+def test_samples_too_far_apart_for_one_batch_go_one_per_batch():
+    rows = excitation_rows(3, seed=7)
+    near = np.array([0, DT_NS, 2 * DT_NS], dtype=np.int64)
+    assert len(encode_batches(near, EXCITATION_CHANNELS, rows)) == 1
+    far = np.array([0, DT_NS, 2 ** 53 + DT_NS], dtype=np.int64)  # after a 104-day jump
+    payloads = encode_batches(far, EXCITATION_CHANNELS, rows)
+    assert len(payloads) == 3
+    decoded = [decode_batch(p) for p in payloads]
+    assert [int(s[0]) for s, _, _ in decoded] == far.tolist()
+    assert np.array_equal(np.vstack([r for _, _, r in decoded]), rows)
+
+
+def test_a_collector_holds_samples_into_full_batches_and_flushes_the_rest():
+    now = [100.0]
+    held = BatchCollector(4, EXCITATION_CHANNELS, clock=lambda: now[0])
+    rows = excitation_rows(11, seed=9)
+    stamps = 10 ** 9 + np.arange(11, dtype=np.int64) * DT_NS
+    assert held.age() == 0.0 and held.flush() == []
+    out = held.add(stamps[:3], rows[:3])
+    assert out == [] and held.held == 3
+    now[0] = 100.25
+    assert held.age() == 0.25   # since the oldest held sample came
+    out += held.add(stamps[3:9], rows[3:9])  # fills one batch of 4, then one more
+    assert len(out) == 2 and held.held == 1 and held.age() == 0.0
+    out += held.flush()
+    got = [decode_batch(p) for p in out]
+    assert [len(s) for s, _, _ in got] == [4, 4, 1]
+    assert np.concatenate([s for s, _, _ in got]).tolist() == stamps[:9].tolist()
+    assert np.array_equal(np.vstack([r for _, _, r in got]), rows[:9])
+    # a stamp that does not advance (a restarted stream) is not put in the same batch
+    held.add(stamps[9:11], rows[9:11])
+    restarted = held.add(stamps[:1], rows[:1])
+    assert [decode_batch(p)[0].tolist() for p in restarted] == [stamps[9:11].tolist()]
+    assert held.held == 1
+
+
+@pytest.mark.parametrize("rtf, requested", [(1.0, None), (20.0, None), (1.0, 1),
+                                            (20.0, 1), (1.0, 5), (3.0, 25)])
+def test_the_link_parameters_batch_the_monitor_and_off_real_time_the_simulator(rtf,
+                                                                               requested):
+    link = link_parameters(rtf, requested)
+    k = link["excitation"]["batch"]
+    if requested == 1:  # one message a sample everywhere: nobody reads a batch
+        assert link == {"excitation": {"batch": 1},
+                        "simulator": {"input_batches": False, "output_batch": 0},
+                        "monitor": {"input_batches": False}}
+    elif rtf == 1.0 and requested is None:  # real time: the simulator's input per sample
+        assert k == OFF_REAL_TIME_BATCH and link["monitor"]["input_batches"]
+        assert link["simulator"] == {"input_batches": False, "output_batch": k}
+    else:
+        assert k == (requested or OFF_REAL_TIME_BATCH)
+        assert link["simulator"] == {"input_batches": True, "output_batch": 0}
+        assert link["monitor"] == {"input_batches": True}

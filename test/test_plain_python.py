@@ -137,7 +137,8 @@ def test_on_plain_python_the_core_tests_pass_and_the_ros_tests_skip_with_a_reaso
         plain_env, tmp_path):
     ros_files = ["test_integration.py", "test_recording.py", "test_plugin.py",
                  "test_bringup_launch.py"]
-    core_files = ["test_offline_mcap.py", "test_layout.py", "test_bag.py"]
+    # (the offline MCAP path without ROS: test_without_ros_the_offline_pipeline_...)
+    core_files = ["test_layout.py", "test_bag.py"]
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p",
                            "no:cacheprovider", "--rootdir", str(REPO),
                            *[str(REPO / "test" / f) for f in ros_files + core_files]],

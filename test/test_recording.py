@@ -54,6 +54,7 @@ from building_vibration.nodes.testing import wait_until as wait_for
 from building_vibration.parameters import resolve
 from building_vibration.runlog import read_run
 from building_vibration.sensors import body_accelerations
+from building_vibration.streaming import STREAM_STARTED
 from building_vibration.structure import assemble, reaction_model
 from building_vibration.topics import STATE_NAMES
 
@@ -286,7 +287,9 @@ def test_sigkill_loses_at_most_the_flush_interval_and_sigterm_finalises(tmp_path
         time.sleep(3.0)
         exc = NodeProcess("excitation", [("rate", RATE), ("duration", 60.0),
                                          ("wait_for_subscribers", 3)], tmp_path)
-        time.sleep(9.0)
+        # the wind's start-up takes seconds on a slow machine: 7 s from the first sample
+        assert wait_for(lambda: STREAM_STARTED in exc.log(), 120), exc.log()
+        time.sleep(7.0)
         killed.proc.send_signal(signal.SIGKILL)
         kill_ns = time.time_ns()
         assert killed.proc.wait(10) == -signal.SIGKILL

@@ -440,3 +440,81 @@ def test_fifo_is_taken_by_the_calling_thread_only_or_refused_in_one_line(monkeyp
         "SCHED_FIFO priority 7 not permitted here (Operation not permitted; needs "
         "CAP_SYS_NICE or an RLIMIT_RTPRIO of at least 7, e.g. 'ulimit -r 7'); running "
         "with the normal scheduler")
+
+
+@pytest.mark.parametrize("rate, rtf, batch", [(200.0, 20.0, 1), (200.0, 20.0, 10),
+                                              (1000.0, 1.0, 1), (50.0, 40.0, 7)])
+def test_clock_ticks_mark_the_groups_holding_a_multiple_of_their_period(rate, rtf, batch):
+    from building_vibration.streaming import CLOCK_HZ, ClockTicks
+    ticks = ClockTicks(rate, rtf)
+    assert ticks.every == max(1, round(rate * rtf / CLOCK_HZ))
+    n = 40 * ticks.every
+    groups = [(k, min(batch, n - k)) for k in range(0, n, batch)]
+    due = [k for k, size in groups if ticks.due(k, size)]
+    # one tick per period where a group is shorter than the period, else one per group
+    expected = [k for k, size in groups
+                if any((k + i) % ticks.every == 0 for i in range(size))]
+    assert due == expected and len(due) == (40 if batch <= ticks.every else len(groups))
+
+
+def test_waiting_for_readers_ends_at_the_count_at_the_timeout_or_at_a_stop():
+    from building_vibration.nodes.common import wait_for_readers
+    stop, calls = threading.Event(), []
+
+    def count():
+        calls.append(time.monotonic())
+        return len(calls) // 3   # 1 reader after the third look
+
+    start = time.monotonic()
+    assert wait_for_readers(count, 1, timeout=5.0, stop=stop, settle=0.0) >= 1
+    assert time.monotonic() - start < 1.0
+    start = time.monotonic()
+    assert wait_for_readers(lambda: 0, 2, timeout=0.3, stop=stop, settle=0.1) == 0
+    assert 0.4 <= time.monotonic() - start < 1.5
+    stop.set()
+    start = time.monotonic()
+    assert wait_for_readers(lambda: 0, 2, timeout=30.0, stop=stop, settle=0.0) == 0
+    assert time.monotonic() - start < 0.5
+
+
+def test_a_state_batch_reaches_the_monitor_as_its_per_sample_messages_do(params):
+    from building_vibration.cdr import decode_float64_multi_array
+    from building_vibration.config import load_config
+    from building_vibration.excitation import build_scenario
+    from building_vibration.link import STEP_COLUMNS
+    from building_vibration.monitor import ResponseMonitor, array_payload
+    from building_vibration.oma import OperationalModalAnalysis
+    from building_vibration.psd import RunningWelch
+    from building_vibration.structure import assemble
+    model, scenario = assemble(params), build_scenario(load_config(), params)
+
+    def monitor():
+        ident = OperationalModalAnalysis.for_scenario(model, params.c, scenario, 200.0)
+        return ResponseMonitor(model, scenario, 200.0,
+                               RunningWelch(200.0, 6, segment_length=64), identification=ident)
+
+    rng = np.random.default_rng(8)
+    rows = rng.normal(size=(300, len(STEP_COLUMNS)))
+    stamps = np.arange(300, dtype=np.int64) * 5_000_000
+    stamps[150:] += 5_000_000  # a lost sample
+    batched, single = monitor(), monitor()
+    for i in range(0, 300, 10):
+        batched.add_step_rows(stamps[i:i + 10], rows[i:i + 10])
+        batched.add_excitation_rows(rows[i:i + 10, :8])
+    for stamp, row in zip(stamps.tolist(), rows):
+        single.add_state(stamp, row[:6])
+        single.add_excitation(row[:8])
+        for name in ("roof", "foundation"):
+            col = STEP_COLUMNS.index(f"{name}_force_x")
+            single.add_imu(name, stamp, row[col:col + 3], np.array([row[col + 3], 0, 0]))
+    a, b = batched.statistics(), single.statistics()
+    assert batched.received == single.received == 300 and batched.lost == single.lost == 1
+    assert np.array_equal(a["psd"], b["psd"]) and batched.imu_peak == single.imu_peak
+    assert batched.identification.acc.samples == single.identification.acc.samples == 300
+    # the published table: the stride-rule layout and the values, through the decoder
+    table = np.vstack([a["frequency_hz"], a["psd"].T])
+    dims, data = decode_float64_multi_array(array_payload(["f", *"abcdef"], "bin", table))
+    assert dims == [("f|a|b|c|d|e|f", 7, table.size), ("bin", table.shape[1], table.shape[1])]
+    assert np.array_equal(np.asarray(data).reshape(table.shape), table)
+    with pytest.raises(ValueError, match="6 row labels for 7 rows"):
+        array_payload(list("abcdef"), "bin", table)

@@ -118,7 +118,9 @@ def test_strip_quadratures_converge_to_the_integrals(spectrum):
 def test_the_interpolated_spectra_equal_the_rule_within_the_stated_error():
     p = reference(spectrum="kaimal", alpha=0.3)
     spectra = LoadSpectra(p, f_max=600.0)
-    assert spectra.quadrature_error < 1e-8
+    # the grid's 6-point rule: estimated (against 4 points) far below the 0.1 % contract,
+    # and what it gives between the grid points is the 12-point rule's (below)
+    assert spectra.quadrature_error < 1e-5
     assert spectra.interpolation_error < CONVERGED_TOLERANCE
     n = np.geomspace(2e-4, 550.0, 37)  # between the grid points
     direct, _ = integrate_load_spectra(p, n)

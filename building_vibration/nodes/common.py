@@ -68,7 +68,7 @@ __all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT
            "rclpy_qos", "qos_description", "message_class",
            "declare", "declare_all", "load_model_config", "build_model", "to_time", "stamp_ns",
            "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
-           "ERROR", "LEVELS", "SetParametersResult"]
+           "ERROR", "LEVELS", "SetParametersResult", "wait_for_readers"]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
 _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE,
@@ -320,6 +320,22 @@ def write_summary(path: str, summary: Mapping[str, Any]) -> None:
         tmp = Path(path + ".tmp")
         tmp.write_text(json.dumps(summary, indent=1))
         tmp.replace(path)
+
+
+def wait_for_readers(count: Callable[[], int], wanted: int, timeout: float,
+                     stop: threading.Event, settle: float = 0.2) -> int:
+    """
+    Wait until ``count()`` reaches ``wanted``, ``timeout`` [s] passes or ``stop`` is set.
+
+    Then sleep ``settle`` [s] (matched subscriptions take a moment to start receiving)
+    and return the count.
+    """
+    deadline = time.monotonic() + timeout
+    while count() < wanted and time.monotonic() < deadline and not stop.is_set():
+        time.sleep(0.05)
+    if settle > 0:
+        time.sleep(settle)
+    return count()
 
 
 class RateMeter:

@@ -42,7 +42,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from building_vibration.link import BATCH_TOPIC, ExcitationPayloads, encode_batch
+from building_vibration.link import BATCH_TOPIC, BatchCollector, ExcitationPayloads
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
     LEVELS,
@@ -58,10 +58,12 @@ from building_vibration.nodes.common import (
     rclpy_qos,
     run_node,
     to_time,
+    wait_for_readers,
     write_summary,
 )
 from building_vibration.streaming import (
     STREAM_STARTED,
+    ClockTicks,
     Pacer,
     SourceError,
     build_source,
@@ -71,9 +73,7 @@ from building_vibration.streaming import (
     use_fifo,
 )
 from building_vibration.summaries import ExcitationSummary
-from building_vibration.topics import OUTPUT, WIND_LOAD_FRAME
-
-CLOCK_HZ = 100.0  # most /clock messages per wall second
+from building_vibration.topics import OUTPUT
 
 
 class ExcitationNode(Node):
@@ -82,23 +82,17 @@ class ExcitationNode(Node):
     def __init__(self) -> None:
         super().__init__("excitation")
         config = load_model_config(self)
-        p = declare_all(self, EXCITATION, config)
-        self.rate, self.rtf, self.duration = p["rate"], p["real_time_factor"], p["duration"]
-        self.wait_count, self.wait_timeout = p["wait_for_subscribers"], p["wait_timeout"]
-        self.prefetch, self.summary_file = p["prefetch"], p["summary_file"]
-        self.batch, self.fifo = p["batch"], p["fifo_priority"]
-        seed, csv_path, wind_on, quake_on = p["seed"], p["input_csv"], p["wind"], \
-            p["earthquake"]
-        period = p["diagnostics_period"]
-
+        p = self.p = declare_all(self, EXCITATION, config)  # as declared, read-only after
+        self.rate, self.rtf, self.batch = p["rate"], p["real_time_factor"], p["batch"]
         # The ground filters are always built, so the earthquake can be switched on live.
         _, _, scenario = build_model(config, {"excitation.rate": self.rate,
-                                              "excitation.wind": wind_on,
+                                              "excitation.wind": p["wind"],
                                               "excitation.earthquake": True})
         try:
             self.source = build_source(
-                scenario, self.rate, seed=seed, input_csv=csv_path, earthquake=quake_on,
-                prefetch=prefetch_horizon(self.prefetch, self.rtf), log=self.get_logger().info)
+                scenario, self.rate, seed=p["seed"], input_csv=p["input_csv"],
+                earthquake=p["earthquake"], prefetch=prefetch_horizon(p["prefetch"], self.rtf),
+                log=self.get_logger().info)
         except SourceError as exc:
             raise NodeStartError(str(exc)) from None
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -116,7 +110,7 @@ class ExcitationNode(Node):
                           if self.rtf != 1.0 else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(SetBool, "~/set_earthquake", self._on_set_earthquake)
-        self.create_timer(period, self._publish_diagnostics)
+        self.create_timer(p["diagnostics_period"], self._publish_diagnostics)
 
         self.pacer = Pacer(1.0 / (self.rate * self.rtf), chunk=round(0.01 * self.rate))
         self.meter = RateMeter()
@@ -158,30 +152,26 @@ class ExcitationNode(Node):
         batched = self.batch_pub.get_subscription_count() if self.batch_pub else 0
         return self.pub.get_subscription_count() + batched
 
-    def _wait_for_subscribers(self) -> None:
-        deadline = time.monotonic() + self.wait_timeout
-        while (self._subscribers() < self.wait_count
-               and time.monotonic() < deadline and not self._stop.is_set()):
-            time.sleep(0.05)
-        if self._subscribers() < self.wait_count:
-            self.get_logger().warn(f"only {self._subscribers()} of {self.wait_count} "
-                                   f"subscribers after {self.wait_timeout} s; streaming "
-                                   f"anyway")
-        time.sleep(0.2)  # let the matched subscriptions settle
-
     def _stream(self) -> None:
-        if self.fifo:  # this thread only: the wind producer keeps the normal scheduler
-            done, line = use_fifo(self.fifo)
+        if self.p["fifo_priority"]:  # this thread only: not the wind producer
+            done, line = use_fifo(self.p["fifo_priority"])
             (self.get_logger().info if done else self.get_logger().warn)(f"pacer: {line}")
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
-        self._wait_for_subscribers()
-        self.get_logger().info(f"{STREAM_STARTED} ({self._subscribers()} subscribers)")
+        wanted, timeout = self.p["wait_for_subscribers"], self.p["wait_timeout"]
+        readers = wait_for_readers(self._subscribers, wanted, timeout, self._stop)
+        if readers < wanted:
+            self.get_logger().warn(f"only {readers} of {wanted} subscribers after {timeout} s;"
+                                   f" streaming anyway")
+        self.get_logger().info(f"{STREAM_STARTED} ({readers} subscribers)")
+        duration = self.p["duration"]
         total = (self.source.length if self.source.replay is not None else
-                 (int(round(self.duration * self.rate)) if self.duration > 0 else None))
-        try:
-            emit = self._emitter() if self.batch == 1 else self._batch_emitter()
-            done = self.pacer.run(self.source, emit, self._stop, total, self.batch)
+                 (int(round(duration * self.rate)) if duration > 0 else None))
+        emit, flush = self._emitter()
+        try:  # paced one by one in real time: a sample is published when it is due
+            done = self.pacer.run(self.source, emit, self._stop, total,
+                                  self.batch if self.rtf != 1.0 else 1)
+            flush()
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
                 raise
@@ -191,58 +181,43 @@ class ExcitationNode(Node):
             return  # stopped before the end: destroy_node writes the summary
         self.finished = True
         self.get_logger().info(f"stream finished after {self.pacer.published} samples")
-        write_summary(self.summary_file, self.summary())
+        write_summary(self.p["summary_file"], self.summary())
 
-    def _emitter(self) -> Callable[[int, np.ndarray], None]:
-        """Publish sample k: /clock (at most CLOCK_HZ per wall second), excitation, load."""
-        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
-        dt_ns = round(1e9 / self.rate)
-        # /clock at most every 10 ms of wall time (100 Hz; ros2 bag play --clock uses
-        # 40 Hz): enough for the nodes' timers, and every reader of /clock (each node's
-        # time source, the recorder) pays rclpy's ~150 us per message.
-        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
-        msg, clock, load = JointState(name=self.source.channels), Clock(), WrenchStamped()
-        load.header.frame_id = WIND_LOAD_FRAME
+    def _emitter(self) -> tuple[Callable[[int, np.ndarray], None], Callable[[], None]]:
+        """
+        (emit, flush): publish samples k.. (a row, or rows): /clock, per sample, batches.
 
-        def emit(k: int, row: np.ndarray) -> None:
-            stamp = to_time(t0_ns + k * dt_ns)
-            if self.clock_pub is not None and k % clock_every == 0:
-                clock.clock = stamp
-                self.clock_pub.publish(clock)
-            msg.header.stamp = load.header.stamp = stamp
-            msg.position = values = row.tolist()
-            self.pub.publish(msg)
-            load.wrench.force.y, load.wrench.torque.x = values[4], -values[5]
-            self.load_pub.publish(load)
-            self.meter.tick()
-
-        return emit
-
-    def _batch_emitter(self) -> Callable[[int, np.ndarray], None]:
-        """Publish samples k.. at once: /clock, the batch, then per-sample CDR bytes."""
-        batch_pub = self.batch_pub
-        assert batch_pub is not None
+        The per-sample ``excitation`` and ``wind/load`` messages are CDR bytes built in
+        numpy (building_vibration.link), published to the topics that have a reader; the
+        samples are collected for ``excitation/batch`` until ``batch`` are held (``flush``
+        publishes what is left at the end).
+        """
         dt_ns = round(1e9 / self.rate)
         t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
-        clock_every = max(1, int(round(self.rate * self.rtf / CLOCK_HZ)))
-        payloads, channels, clock = ExcitationPayloads(self.source.channels), \
-            self.source.channels, Clock()
+        ticks, clock, channels = ClockTicks(self.rate, self.rtf), Clock(), self.source.channels
+        payloads, held = ExcitationPayloads(channels), BatchCollector(self.batch, channels)
+
+        def publish_batches(stamps: np.ndarray | None, rows: np.ndarray | None) -> None:
+            if self.batch_pub is not None:
+                for payload in held.add(stamps, rows):
+                    self.batch_pub.publish(payload)
 
         def emit(k: int, rows: np.ndarray) -> None:
+            rows = np.atleast_2d(rows)
             stamps = t0_ns + (k + np.arange(len(rows), dtype=np.int64)) * dt_ns
-            if self.clock_pub is not None and (k + len(rows) - 1) // clock_every >= \
-                    -(-k // clock_every):  # a multiple of clock_every among k..
+            if self.clock_pub is not None and ticks.due(k, len(rows)):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)
-            batch_pub.publish(encode_batch(stamps, channels, rows))
-            # the per-sample topics, for whoever reads them (nobody: no cost)
-            if self.pub.get_subscription_count() or self.load_pub.get_subscription_count():
-                for excitation, load in zip(*payloads.encode(stamps, rows)):
-                    self.pub.publish(excitation)
-                    self.load_pub.publish(load)
+            read = [pub for pub in (self.pub, self.load_pub) if pub.get_subscription_count()]
+            if read:
+                for messages in zip(*payloads.encode(stamps, rows)):
+                    for pub, payload in zip((self.pub, self.load_pub), messages):
+                        if pub in read:
+                            pub.publish(payload)
+            publish_batches(stamps, rows)
             self.meter.tick(len(rows))
 
-        return emit
+        return emit, lambda: publish_batches(None, None)
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> ExcitationSummary:
@@ -263,7 +238,7 @@ class ExcitationNode(Node):
         self.source.stop()
         self._thread.join(timeout=2.0)
         if not self.finished:
-            write_summary(self.summary_file, self.summary())
+            write_summary(self.p["summary_file"], self.summary())
         super().destroy_node()
 
 

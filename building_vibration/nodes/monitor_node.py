@@ -48,11 +48,11 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64MultiArray, String
 
 from building_vibration.cdr import JointStateDecoder, decode_imu
-from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC, STEP_COLUMNS
-from building_vibration.monitor import BackgroundIdentification, array_layout, build_monitor
+from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC
+from building_vibration.monitor import BackgroundIdentification, array_payload, build_monitor
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
     ERROR,
@@ -75,20 +75,6 @@ from building_vibration.recorder import RecorderSettings, Recording
 from building_vibration.streaming import InputWatch, duplicate_publishers
 from building_vibration.structure import DOF_NAMES, assemble
 from building_vibration.summaries import MonitorSummary
-from building_vibration.topics import IMU_FRAMES
-
-#: IMU name -> column of its specific force x in a state/batch row
-IMU_COLUMNS = {name: STEP_COLUMNS.index(f"{name}_force_x") for name in IMU_FRAMES}
-
-
-def multi_array(rows: list[str], column_label: str, data: np.ndarray) -> Float64MultiArray:
-    """A Float64MultiArray of a (rows, columns) table with a stride-rule layout."""
-    data = np.ascontiguousarray(data, dtype=float)
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
-                      for label, size, stride in array_layout(rows, column_label, data.shape)]
-    msg.data = data.ravel().tolist()
-    return msg
 
 
 class MonitorNode(Node):
@@ -156,8 +142,14 @@ class MonitorNode(Node):
         names = list(dict.fromkeys(["state", "excitation", *imus, *recorded]))
         rec = self.recording.recorder
         if self._batched:  # the batches carry these (building_vibration.link)
-            subscribe_batches(self, {BATCH_TOPIC: self._on_excitation_rows,
-                                     STATE_BATCH_TOPIC: self._on_step_rows},
+            mon = self.monitor
+
+            def steps(stamps, rows) -> None:
+                self.state_watch.seen()
+                mon.add_step_rows(stamps, rows)
+
+            subscribe_batches(self, {BATCH_TOPIC: lambda _, rows: mon.add_excitation_rows(rows),
+                                     STATE_BATCH_TOPIC: steps},
                               rec, recorded, self._count_undecodable, self._depth)
             covered = {t for topics in BATCH_COVERS.values() for t in topics}
             names = [t for t in names if t not in covered]
@@ -175,18 +167,6 @@ class MonitorNode(Node):
     def _on_excitation(self, data: bytes) -> None:
         self.monitor.add_excitation(self._decode_excitation(data).position)
 
-    def _on_excitation_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
-        for row in rows:
-            self.monitor.add_excitation(row)
-
-    def _on_step_rows(self, stamps: np.ndarray, rows: np.ndarray) -> None:
-        self.state_watch.seen()
-        for stamp, row in zip(stamps.tolist(), rows):
-            self.monitor.add_state(stamp, row[:6])
-            for name, col in IMU_COLUMNS.items():  # the batch carries them: peaks kept
-                self.monitor.add_imu(name, stamp, row[col:col + 3],
-                                     np.array([row[col + 3], 0.0, 0.0]))
-
     def _on_imu(self, name: str, data: bytes) -> None:
         msg = decode_imu(data)
         self.monitor.add_imu(name, msg.stamp_ns, msg.linear_acceleration,
@@ -197,10 +177,10 @@ class MonitorNode(Node):
         s = mon.statistics()
         f = s["frequency_hz"]
         rows = ["frequency_hz", *DOF_NAMES]
-        self.psd_pub.publish(multi_array(rows, "bin", np.vstack([f, s["psd"].T])))
-        self.exact_pub.publish(multi_array(rows, "bin", np.vstack([f, mon.exact.T])))
+        self.psd_pub.publish(array_payload(rows, "bin", np.vstack([f, s["psd"].T])))
+        self.exact_pub.publish(array_payload(rows, "bin", np.vstack([f, mon.exact.T])))
         labels, table = mon.statistics_table(s)
-        self.stats_pub.publish(multi_array(labels, "|".join(DOF_NAMES), table))
+        self.stats_pub.publish(array_payload(labels, "|".join(DOF_NAMES), table))
         severity, values = mon.health(s)
         problems = [self.state_watch.problem(), duplicate_publishers(
             "state", self.count_publishers("state"), "simulators")]

@@ -42,6 +42,7 @@ from building_vibration.nodes.common import (
     rclpy_qos,
     run_node,
     to_time,
+    wait_for_readers,
     write_summary,
 )
 from building_vibration.replay import Playback, ReplaySettings, parse_remaps, playback_qos
@@ -87,17 +88,12 @@ class ReplayNode(Node):
         self.get_logger().info(f"playing {path}: {len(self.publishers_by_topic)} topics at "
                                f"rate {rate:g}" + (", looping" if loop else ""))
 
-    def _wait(self) -> None:
-        deadline = time.monotonic() + self.wait_timeout
-        while (sum(p.get_subscription_count() for p in self.publishers_by_topic.values())
-               < self.wait_count and time.monotonic() < deadline and not self._stop.is_set()):
-            time.sleep(0.05)
-        if self.wait_count:
-            time.sleep(0.3)  # let the matched subscriptions settle
-
     def _play(self) -> None:
         try:
-            self._wait()
+            wait_for_readers(lambda: sum(p.get_subscription_count()
+                                         for p in self.publishers_by_topic.values()),
+                             self.wait_count, self.wait_timeout, self._stop,
+                             settle=0.3 if self.wait_count else 0.0)
             clock_period = 1.0 / self.clock_hz if self.clock_hz > 0 else None
             next_clock = 0.0
             clock_msg = Clock()

@@ -29,24 +29,25 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from building_vibration.cdr import CdrError, JointStateDecoder
+from building_vibration.cdr import CdrError
 from building_vibration.link import (
     BATCH_TOPIC,
     STATE_BATCH_TOPIC,
     STEP_COLUMNS,
+    BatchCollector,
+    InputReader,
     StepPayloads,
-    decode_batch,
-    encode_batch,
+    encode_batches,
 )
 from building_vibration.modal import modal_analysis
 from building_vibration.node_parameters import SIMULATOR
@@ -69,6 +70,8 @@ from building_vibration.simulation import LiveSimulation
 from building_vibration.streaming import InputWatch, duplicate_publishers, paced, use_fifo
 from building_vibration.summaries import SimulatorSummary
 
+HOLD_S = 0.05  # the longest a step waits for its state/batch message [wall s]
+
 
 class SimulatorNode(Node):
     """Publishes ``state``, ``roof/imu``, ``foundation/imu``, ``modal``, /diagnostics."""
@@ -78,8 +81,7 @@ class SimulatorNode(Node):
         config, params, _ = build_model(load_model_config(self))
         p = declare_all(self, SIMULATOR, config)
         self.rate, self.free, self.duration = p["rate"], p["free_vibration"], p["duration"]
-        self.summary_file, period, x0 = p["summary_file"], p["diagnostics_period"], \
-            p["initial_state"]
+        self.summary_file, x0 = p["summary_file"], p["initial_state"]
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise NodeStartError(f"parameter initial_state: expected 12 finite numbers, got "
                                  f"{list(x0)}")
@@ -97,7 +99,7 @@ class SimulatorNode(Node):
                 matched=lambda info: self._republish_modal(info, modal_pub)))
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(period, self._publish_diagnostics)
+        self.create_timer(p["diagnostics_period"], self._publish_diagnostics)
         modal = modal_analysis(self.sim.model)
         self._modal_msg.data = modal_json(modal)
         modal_pub.publish(self._modal_msg)
@@ -108,19 +110,20 @@ class SimulatorNode(Node):
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
-        self.payloads, self._decode = StepPayloads(), JointStateDecoder()
-        self.batch_pub = None
+        self.payloads, self._read = StepPayloads(), InputReader(p["input_batches"])
+        # state/batch: one per input batch, or collected (output_batch steps, <= 50 ms)
+        self.batch_pub, self._held = None, BatchCollector(p["output_batch"], STEP_COLUMNS)
+        if p["input_batches"] or p["output_batch"]:
+            self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
+            if not p["input_batches"]:
+                self.create_timer(HOLD_S / 2, self._flush_held,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
-        elif p["input_batches"]:
-            # answered in kind for a monitor with input_batches (building_vibration.link)
-            self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
-            self.create_subscription(JointState, BATCH_TOPIC, self._on_input, STREAM_QOS,
-                                     raw=True)
-        else:  # raw: decoded here (JointStateDecoder), drained by run_node
-            self.create_subscription(JointState, "excitation", self._on_input, STREAM_QOS,
-                                     raw=True)
+        else:  # raw: read by InputReader, drained by run_node
+            self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"] else
+                                     "excitation", self._on_input, STREAM_QOS, raw=True)
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
                                f"{modal.frequencies_hz[0]:.4f} Hz")
 
@@ -129,13 +132,6 @@ class SimulatorNode(Node):
             publisher.publish(self._modal_msg)
 
     # -- stepping -------------------------------------------------------------------------
-    def _samples(self, data: bytes) -> tuple[Any, list[str], Any]:
-        """Stamps, names and rows of one input message (a sample, or a batch)."""
-        if self.batch_pub is not None:
-            return decode_batch(data, self._decode)
-        msg = self._decode(data)
-        return [msg.stamp_ns], msg.names, [msg.position]
-
     def _on_input(self, data: bytes, info=None) -> None:
         """Integrate one excitation message; publish each step's messages (those read)."""
         received = time.perf_counter()
@@ -143,7 +139,7 @@ class SimulatorNode(Node):
         last = None
         with self._lock:
             try:
-                stamps, names, rows = self._samples(data)
+                stamps, names, rows = self._read(data)
             except CdrError as exc:
                 refused = [self.sim.refuse_message(str(exc))]
             else:
@@ -160,16 +156,21 @@ class SimulatorNode(Node):
         self.sim.latency.add(time.perf_counter() - received)
 
     def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray) -> None:
-        """state/batch (batched link), then each step's messages (those read) as CDR bytes."""
-        if self.batch_pub is not None:
-            try:
-                self.batch_pub.publish(encode_batch(stamps, STEP_COLUMNS, rows))
-            except CdrError:  # stamps more than 104 days apart after a restart: one by one
-                for k in range(len(stamps)):
-                    self.batch_pub.publish(encode_batch(stamps[k:k + 1], STEP_COLUMNS,
-                                                        rows[k:k + 1]))
+        """Each step's messages (those read) as CDR bytes, then state/batch."""
         self.outputs.publish_rows(stamps, rows, self.payloads)
+        if self.batch_pub is not None:
+            batches = (self._held.add(stamps, rows) if not self._read.batched
+                       else encode_batches(stamps, STEP_COLUMNS, rows))
+            for payload in batches:
+                self.batch_pub.publish(payload)
         self.meter.tick(len(stamps))
+
+    def _flush_held(self, everything: bool = False) -> None:
+        """Publish the collected steps of state/batch once the oldest waited HOLD_S."""
+        with self._lock:
+            if self.batch_pub is not None and (everything or self._held.age() >= HOLD_S):
+                for payload in self._held.flush():
+                    self.batch_pub.publish(payload)
 
     def _free_vibration(self) -> None:
         total = int(round(self.duration * self.rate)) if self.duration > 0 else None
@@ -208,6 +209,10 @@ class SimulatorNode(Node):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        try:
+            self._flush_held(everything=True)
+        except Exception:  # the context may be gone already: those steps are not sent
+            pass
         write_summary(self.summary_file, self.summary())
         super().destroy_node()
 

@@ -344,8 +344,8 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
     ``overrides`` (section.key=value), ``replay`` (a log to play instead of the
     excitation node), ``params`` ({node: {name: value}} extra ROS parameters),
     ``wait`` (wait for the first state, default True), ``link_batch`` (samples per
-    message from the excitation to the simulator; default as the runner's: 10 when
-    ``real_time_factor`` is not 1, else 1).
+    message on the internal links; default as the runner's,
+    :func:`building_vibration.link.link_parameters`).
     """
     pytest.importorskip("rclpy", reason="rclpy is not importable: the pipeline fixture "
                         "needs ROS 2")
@@ -356,8 +356,9 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
                 config: str | None = None, overrides: Sequence[str] = (),
                 replay: str | None = None, params: dict | None = None,
                 wait: bool = True, link_batch: int | None = None) -> Pipeline:
-        from building_vibration.link import link_batch as default_batch
-        batch = default_batch(real_time_factor, link_batch) if "excitation" in nodes else 1
+        from building_vibration.link import link_parameters
+        link = (link_parameters(real_time_factor, link_batch) if "excitation" in nodes
+                else {})
         pipeline = Pipeline(Path(tempfile.mkdtemp(prefix="building_pipeline_")),
                             session_domain_id())
         started.append(pipeline)
@@ -377,13 +378,12 @@ def building_pipeline() -> Iterator[Callable[..., Pipeline]]:
             p = dict(common) if name != "replay" else {}
             if name in ("simulator", "monitor") and sim_time:
                 p["use_sim_time"] = True
-            if name in ("simulator", "monitor") and batch > 1:
-                p["input_batches"] = True
+            p.update(link.get(name, {}))
             if name == "monitor":
                 p.update(record=False, publish_period=1.0)
             if name == "excitation":
                 p.update(seed=int(seed), real_time_factor=float(real_time_factor),
-                         duration=float(duration), batch=batch,
+                         duration=float(duration),
                          wait_for_subscribers=sum(n in nodes for n in ("simulator",
                                                                       "monitor")))
             if name == "replay":
