@@ -18,12 +18,14 @@ Benchmark the excitation generators (run by hand; not part of the test suite).
 Samples per second as multiples of real time at 200 Hz and 1 kHz, set-up time and peak
 memory, each case in its own process (so that its peak is its own): the direct
 two-channel W, M_W generator of the converged spectra (wind_loads.DirectWindLoad, the
-default), the wind field at N = 20 and N = 50 heights (wind.WindField, used with the
-quadratic term) and one ground-motion filter.  The set-up includes filling the FIR
+default), the wind field over N = 20, 40, 50 and 200 strips (wind.WindField, used with
+the quadratic term; ``--baseline`` runs it with another source tree too) and one
+ground-motion filter.  The set-up includes filling the FIR
 stages (and, for the direct generator, integrating the converged spectra); throughput
 is timed over the following ``--minutes`` of simulated time.
 
-    python bench/bench_excitation.py [--minutes 30]
+    python bench/bench_excitation.py [--minutes 30] [--rates 200 1000] [--heights 20 40]
+        [--baseline DIR]
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ from building_vibration.parameters import resolve
 from building_vibration.wind import WindField
 from building_vibration.wind_loads import DirectWindLoad
 
-CASES = [("direct W, M_W", 0), ("wind field", 20), ("wind field", 50), ("ground motion", 0)]
+CASES = [("direct W, M_W", 0), ("wind field", 20), ("wind field", 40), ("wind field", 50),
+         ("wind field", 200), ("ground motion", 0)]
 
 
 def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
@@ -79,6 +82,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=30.0,
                         help="simulated minutes timed per case")
+    parser.add_argument("--rates", nargs="+", type=float, default=[200.0, 1000.0],
+                        help="sample rates [Hz] (default: 200 1000)")
+    parser.add_argument("--heights", nargs="+", type=int, default=None,
+                        help="the field's strip counts (default: 20 40 50 200)")
+    parser.add_argument("--baseline", metavar="DIR", help="also run every field case with "
+                        "the code of this source tree (e.g. a checkout of an older commit), "
+                        "side by side")
     parser.add_argument("--case", nargs=3, metavar=("NAME", "HEIGHTS", "RATE"),
                         help=argparse.SUPPRESS)  # one case, in a child process
     args = parser.parse_args()
@@ -90,16 +100,27 @@ def main() -> None:
           f"{platform.python_version()}, numpy {np.__version__}")
     print(f"{'generator':<24}{'rate':>7}{'set-up [s]':>12}{'samples/s':>14}"
           f"{'x real time':>13}{'peak MB':>10}")
-    for name, heights in CASES:
-        for rate in (200.0, 1000.0):
-            out = subprocess.run([sys.executable, __file__, "--minutes", str(args.minutes),
-                                  "--case", name, str(heights), str(rate)],
-                                 capture_output=True, text=True, check=True)
-            r = json.loads(out.stdout)
-            label = name + (f" N={heights}" if heights else "")
-            print(f"{label:<24}{rate:>7.0f}{r['setup_s']:>12.2f}{r['samples_per_s']:>14,.0f}"
-                  f"{r['x_real_time']:>13,.0f}{r['peak_mb']:>10,.0f}", flush=True)
-
+    cases = [(n, h) for n, h in CASES if n != "wind field"
+             or args.heights is None or h in args.heights]
+    cases += [("wind field", h) for h in (args.heights or []) if ("wind field", h) not in cases]
+    for name, heights in cases:
+        trees = [None] + ([args.baseline] if args.baseline and name == "wind field" else [])
+        for rate in args.rates:
+            for tree in trees:
+                env = dict(os.environ, **({"PYTHONPATH": tree} if tree else {}))
+                out = subprocess.run([sys.executable, __file__, "--minutes", str(args.minutes),
+                                      "--case", name, str(heights), str(rate)],
+                                     capture_output=True, text=True, env=env)
+                label = name + (f" N={heights}" if heights else "") + (" (baseline)" if tree
+                                                                       else "")
+                if out.returncode != 0:
+                    print(f"{label:<24}{rate:>7.0f}  failed: "
+                          f"{(out.stderr.strip().splitlines() or ['?'])[-1]}", flush=True)
+                    continue
+                r = json.loads(out.stdout)
+                print(f"{label:<24}{rate:>7.0f}{r['setup_s']:>12.2f}"
+                      f"{r['samples_per_s']:>14,.0f}{r['x_real_time']:>13,.0f}"
+                      f"{r['peak_mb']:>10,.0f}", flush=True)
 
 if __name__ == "__main__":
     main()

@@ -55,7 +55,13 @@ from building_vibration.ground import (
 )
 from building_vibration.parameters import PhysicalParameters
 from building_vibration.wind import WindLoad, WindParameters
-from building_vibration.wind_loads import ConvergedWindLoad, load_spectra, wind_load
+from building_vibration.wind_loads import (
+    FIELD_HEIGHTS,
+    ConvergedWindLoad,
+    field_heights,
+    load_spectra,
+    wind_load,
+)
 
 __all__ = ["Scenario", "build_scenario", "Excitation", "input_spectra", "EXCITATION_FIELDS",
            "GroundSource", "ExcitationSection", "SEED_MAX"]
@@ -183,6 +189,10 @@ def build_scenario(config: Config, params: PhysicalParameters) -> Scenario:
         if wind.roughness_length >= wind.height:
             raise ConfigError(f"wind.roughness_length = {wind.roughness_length} m must be "
                               f"below the tower height {wind.height} m")
+        if wind.heights == 0:  # automatic: only the field (quadratic term) uses strips;
+            # without it the 20 of the paper's example are what as_dict reports
+            wind = dataclasses.replace(wind, heights=field_heights(wind, exc["rate"])
+                                       if wind.include_quadratic else FIELD_HEIGHTS[1])
     horizontal = vertical = None
     envelope = _envelope(gm)
     record = None

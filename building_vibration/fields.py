@@ -36,7 +36,7 @@ from building_vibration.units import UNITS, UnitError, si_unit, to_si
 
 __all__ = ["Config", "Section", "ConfigError", "Check", "Field", "between", "optional", "choice",
            "flag", "bounded", "positive", "nonnegative", "poisson", "damping_ratio", "above_one",
-           "fraction", "at_least_two", "text", "validate_value", "show"]
+           "fraction", "at_least_two", "zero_or_at_least_two", "text", "validate_value", "show"]
 
 
 #: a validated configuration: section -> key -> value (SI); at run time a frozen
@@ -121,6 +121,7 @@ damping_ratio = Check("in [0, 1)", lambda x: 0 <= x < 1)
 above_one = Check("> 1", lambda x: x > 1)
 fraction = Check("in (0, 1]", lambda x: 0 < x <= 1)
 at_least_two = Check(">= 2", lambda x: x >= 2)
+zero_or_at_least_two = Check("0 (automatic) or >= 2", lambda x: x == 0 or x >= 2)
 text = Check("a non-empty text", lambda x: isinstance(x, str) and bool(x.strip()))
 
 

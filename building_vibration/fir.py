@@ -58,8 +58,13 @@ def fft_workers(count: int) -> Iterator[None]:
 
 
 def kernel_length(duration: float, rate: float) -> int:
-    """Power-of-two number of samples covering ``duration`` seconds (at least 64)."""
-    return max(64, 1 << math.ceil(math.log2(max(duration * rate, 1.0))))
+    """
+    Taps of a kernel covering ``duration`` seconds at ``rate`` Hz (at least 64).
+
+    Any length with fast FFTs, not a power of two: a kernel, and so its low-frequency
+    error, is the same length in seconds at every rate (to 1 %).
+    """
+    return scipy.fft.next_fast_len(max(64, int(math.ceil(duration * rate))), real=True)
 
 
 def _taper(length: int) -> NDArray[np.float64]:

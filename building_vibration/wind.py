@@ -56,21 +56,23 @@ from numpy.typing import ArrayLike, NDArray
 from building_vibration.fields import (
     Field,
     Section,
-    at_least_two,
     bounded,
     choice,
     flag,
     optional,
     positive,
+    zero_or_at_least_two,
 )
 from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel, kernel_length
 
 __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coherence",
-           "cross_spectral_matrix", "force_weights", "force_spectra", "admittances", "psd_at",
-           "SPECTRA", "WIND_FIELDS", "WindSection"]
+           "cross_spectral_matrix", "strip_coherence", "strip_coherence_band",
+           "strip_cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
+           "psd_at", "SPECTRA", "WIND_FIELDS", "WindSection"]
 
 SPECTRA = ("davenport", "kaimal")
-_COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero (L = I there)
+_COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero
+_JITTER = 1e-12  # added to the coherence's diagonal: the factor of a singular matrix
 
 #: the ``wind`` section of a configuration: the keys of :class:`WindParameters`, with
 #: their defaults (their only home), units and ranges
@@ -88,8 +90,11 @@ WIND_FIELDS: dict[str, Field] = {
                                  "friction velocity)", default=0.05),
     "coherence_decay": optional("dimensionless", "Davenport coherence decay C_z",
                                 positive, 10.0),
-    "heights": Field("integer", "number N of heights (strips) of the wind field",
-                     at_least_two, required=False, default=20),
+    "heights": Field("integer", "number N of strips of the wind field (generated only "
+                     "with the quadratic term); 0: the fewest of 10, 20, 40, 80, 160 whose "
+                     "loads are within 1 % of the converged integrals over the height from "
+                     "0.003 Hz to the Nyquist frequency", zero_or_at_least_two,
+                     required=False, default=0),
     "air_density": optional("density", "air density rho", default=1.25),
     "pressure_coefficient": optional("dimensionless", "average load factor C_p of "
                                      "the building (paper assumption 11)",
@@ -251,12 +256,83 @@ def coherence(p: WindParameters, z: ArrayLike, n: ArrayLike) -> NDArray[np.float
     return np.exp(-p.coherence_decay * n[:, None, None] * (dz / um)[None])
 
 
+def _strip_average(k: NDArray[np.float64], d: NDArray[np.float64], dz: float
+                   ) -> NDArray[np.float64]:
+    """The mean of exp(-k |z - z'|) over two strips of height dz with centres d apart."""
+    x = k * dz
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        xs = np.minimum(x, 1.0)  # where it is used (x < 1)
+        sinhc = np.where(xs > 0, np.sinh(0.5 * xs) / (0.5 * xs), 1.0)
+        near = np.exp(-k * d) * sinhc ** 2              # x < 1: no cancellation
+        far = (np.exp(-k * (d - dz)) - 2.0 * np.exp(-k * d) + np.exp(-k * (d + dz))) / x ** 2
+        off = np.where(x < 1.0, near, far)
+        tiny = x < 1e-4
+        safe = np.where(tiny, 1.0, x)
+        diag = np.where(tiny, 1.0 - x / 3.0 + x ** 2 / 12.0,
+                        2.0 * (safe + np.expm1(-safe)) / safe ** 2)
+    return np.where(d < 0.5 * dz, diag, off)
+
+
+def strip_coherence(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
+    """
+    Coherence of the strip averages of U', shape (len(n), N, N) [-].
+
+    The Davenport coherence exp(-k |z - z'|), k = C_z n / U_m (U_m the mean of the two
+    strip centres' speeds), averaged over the two strips of height dz:
+    exp(-k d) (sinh(k dz / 2) / (k dz / 2))^2 between strips d apart and
+    2 (k dz - 1 + exp(-k dz)) / (k dz)^2 on the diagonal.  Exact for a uniform speed,
+    so the N strips give the loads of the integral over the height with any N (the
+    rest is the profile's variation within a strip; docs/wind.md).  The diagonal is
+    below 1: a strip's average fluctuates less than the speed at a point where the
+    coherence length U / (C_z n) is shorter than dz.
+    """
+    z = p.z
+    n = np.atleast_1d(np.asarray(n, float))
+    u = p.mean_profile(z)
+    k = p.coherence_decay * n[:, None, None] / (0.5 * (u[:, None] + u[None, :]))[None]
+    return _strip_average(k, np.abs(z[:, None] - z[None, :])[None], p.strip)
+
+
+def strip_coherence_band(p: WindParameters, n: ArrayLike
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The diagonal (len(n), N) and first sub-diagonal (len(n), N - 1) of strip_coherence."""
+    n = np.atleast_1d(np.asarray(n, float))[:, None]
+    u = p.mean_profile(p.z)
+    diag = _strip_average(p.coherence_decay * n / u[None], np.zeros((1, p.heights)),
+                          p.strip)
+    k = p.coherence_decay * n / (0.5 * (u[1:] + u[:-1]))[None]
+    return diag, _strip_average(k, np.full((1, p.heights - 1), p.strip), p.strip)
+
+
+def _bidiagonal_factor(diag: NDArray[np.float64], sub: NDArray[np.float64]
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The Cholesky factor of tridiagonal matrices (m, N) / (m, N - 1): its two diagonals."""
+    low, below = np.empty_like(diag), np.empty_like(sub)
+    low[:, 0] = np.sqrt(diag[:, 0])
+    for i in range(1, diag.shape[1]):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            below[:, i - 1] = np.where(low[:, i - 1] > 0, sub[:, i - 1] / low[:, i - 1], 0.0)
+        low[:, i] = np.sqrt(np.clip(diag[:, i] - below[:, i - 1] ** 2, 0.0, None))
+    return low, below
+
+
 def cross_spectral_matrix(p: WindParameters, n: ArrayLike, z: ArrayLike | None = None
                           ) -> NDArray[np.float64]:
-    """Target one-sided cross-spectral matrix G_ij(n) of U', shape (len(n), N, N)."""
+    """One-sided cross-spectral matrix G_ij(n) of U' at points z, (len(n), N, N)."""
     z = p.z if z is None else np.asarray(z, float)
     g = turbulence_psd(p, z, n)
     return np.sqrt(g[:, :, None] * g[:, None, :]) * coherence(p, z, n)
+
+
+def strip_cross_spectral_matrix(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
+    """
+    One-sided cross-spectral matrix of the strip averages of U', (len(n), N, N).
+
+    What :class:`WindField` generates: sqrt(G_i G_j) times :func:`strip_coherence`,
+    G_i the turbulence spectrum at strip i's centre.
+    """
+    g = turbulence_psd(p, p.z, n)
+    return np.sqrt(g[:, :, None] * g[:, None, :]) * strip_coherence(p, n)
 
 
 def force_weights(p: WindParameters) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -269,15 +345,24 @@ def force_weights(p: WindParameters) -> tuple[NDArray[np.float64], NDArray[np.fl
     return w, w * (p.z - 0.5 * p.height)
 
 
-def force_spectra(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
+def force_spectra(p: WindParameters, n: ArrayLike, coherence_of: str = "strips"
+                  ) -> NDArray[np.float64]:
     """
-    Exact one-sided spectra of [W, M_W] for the field, shape (len(n), 2, 2).
+    Exact one-sided spectra of [W, M_W] of the N-strip field, shape (len(n), 2, 2).
 
-    G_WW = w^T G w, G_MM = w_M^T G w_M, G_WM = w^T G w_M (real: the coherence is real).
+    G_WW = w^T G w, G_MM = w_M^T G w_M, G_WM = w^T G w_M (real: the coherence is real),
+    G the cross-spectral matrix of the strips: of their averages (``"strips"``, what
+    :class:`WindField` generates; within 1 % of the converged integrals at N = 40), or
+    of the point coherence of their centres (``"points"``, the plain midpoint sum, far
+    too coherent where the coherence length is shorter than a strip).
     """
     w_w, w_m = force_weights(p)
     weights = np.stack([w_w, w_m])
-    return np.einsum("ai,kij,bj->kab", weights, cross_spectral_matrix(p, n), weights)
+    if coherence_of not in ("strips", "points"):
+        raise ValueError(f"coherence_of = {coherence_of!r}: 'strips' or 'points'")
+    g = (strip_cross_spectral_matrix(p, n) if coherence_of == "strips"
+         else cross_spectral_matrix(p, n))
+    return np.einsum("ai,kij,bj->kab", weights, g, weights)
 
 
 def admittances(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
@@ -294,12 +379,22 @@ def admittances(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     z = p.z
     shape = (z / p.height) ** p.alpha * p.strip / p.height
     g = np.stack([shape, shape * (z - 0.5 * p.height) / p.height])
-    return np.einsum("ai,kij,bj->kab", g, coherence(p, z, n), g)
+    return np.einsum("ai,kij,bj->kab", g, strip_coherence(p, n), g)
 
 
 class WindField:
     """
-    Continuous stream of the turbulent field U'(z_i, t) at the N heights [m/s].
+    Continuous stream of the turbulent field over the N strips [m/s].
+
+    Each column is the average of U'(z, t) over one strip (centre z_i, height dz).
+    Its cross-spectral matrix is :func:`strip_cross_spectral_matrix`: with the
+    coherence averaged over the strips the loads of N strips are those of the paper's
+    integrals over the height (within 1 % at N = 40 from 0.003 Hz to 500 Hz on the
+    reference building; :func:`force_spectra`, ``wind.heights`` = 0 chooses N).
+    Generated in two FIR stages: the Cholesky factor of the strip coherence per
+    frequency (full below the frequency where only neighbouring strips stay coherent,
+    bidiagonal above it: O(N) per frequency there), then each strip's turbulence
+    spectrum.
 
     Parameters
     ----------
@@ -313,7 +408,8 @@ class WindField:
     Notes
     -----
     The white-noise history of both filter stages is drawn at construction, so the
-    field is stationary from the first sample.
+    field is stationary from the first sample.  The kernels are
+    ``coherence_kernel_duration`` and ``spectrum_kernel_duration`` long at every rate.
     """
 
     def __init__(self, params: WindParameters, rate: float, rng: np.random.Generator) -> None:
@@ -321,7 +417,9 @@ class WindField:
         self.params, self.rate, self._rng = params, float(rate), rng
         n_h = params.heights
         self._k1 = kernel_length(params.coherence_kernel_duration, rate)
-        self._k2 = max(kernel_length(params.spectrum_kernel_duration, rate), self._k1)
+        # the spectrum stage takes whole blocks of the coherence stage
+        self._k2 = self._k1 * max(1, -(-kernel_length(params.spectrum_kernel_duration, rate)
+                                       // self._k1))
         self._stage1 = self._coherence_stage()
         self._stage2 = self._spectrum_stage()
         self._buffer = np.zeros((0, n_h))
@@ -331,29 +429,44 @@ class WindField:
         p, k1, n_h = self.params, self._k1, self.params.heights
         f = np.fft.rfftfreq(k1, 1.0 / self.rate)
         u = p.mean_profile(p.z)
-        dz_min = p.strip
-        # Beyond f_cut every coherence (nearest neighbours included) is negligible.
-        f_cut = -math.log(_COHERENCE_NEGLIGIBLE) * u.max() / (p.coherence_decay * dz_min)
+        # Beyond f_cut only neighbouring strips are coherent (every other pair's strip
+        # coherence is below exp(-k dz) < _COHERENCE_NEGLIGIBLE): the factor is
+        # bidiagonal there, O(N) per frequency.
+        f_cut = -math.log(_COHERENCE_NEGLIGIBLE) * u.max() / (p.coherence_decay * p.strip)
         n_low = int(min(np.searchsorted(f, f_cut) + 1, len(f)))
-        coh = coherence(p, p.z, f[:n_low])
-        lam, vec = np.linalg.eigh(coh)
-        # Coh is positive semi-definite; rounding can leave eigenvalues of -1e-16.
-        delta = np.einsum("kij,kj,klj->kil", vec, np.sqrt(np.clip(lam, 0.0, None)), vec)
-        delta -= np.eye(n_h)
-        # Keep the bins where L - I is not negligible (a margin beyond f_cut for taper
-        # leakage); above them the stage is a pure delay.  Built one row at a time so
-        # that only (bins kept x N x N) is ever held.
+        factor = np.zeros((n_low, n_h, n_h))
+        for start in range(0, n_low, 256):  # the N x N matrices a few at a time
+            chunk = strip_coherence(p, f[start:min(start + 256, n_low)])
+            factor[start:start + 256] = np.linalg.cholesky(chunk + _JITTER * np.eye(n_h))
+        diag, sub = _bidiagonal_factor(*strip_coherence_band(p, f[n_low:]))
+        diag = np.concatenate([np.einsum("kii->ki", factor), diag])
+        sub = np.concatenate([np.einsum("kii->ki", factor[:, 1:, :-1]), sub])
+        factor[:, np.arange(n_h), np.arange(n_h)] = 0.0      # what remains: off the band
+        factor[:, np.arange(1, n_h), np.arange(n_h - 1)] = 0.0
+        n_fft = 2 * k1
+
+        def spectrum(response: NDArray[np.float64]) -> NDArray[np.complex128]:
+            return scipy.fft.rfft(causal_kernel(response, k1), n=n_fft, axis=0,
+                                  workers=FFT_WORKERS.value)
+
+        d_spec, s_spec = spectrum(diag), spectrum(sub)
+        # the far pairs' kernels: their response is zero above f_cut (a margin beyond it
+        # for the taper's leakage), built one row at a time so only (kept x N x N) is held
         keep = int(min(2 * n_low + 64, k1 + 1))
-        low = np.empty((keep, n_h, n_h), dtype=complex)
-        for i in range(n_h):
-            kernel = causal_kernel(delta[:, i, :], k1)  # zero-padded above n_low
-            low[:, i, :] = scipy.fft.rfft(kernel, n=2 * k1, axis=0,
-                                          workers=FFT_WORKERS.value)[:keep]
-        delay = np.exp(-2j * np.pi * np.arange(k1 + 1) * (k1 // 2) / (2 * k1))[:, None]
+        far = np.zeros((keep, n_h, n_h), dtype=complex)
+        if n_h > 2:
+            for i in range(2, n_h):
+                response = np.zeros((len(f), i - 1))
+                response[:n_low] = factor[:, i, :i - 1]
+                far[:, i, :i - 1] = spectrum(response)[:keep]
+
+        self._stage1_spectra = (d_spec, s_spec, far)
 
         def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
-            y = x * delay
-            y[:keep] += np.einsum("kij,kj->ki", low, x[:keep])
+            y = d_spec * x
+            y[:, 1:] += s_spec * x[:, :-1]
+            if n_h > 2:
+                y[:keep] += np.einsum("kij,kj->ki", far, x[:keep])
             return y
 
         return OverlapSave(k1, apply, self._rng.standard_normal((k1, n_h)))
@@ -367,6 +480,7 @@ class WindField:
         spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0,
                               workers=FFT_WORKERS.value)
         shared = spec.shape[1] == 1
+        self._stage2_spectrum = spec
 
         def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
             return x * (spec if shared else spec[:, columns])
@@ -391,6 +505,31 @@ class WindField:
             self._generate()
         out, self._buffer = self._buffer[:n], self._buffer[n:]
         return out
+
+    def realised_spectra(self, weights: ArrayLike
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """
+        The spectra of ``weights`` @ field that the truncated kernels actually produce.
+
+        At the frequencies m rate / (2 k1) of the coherence kernel's length k1 (there the
+        kernels' transfer functions are their FFTs exactly): returns (f [Hz],
+        G (len(f), A, A)) for ``weights`` of shape (A, N), e.g. those of W and M_W
+        (:func:`force_weights`); their difference from the converged spectra is the
+        kernels' truncation (the README quotes it).
+        """
+        a = np.atleast_2d(np.asarray(weights, float))
+        d_spec, s_spec, far = self._stage1_spectra
+        q = self._k2 // self._k1
+        h2 = self._stage2_spectrum[::q][:len(d_spec)]          # (bins, 1 or N)
+        h2 = np.broadcast_to(h2, d_spec.shape)
+        ah = a[:, None, :] * h2[None]                          # (A, bins, N): a_i H2_i
+        # v[a, bin, l] = sum_i a_i H2_i H1_il with H1 = diag + sub-diagonal + far pairs
+        v = ah * d_spec[None]
+        v[:, :, :-1] += ah[:, :, 1:] * s_spec[None]
+        keep = len(far)
+        v[:, :keep] += np.einsum("akl,kli->aki", ah[:, :keep], far)
+        g = np.einsum("aki,bki->kab", v, np.conj(v)).real * 2.0 / self.rate
+        return np.arange(len(d_spec)) * self.rate / (2 * self._k1), g
 
     @property
     def kernel_lengths(self) -> tuple[int, int]:

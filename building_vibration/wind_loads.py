@@ -42,6 +42,7 @@ on every other grid point; frequencies outside the grid are integrated directly.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -50,12 +51,13 @@ import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import ConfigError
-from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel
+from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel, kernel_length
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
            "DirectWindLoad", "ConvergedWindLoad", "spectral_root", "mean_loads", "wind_load",
-           "discretisation", "kernel_taps"]
+           "discretisation", "kernel_taps", "field_heights", "FIELD_HEIGHTS",
+           "FIELD_TOLERANCE", "FIELD_LOWEST_HZ"]
 
 #: the relative error the converged spectra are built to (checked by load_spectra)
 CONVERGED_TOLERANCE = 1e-3
@@ -265,13 +267,8 @@ def load_spectra(params: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
 
 
 def kernel_taps(duration: float, rate: float) -> int:
-    """
-    Taps of a direct-generator kernel of ``duration`` s at ``rate`` Hz.
-
-    Any length with fast FFTs, not a power of two: the kernel, and so its low-frequency
-    error, is the same length in seconds at every rate (to 1 %).
-    """
-    return scipy.fft.next_fast_len(max(64, int(math.ceil(duration * rate))), real=True)
+    """Taps of a direct-generator kernel of ``duration`` s at ``rate`` Hz (fir.kernel_length)."""
+    return kernel_length(duration, rate)
 
 
 def spectral_root(g: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -419,6 +416,43 @@ def wind_load(params: WindParameters, rate: float, rng: np.random.Generator
     return ConvergedWindLoad(params, rate, rng)
 
 
+#: the strip counts ``wind.heights = 0`` chooses from, and what it asks of them: the load
+#: spectra of the strips within FIELD_TOLERANCE of the converged ones from FIELD_LOWEST_HZ
+#: to the Nyquist frequency
+FIELD_HEIGHTS = (10, 20, 40, 80, 160)
+FIELD_TOLERANCE = 0.01
+FIELD_LOWEST_HZ = 0.003
+
+
+def _errors(g: NDArray[np.float64], converged: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Relative errors (len, 3) of spectra's G_WW, G_MM, G_WM (the last of sqrt(WW MM))."""
+    scale = np.sqrt(converged[:, 0, 0] * converged[:, 1, 1])
+    return np.stack([g[:, 0, 0] / converged[:, 0, 0] - 1, g[:, 1, 1] / converged[:, 1, 1] - 1,
+                     (g[:, 0, 1] - converged[:, 0, 1]) / scale], axis=1)
+
+
+def field_heights(params: WindParameters, rate: float) -> int:
+    """
+    The fewest strips of :data:`FIELD_HEIGHTS` whose load spectra are converged enough.
+
+    Their G_WW, G_MM and G_WM (strip-averaged coherence, :func:`building_vibration.wind.
+    force_spectra`) within :data:`FIELD_TOLERANCE` of the converged integrals at 40
+    frequencies from :data:`FIELD_LOWEST_HZ` to rate / 2.  Raises ConfigError when even
+    the most strips fall short.
+    """
+    n = np.geomspace(FIELD_LOWEST_HZ, max(rate / 2.0, 10 * FIELD_LOWEST_HZ), 40)
+    converged, _ = integrate_load_spectra(params, n, GRID_POINTS)
+    worst = math.inf
+    for heights in FIELD_HEIGHTS:
+        strips = force_spectra(dataclasses.replace(params, heights=heights), n)
+        worst = float(np.abs(_errors(strips, converged)).max())
+        if worst <= FIELD_TOLERANCE:
+            return heights
+    raise ConfigError(f"wind.heights = 0: even {FIELD_HEIGHTS[-1]} strips leave the field's "
+                      f"load spectra {worst:.1%} from the converged ones (allowed "
+                      f"{FIELD_TOLERANCE:.0%}); set wind.heights (at most 200)")
+
+
 def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLike) -> dict:
     """
     The generator a wind uses and the error of its load spectra at given frequencies.
@@ -438,8 +472,9 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
     if params.include_quadratic:
         generated = force_spectra(params, n)
         out: dict = {"generator": "field", "description": (
-            f"the field at {params.heights} heights (strips of {params.strip:.4g} m), "
-            f"needed by the quadratic term; W and M_W by the midpoint sum over the strips")}
+            f"the field over {params.heights} strips of {params.strip:.4g} m (their "
+            f"averages, with the strip-averaged coherence), needed by the quadratic term; "
+            f"W and M_W by the sum over the strips")}
     else:
         highest = float(n.max()) if len(n) else 0.0
         low = DirectWindLoad(params, min(rate, max(1.0, 4.0 * highest)),
@@ -449,11 +484,8 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
         out = {"generator": "direct", "kernel_s": kernel_s, "description": (
             "W and M_W directly from their converged 2 x 2 spectra (FIR kernel of "
             f"{kernel_s:.6g} s)")}
-    converged = converged[:len(n)]
-    scale = np.sqrt(converged[:, 0, 0] * converged[:, 1, 1])
-    error = np.stack([generated[:, 0, 0] / converged[:, 0, 0] - 1,
-                      generated[:, 1, 1] / converged[:, 1, 1] - 1,
-                      (generated[:, 0, 1] - converged[:, 0, 1]) / scale], axis=1)
+    error = _errors(generated, converged[:len(n)])
+
     out["converged_spectra_error"] = float(quadrature.max())
     rows: list[dict] = [
         {"frequency_hz": float(f), "error_ww": float(e[0]), "error_mm": float(e[1]),

@@ -98,9 +98,12 @@ def check_stream(box, rate, count, rtf):
                                                                          "rtf5"])
 def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     rate = 200.0
-    # Raw payloads: the probe is one Python process following two streams and the clock.
-    exc_box = probe.collect_raw(JointState, "excitation")
-    state_box = probe.collect_raw(JointState, "state")
+    # Raw payloads: the probe is one Python process following two streams and the clock;
+    # off real time the per-sample messages come in bursts of a batch, which a queue of
+    # 5 (sensor-data QoS) loses whenever the probe falls behind: it keeps 1,000
+    qos = QoSProfile(depth=1000) if rtf != 1 else None
+    exc_box = probe.collect_raw(JointState, "excitation", qos)
+    state_box = probe.collect_raw(JointState, "state", qos)
     roof_box = probe.collect_raw(Imu, "roof/imu") if rtf == 1 else None
     clock_box = probe.collect(Clock, "/clock")
     # Off real time through the batched link, as the runner does (building_vibration.link):

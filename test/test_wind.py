@@ -31,8 +31,11 @@ from building_vibration.wind import (
     WindParameters,
     admittances,
     coherence,
-    cross_spectral_matrix,
     force_spectra,
+    force_weights,
+    strip_coherence,
+    strip_coherence_band,
+    strip_cross_spectral_matrix,
     turbulence_psd,
 )
 
@@ -93,9 +96,12 @@ def test_coherence_and_force_spectra_by_admittance(wind):
 
 
 def test_field_psd_matches_target_at_two_heights(wind, wind_record):
+    # each column is a strip's average: the point spectrum times the strip coherence's
+    # diagonal (below 1 where the coherence length is shorter than the strip)
     field, _ = wind_record
     f, g, nu = welch(field[:, [0, 19]], FS, 2048)
-    target = turbulence_psd(wind, wind.z[[0, 19]], f)
+    target = np.einsum("kii->ki", strip_cross_spectral_matrix(wind, f))[:, [0, 19]]
+    assert np.all(target <= turbulence_psd(wind, wind.z[[0, 19]], f) * (1 + 1e-12))
     bins = bins_in_band(f, 0.05, 4.5)
     for j, name in enumerate(("z = 3.75 m", "z = 146.25 m")):
         assert_psd_matches(f, g[:, j], target[:, j], nu, bins, label=f"U' at {name}")
@@ -117,7 +123,7 @@ def test_cross_spectra_match_target(wind, wind_record, pair):
     i, j = pair
     f, c = scipy.signal.csd(field[:, i], field[:, j], fs=FS, nperseg=2048)
     _, _, nu = welch(field[:, :1], FS, 2048)
-    target = cross_spectral_matrix(wind, f)
+    target = strip_cross_spectral_matrix(wind, f)
     bins = bins_in_band(f, 0.05, 4.5)
     z = assert_cross_spectrum_matches(c.real[bins], target[bins, i, j], target[bins, i, i],
                                       target[bins, j, j], nu, label=str(pair))
@@ -132,6 +138,58 @@ def test_w_m_cross_spectrum_matches(wind, wind_record):
     bins = bins_in_band(f, 0.05, 4.5)
     assert_cross_spectrum_matches(c.real[bins], t[bins, 0, 1], t[bins, 0, 0], t[bins, 1, 1],
                                   nu, label="G_WM (field)")
+
+
+def test_strip_coherence_is_the_average_of_the_point_coherence_over_two_strips(wind):
+    # independently: the point coherence's double integral over the two strips by
+    # adaptive quadrature (the inner one told where |z - z'| has its kink)
+    n = np.array([0.0, 0.02, 0.3, 2.0, 40.0])
+    c = strip_coherence(wind, n)
+    dz, u, z = wind.strip, wind.mean_profile(wind.z), wind.z
+    for i, j in [(0, 0), (5, 5), (3, 4), (4, 3), (10, 12), (0, 19)]:
+        for q, nq in enumerate(n):
+            k = wind.coherence_decay * nq / (0.5 * (u[i] + u[j]))
+
+            def inner(a, k=k):
+                b0, b1 = z[j] - dz / 2, z[j] + dz / 2
+                kink = [a] if b0 < a < b1 else None
+                return scipy.integrate.quad(lambda b: np.exp(-k * abs(a - b)), b0, b1,
+                                            points=kink, epsabs=1e-14, epsrel=1e-12)[0]
+
+            brute = scipy.integrate.quad(inner, z[i] - dz / 2, z[i] + dz / 2,
+                                         epsabs=1e-14, epsrel=1e-12)[0] / dz ** 2
+            assert c[q, i, j] == pytest.approx(brute, rel=1e-9, abs=1e-15), (i, j, nq)
+    assert np.allclose(c[0], 1.0) and np.all(np.diff(np.einsum("kii->ki", c), axis=0) < 0)
+    diag, sub = strip_coherence_band(wind, n)
+    assert np.array_equal(diag, np.einsum("kii->ki", c))
+    assert np.array_equal(sub, np.einsum("kii->ki", c[:, 1:, :-1]))
+    assert np.all(np.linalg.eigvalsh(c[1:]) > -1e-12)   # a covariance: semi-definite
+
+
+@pytest.mark.parametrize("spectrum", ["davenport", "kaimal"])
+def test_the_strip_field_gives_the_converged_loads_where_point_strips_do_not(wind, spectrum):
+    # the paper's integrals over the height (converged, wind_loads) against the loads of
+    # N strips: with the strip-averaged coherence within 1 % from 0.003 Hz to 500 Hz at
+    # N = 40 and (W) 0.5 % at N = 20; with the point coherence of the strip centres
+    # 6 % too high at the fundamental and several times too high at 5 Hz
+    from building_vibration.wind_loads import integrate_load_spectra
+    base = dataclasses.replace(wind, spectrum=spectrum)
+    f = np.geomspace(0.003, 500.0, 30)
+    converged, _ = integrate_load_spectra(base, f)
+
+    def errors(heights, point=False):
+        p = dataclasses.replace(base, heights=heights)
+        g = force_spectra(p, f, "points" if point else "strips")
+        scale = np.sqrt(converged[:, 0, 0] * converged[:, 1, 1])
+        return (np.abs(g[:, 0, 0] / converged[:, 0, 0] - 1).max(),
+                np.abs(g[:, 1, 1] / converged[:, 1, 1] - 1).max(),
+                np.abs((g[:, 0, 1] - converged[:, 0, 1]) / scale).max())
+
+    assert max(errors(40)) < 0.01 and errors(20)[0] < 0.005
+    assert errors(80)[1] < errors(40)[1] < errors(20)[1]   # converging
+    at = np.searchsorted(f, 5.0)
+    p = dataclasses.replace(base, heights=20)
+    assert force_spectra(p, f[at:at + 1], "points")[0, 0, 0] > 2 * converged[at, 0, 0]
 
 
 def test_same_seed_same_samples_whatever_the_block_sizes(wind):
@@ -183,7 +241,7 @@ def test_no_repetition_within_an_hour(config, params):
     ("wind.mean_speed=-5", "wind.mean_speed = -5: must be > 0 m/s"),
     ("wind.coherence_decay=0", "wind.coherence_decay = 0: must be > 0"),
     ("wind.coherence_decay=-3", "wind.coherence_decay = -3: must be > 0"),
-    ("wind.heights=1", "wind.heights = 1: must be >= 2"),
+    ("wind.heights=1", "wind.heights = 1: must be 0 (automatic) or >= 2"),
     ("wind.heights=2.5", "wind.heights = 2.5: must be an integer"),
     ("wind.spectrum=von_karman", "wind.spectrum = 'von_karman': one of davenport, kaimal"),
     ("wind.include_mean=yes please", "wind.include_mean = 'yes please': must be true or false"),
@@ -214,3 +272,31 @@ def test_mean_and_quadratic_terms(wind):
     quad_m = (field ** 2) @ (q * (z - 75.0))
     np.testing.assert_allclose(both[:, 1], lin[:, 1] + np.sum(q * u ** 2 * (z - 75.0)) + quad_m,
                                rtol=1e-9, atol=1e-6 * np.abs(both[:, 1]).max())
+
+
+def test_the_fields_kernel_truncation_is_what_its_realised_spectra_say(wind):
+    # the realised load spectra of the truncated FIR kernels against the converged
+    # integrals: the figures the README quotes (default kernels 120 s / 600 s: within
+    # 0.5 % from 0.1 Hz; 1200 s / 2400 s: W 2 % and M_W 6 % from 0.003 Hz, 0.5 % from
+    # 0.01 Hz)
+    from building_vibration.wind_loads import integrate_load_spectra
+    for kernels, lowest, bounds in (((120.0, 600.0), 0.1, (0.005, 0.005)),
+                                    ((1200.0, 2400.0), 0.003, (0.02, 0.06)),
+                                    ((1200.0, 2400.0), 0.01, (0.005, 0.005))):
+        w = dataclasses.replace(wind, heights=40, coherence_kernel_duration=kernels[0],
+                                spectrum_kernel_duration=kernels[1])
+        f, g = WindField(w, 4.0, np.random.default_rng(0)).realised_spectra(
+            np.stack(force_weights(w)))
+        assert f[1] == pytest.approx(1 / (2 * kernels[0]), rel=0.02)
+        inside = np.flatnonzero((f >= lowest) & (f <= 1.9))
+        band = np.unique(inside[np.round(np.geomspace(1, len(inside), 60)).astype(int) - 1])
+        converged, _ = integrate_load_spectra(w, f[band])
+        for a, bound in enumerate(bounds):
+            error = g[band, a, a] / converged[:, a, a] - 1
+            assert np.abs(error).max() < bound, (kernels, a, np.abs(error).max())
+    # and below that lowest frequency the default kernels are far off (why it is stated)
+    w = dataclasses.replace(wind, heights=40)
+    f, g = WindField(w, 4.0, np.random.default_rng(0)).realised_spectra(
+        np.stack(force_weights(w)))
+    converged, _ = integrate_load_spectra(w, f[1:2])
+    assert abs(g[1, 0, 0] / converged[0, 0, 0] - 1) > 0.05

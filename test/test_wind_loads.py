@@ -98,7 +98,8 @@ def test_strip_quadratures_converge_to_the_integrals(spectrum):
     by_strips = {}
     for heights in [250, 500, 1000, 2000]:
         by_strips[heights] = np.stack([
-            force_spectra(dataclasses.replace(p, heights=heights), [nk])[0] for nk in n])
+            force_spectra(dataclasses.replace(p, heights=heights), [nk], "points")[0]
+            for nk in n])
     for a in (0, 1):  # G_WW and G_MM: better with every doubling of the strips
         errors = [np.abs(g[:, a, a] / converged[:, a, a] - 1) for g in by_strips.values()]
         assert np.all(np.diff(errors, axis=0) < 0), (a, errors)
@@ -109,7 +110,7 @@ def test_strip_quadratures_converge_to_the_integrals(spectrum):
     np.testing.assert_allclose(extrapolated[:, 0, 1] / scale, converged[:, 0, 1] / scale,
                                atol=1e-3)
     # and the default 20 strips are far off where the issue measured them
-    g20 = force_spectra(p, [0.29, 1.21])
+    g20 = force_spectra(p, [0.29, 1.21], "points")
     if spectrum == "davenport":
         ratio = g20[:, 0, 0] / converged[1:3, 0, 0]
         assert ratio[0] == pytest.approx(1.06, abs=0.01) and ratio[1] > 1.7
@@ -174,7 +175,7 @@ def test_generated_w_and_m_have_the_converged_spectra(direct_record):
     assert_psd_matches(f, g[:, 0], target[:, 0], nu, bins, label="G_WW")
     assert_psd_matches(f, g[:, 1], target[:, 1], nu, bins, label="G_MM")
     # and not around the 20-strip quadrature, which is 84 % high at 1.21 Hz
-    strips = force_spectra(p, f[bins])[:, 0, 0]
+    strips = force_spectra(p, f[bins], "points")[:, 0, 0]
     ratio = g[bins, 0] / strips
     assert np.mean(ratio[f[bins] > 1.0]) < 0.6
 
@@ -300,10 +301,15 @@ def test_model_json_states_the_wind_discretisation_and_its_error(capsys):
     assert wind["converged_spectra_error"] < 1e-8
     assert main(["model", "--json", "--set", "wind.include_quadratic=true"]) == 0
     field = json.loads(capsys.readouterr().out)["wind_load"]
-    assert field["generator"] == "field" and "20 heights" in field["description"]
-    # the 20-strip field over-correlates: +6 % at the fundamental, +84 % at mode 2
-    assert field["at_frequencies"][0]["error_ww"] == pytest.approx(0.061, abs=0.005)
-    assert field["at_frequencies"][1]["error_ww"] == pytest.approx(0.84, abs=0.03)
+    # wind.heights = 0 (the default) chose 40 strips (test_automatic_strips_...)
+    assert field["generator"] == "field" and "40 strips" in field["description"]
+    # the strips with the strip-averaged coherence: within 0.5 % (W) and 1 % (M_W)
+    # at every eigenfrequency (the point coherence of the strip centres was +6 % at the
+    # fundamental and +84 % at mode 2: test_the_strip_field_gives_the_converged_loads...)
+    rows = [r for r in field["at_frequencies"] if r["error_ww"] is not None]
+    assert len(rows) == len(report["frequencies_hz"])
+    assert all(abs(r["error_ww"]) < 0.005 and abs(r["error_mm"]) < 0.01
+               and abs(r["error_wm"]) < 0.01 for r in rows), rows
     assert main(["model", "--json", "--set", "excitation.wind=false"]) == 0
     assert json.loads(capsys.readouterr().out)["wind_load"] is None
 
@@ -338,3 +344,30 @@ def test_eigenfrequencies_above_the_nyquist_frequency_get_no_error_figure(capsys
     assert any(r["error_ww"] is None for r in rows) and rows[0]["error_ww"] is not None
     assert main(["model", "--set", "excitation.rate=1"]) == 0
     assert "above the stream's Nyquist frequency" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("spectrum", ["davenport", "kaimal"])
+def test_automatic_strips_are_the_fewest_within_one_percent_of_the_converged_loads(spectrum):
+    from building_vibration.config import load_config
+    from building_vibration.excitation import build_scenario
+    from building_vibration.parameters import resolve
+    from building_vibration.wind_loads import FIELD_HEIGHTS, FIELD_LOWEST_HZ, field_heights
+    p = reference(spectrum=spectrum, include_quadratic=True)
+    chosen = field_heights(p, 200.0)
+    n = np.geomspace(FIELD_LOWEST_HZ, 100.0, 57)  # not the frequencies it looked at
+    converged, _ = integrate_load_spectra(p, n)
+
+    def worst(heights):
+        g = force_spectra(dataclasses.replace(p, heights=heights), n)
+        return max(np.abs(g[:, 0, 0] / converged[:, 0, 0] - 1).max(),
+                   np.abs(g[:, 1, 1] / converged[:, 1, 1] - 1).max())
+
+    i = FIELD_HEIGHTS.index(chosen)
+    assert worst(chosen) < 0.0105 and (i == 0 or worst(FIELD_HEIGHTS[i - 1]) > 0.0095)
+    # a configuration asking for the field gets it (wind.heights = 0, the default); one
+    # without the quadratic term generates no field and reports 20 strips
+    config = load_config(overrides=["wind.include_quadratic=true", f"wind.spectrum={spectrum}",
+                                    "wind.mean_speed=30", "excitation.rate=200"])
+    assert build_scenario(config, resolve(config)).wind.heights == chosen
+    plain = load_config()
+    assert build_scenario(plain, resolve(plain)).wind.heights == 20
