@@ -90,8 +90,9 @@ SIMULATOR = (
               "state/batch"),
     Parameter("output_batch", 0, "also publish state/batch for a monitor with "
               "input_batches while reading excitation one sample a message: at most this "
-              "many steps a message, none held longer than 50 ms of wall time (0: off; the "
-              "runner's choice in real time)", 0, MAX_BATCH),
+              "many steps a message, sent when full or 50 ms after its first step came "
+              "(1 s after the last step at the stream's end; 0: off; the runner's choice in "
+              "real time)", 0, MAX_BATCH),
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
 )
 

@@ -70,7 +70,8 @@ from building_vibration.simulation import LiveSimulation
 from building_vibration.streaming import InputWatch, duplicate_publishers, paced, use_fifo
 from building_vibration.summaries import SimulatorSummary
 
-HOLD_S = 0.05  # the longest a step waits for its state/batch message [wall s]
+HOLD_S = 0.05  # the longest a step waits for its state/batch message while steps come [s]
+TAIL_S = 1.0  # ... and after the last step (a timer: each wake costs rclpy ~2 ms here)
 
 
 class SimulatorNode(Node):
@@ -116,7 +117,7 @@ class SimulatorNode(Node):
         if p["input_batches"] or p["output_batch"]:
             self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
             if not p["input_batches"]:
-                self.create_timer(HOLD_S / 2, self._flush_held,
+                self.create_timer(TAIL_S, self._flush_held,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
@@ -159,14 +160,18 @@ class SimulatorNode(Node):
         """Each step's messages (those read) as CDR bytes, then state/batch."""
         self.outputs.publish_rows(stamps, rows, self.payloads)
         if self.batch_pub is not None:
-            batches = (self._held.add(stamps, rows) if not self._read.batched
-                       else encode_batches(stamps, STEP_COLUMNS, rows))
+            if self._read.batched:
+                batches = encode_batches(stamps, STEP_COLUMNS, rows)
+            else:  # collected: full batches, and what has waited HOLD_S
+                batches = self._held.add(stamps, rows)
+                if self._held.age() >= HOLD_S:
+                    batches += self._held.flush()
             for payload in batches:
                 self.batch_pub.publish(payload)
         self.meter.tick(len(stamps))
 
     def _flush_held(self, everything: bool = False) -> None:
-        """Publish the collected steps of state/batch once the oldest waited HOLD_S."""
+        """Publish the collected steps of state/batch (the stream's tail: no step came)."""
         with self._lock:
             if self.batch_pub is not None and (everything or self._held.age() >= HOLD_S):
                 for payload in self._held.flush():
