@@ -205,13 +205,8 @@ class BatchCollector:
         """Seconds the oldest held sample has waited (0 when none is held)."""
         return self._clock() - self._since if self._stamps else 0.0
 
-    def add(self, stamps_ns: ArrayLike | None, rows: ArrayLike | None,
-            names: Sequence[str] | None = None) -> list[bytes]:
+    def add(self, stamps_ns: ArrayLike, rows: ArrayLike) -> list[bytes]:
         """Hold samples (k,) stamps [ns] and (k, len(names)) rows; the full payloads."""
-        if names is not None:
-            self.names = list(names)
-        if stamps_ns is None or rows is None:
-            return self.flush()
         out: list[bytes] = []
         values = np.asarray(rows, dtype=float)
         for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(), values):

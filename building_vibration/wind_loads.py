@@ -56,7 +56,7 @@ from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
            "DirectWindLoad", "ConvergedWindLoad", "spectral_root", "mean_loads", "wind_load",
-           "discretisation", "kernel_taps", "field_heights", "FIELD_HEIGHTS",
+           "discretisation", "field_heights", "FIELD_HEIGHTS",
            "FIELD_TOLERANCE", "FIELD_LOWEST_HZ"]
 
 #: the relative error the converged spectra are built to (checked by load_spectra)
@@ -266,11 +266,6 @@ def load_spectra(params: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     return _spectra(params)(n)
 
 
-def kernel_taps(duration: float, rate: float) -> int:
-    """Taps of a direct-generator kernel of ``duration`` s at ``rate`` Hz (fir.kernel_length)."""
-    return kernel_length(duration, rate)
-
-
 def spectral_root(g: NDArray[np.float64]) -> NDArray[np.float64]:
     """
     The symmetric square roots of real symmetric 2 x 2 PSD matrices g (..., 2, 2).
@@ -332,7 +327,7 @@ class DirectWindLoad:
         Raises :class:`~building_vibration.fields.ConfigError` (before anything is
         allocated) when the kernel would need more than ``KERNEL_MEMORY_LIMIT``.
         """
-        taps = kernel_taps(params.load_kernel_duration, rate)
+        taps = kernel_length(params.load_kernel_duration, rate)
         if taps * KERNEL_BYTES_PER_TAP > KERNEL_MEMORY_LIMIT:
             raise ConfigError(
                 f"wind.load_kernel_duration = {params.load_kernel_duration:g} s at "
@@ -480,7 +475,7 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
         low = DirectWindLoad(params, min(rate, max(1.0, 4.0 * highest)),
                              np.random.default_rng(0))
         generated = low.realised_spectra(n)
-        kernel_s = kernel_taps(params.load_kernel_duration, rate) / rate
+        kernel_s = kernel_length(params.load_kernel_duration, rate) / rate
         out = {"generator": "direct", "kernel_s": kernel_s, "description": (
             "W and M_W directly from their converged 2 x 2 spectra (FIR kernel of "
             f"{kernel_s:.6g} s)")}

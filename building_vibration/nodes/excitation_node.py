@@ -197,9 +197,9 @@ class ExcitationNode(Node):
         ticks, clock, channels = ClockTicks(self.rate, self.rtf), Clock(), self.source.channels
         payloads, held = ExcitationPayloads(channels), BatchCollector(self.batch, channels)
 
-        def publish_batches(stamps: np.ndarray | None, rows: np.ndarray | None) -> None:
+        def publish_batches(batches: list[bytes]) -> None:
             if self.batch_pub is not None:
-                for payload in held.add(stamps, rows):
+                for payload in batches:
                     self.batch_pub.publish(payload)
 
         def emit(k: int, rows: np.ndarray) -> None:
@@ -214,10 +214,10 @@ class ExcitationNode(Node):
                     for pub, payload in zip((self.pub, self.load_pub), messages):
                         if pub in read:
                             pub.publish(payload)
-            publish_batches(stamps, rows)
+            publish_batches(held.add(stamps, rows))
             self.meter.tick(len(rows))
 
-        return emit, lambda: publish_batches(None, None)
+        return emit, lambda: publish_batches(held.flush())
 
     # -- reporting ------------------------------------------------------------------------
     def summary(self) -> ExcitationSummary:
