@@ -176,7 +176,12 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     load_box = probe.collect(WrenchStamped, "wind/load", qos)
     sim = start("simulator", [("rate", rate), ("input_batches", batch > 1)])
     assert probe.wait_for_publisher("state"), sim.log()
-    exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch)])
+    # the stream starts once the probe is matched too (its excitation subscription: it is
+    # discovered with the probe's wind/load one), or the first loads go to nobody - 258
+    # of 1,000 did on a slow machine when only the simulator was waited for
+    probe.collect_raw(JointState, "excitation", qos)
+    exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch),
+                               ("wait_for_subscribers", 2)])
     assert wait_for(lambda: len(state_box) >= n and len(load_box) >= n
                     and all(len(b) >= n for b in accel_box.values()), timeout=60), (
         f"{len(state_box)} states, {len(load_box)} loads of {n}\n{exc.log()}\n{sim.log()}")
