@@ -18,11 +18,12 @@ Benchmark the excitation generators (run by hand; not part of the test suite).
 Samples per second as multiples of real time at 200 Hz and 1 kHz, set-up time and peak
 memory, each case in its own process (so that its peak is its own): the direct
 two-channel W, M_W generator of the converged spectra (wind_loads.DirectWindLoad, the
-default), the wind field over N = 20, 40, 50 and 200 strips (wind.WindField, used with
+default), the wind field over N = 20, 40, 50, 100 and 200 strips (wind.WindField, used with
 the quadratic term; ``--baseline`` runs it with another source tree too) and one
 ground-motion filter.  The set-up includes filling the FIR
 stages (and, for the direct generator, integrating the converged spectra); throughput
-is timed over the following ``--minutes`` of simulated time.
+is timed over the following ``--minutes`` of simulated time, drawn 1 s at a time (the
+peak memory is the generator's, not that of a long output array).
 
     python bench/bench_excitation.py [--minutes 30] [--rates 200 1000] [--heights 20 40]
         [--baseline DIR]
@@ -50,7 +51,7 @@ from building_vibration.wind import WindField
 from building_vibration.wind_loads import DirectWindLoad
 
 CASES = [("direct W, M_W", 0), ("wind field", 20), ("wind field", 40), ("wind field", 50),
-         ("wind field", 200), ("ground motion", 0)]
+         ("wind field", 100), ("wind field", 200), ("ground motion", 0)]
 
 
 def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
@@ -69,10 +70,11 @@ def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
                                  np.random.default_rng(0))
     gen.next_block(1)
     setup = time.perf_counter() - start
-    n = int(minutes * 60 * rate)
+    n, chunk = int(minutes * 60 * rate), max(1, int(rate))
     start = time.perf_counter()
-    gen.next_block(n)
-    per = (time.perf_counter() - start) / n
+    for _ in range(n // chunk):  # 1 s at a time, as a node draws: the output is not kept
+        gen.next_block(chunk)
+    per = (time.perf_counter() - start) / (n // chunk * chunk)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"setup_s": setup, "samples_per_s": 1 / per, "x_real_time": 1 / (per * rate),
             "peak_mb": peak, "peak_above_start_mb": peak - base}
@@ -85,7 +87,7 @@ def main() -> None:
     parser.add_argument("--rates", nargs="+", type=float, default=[200.0, 1000.0],
                         help="sample rates [Hz] (default: 200 1000)")
     parser.add_argument("--heights", nargs="+", type=int, default=None,
-                        help="the field's strip counts (default: 20 40 50 200)")
+                        help="the field's strip counts (default: 20 40 50 100 200)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every field case with "
                         "the code of this source tree (e.g. a checkout of an older commit), "
                         "side by side")

@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import scipy.fft
 from numpy.typing import NDArray
 
-__all__ = ["kernel_length", "causal_kernel", "OverlapSave", "FFT_WORKERS", "fft_workers"]
+__all__ = ["kernel_length", "causal_kernel", "OverlapSave", "FFT_WORKERS", "fft_workers",
+           "take_rows"]
 
 
 class _Workers:
@@ -127,3 +128,18 @@ class OverlapSave:
             out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
                                         n=n, workers=FFT_WORKERS.value)[self.block:]
         return out
+
+
+def take_rows(buffer: NDArray[np.float64], n: int, produce: Callable[[], NDArray[np.float64]]
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    The first n rows of buffer + produce() + produce() ... and the rows left over.
+
+    How a stream of fixed-size blocks serves requests of any size.
+    """
+    parts, held = [buffer], len(buffer)
+    while held < n:  # the blocks joined once: a long request costs no repeated copies
+        parts.append(produce())
+        held += len(parts[-1])
+    joined = np.concatenate(parts, axis=0) if len(parts) > 1 else buffer
+    return joined[:n], joined[n:]

@@ -24,19 +24,20 @@ the one-sided cross-spectral matrix
 (Davenport 1961 coherence, U_m the mean of the two mean speeds).  Turbulence spectra:
 Davenport (1961, height-independent, the paper's assumption 12) and Kaimal (1972).
 
-Generation: FIR factorisation streamed by overlap-save (docs/excitation.md).  The
-matrix factor is split as H(n) = D(n) L(n) with D = diag(sqrt(G_U(z_i, n))) and
-L = Coh^{1/2} (symmetric square root).  Unit white noise streams pass first through L
-(short kernels: the coherence only matters below a few Hz, so L - I is stored for the
-low bins only) and then through D (long kernels, one per height, or one shared kernel
-for the height-independent Davenport spectrum).  Each stage is an exact linear
-convolution of continuous white noise with a fixed causal kernel, so blocks join
-without a seam and the output never repeats; the only error is kernel truncation
-(kernels much longer than the turbulence time scales).  This keeps memory at
-O(N^2 x low bins + N x kernel length) where a direct N x N FIR of the long kernels
-would need gigabytes at 1 kHz.  Spectral representation (SRM) was not used because a
-period over an hour at 1 kHz and N = 50 would hold ~10^8 samples, and cross-fading
-blocks would not be exact.
+Generation: FIR factorisation streamed by overlap-save (docs/excitation.md).  Each
+column is a strip's average of U'; their cross-spectral matrix factor is
+H(n) = D(n) L(n), D = diag(sqrt(G_U(z_i, n))) and L the Cholesky factor of the strip
+coherence (full where strips two apart are still coherent, bidiagonal above).  Unit
+white noise streams pass first through L and then through D (one kernel per height, or
+one shared kernel for the height-independent Davenport spectrum).  Each stage is an
+exact linear convolution of continuous white noise with a fixed causal kernel, so
+blocks join without a seam and the output never repeats; the only error is kernel
+truncation.  From :data:`SPLIT_RATE` up the field is two independent bands whose
+powers add up to the whole spectrum: the low band (below about 1 Hz) with the long
+kernels at a few Hz, interpolated to the full rate, and the high band at the full rate
+with short kernels - the long kernels' history is not kept at the full rate.  Spectral
+representation (SRM) was not used because a period over an hour at 1 kHz and N = 50
+would hold ~10^8 samples, and cross-fading blocks would not be exact.
 
 Forces: with heights z_i at the centres of N equal strips of the face and weights
 w_i = C_p rho U(z_i) a dz, W(t) = sum_i w_i U'(z_i, t) and
@@ -63,12 +64,20 @@ from building_vibration.fields import (
     positive,
     zero_or_at_least_two,
 )
-from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel, kernel_length
+from building_vibration.fir import (
+    FFT_WORKERS,
+    OverlapSave,
+    causal_kernel,
+    kernel_length,
+    take_rows,
+)
 
 __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coherence",
            "cross_spectral_matrix", "strip_coherence", "strip_coherence_band",
            "strip_cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
-           "psd_at", "SPECTRA", "WIND_FIELDS", "WindSection"]
+           "psd_at", "SPECTRA", "WIND_FIELDS", "WindSection", "crossover_weights",
+           "SPLIT_RATE", "LOW_BAND_RATE", "CROSSOVER", "HIGH_BAND_KERNEL",
+           "INTERPOLATION_KERNEL"]
 
 SPECTRA = ("davenport", "kaimal")
 _COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero
@@ -282,7 +291,7 @@ def strip_coherence(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     exp(-k d) (sinh(k dz / 2) / (k dz / 2))^2 between strips d apart and
     2 (k dz - 1 + exp(-k dz)) / (k dz)^2 on the diagonal.  Exact for a uniform speed,
     so the N strips give the loads of the integral over the height with any N (the
-    rest is the profile's variation within a strip; docs/wind.md).  The diagonal is
+    rest is the profile's variation within a strip; docs/excitation.md).  The diagonal is
     below 1: a strip's average fluctuates less than the speed at a point where the
     coherence length U / (C_z n) is shorter than dz.
     """
@@ -382,6 +391,209 @@ def admittances(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     return np.einsum("ai,kij,bj->kab", g, strip_coherence(p, n), g)
 
 
+#: from this sample rate [Hz] up the field is generated in two bands (below: one band)
+SPLIT_RATE = 16.0
+#: least sample rate of the low band [Hz]: rate / R for the largest integer R >= 2 with
+#: rate / R >= LOW_BAND_RATE
+LOW_BAND_RATE = 4.0
+#: the crossover [Hz]: below its start only the low band, above its end only the high
+#: band; in between cos / sin amplitude weights (their powers sum to one)
+CROSSOVER = (0.25, 1.0)
+#: length of the high band's coherence and spectrum kernels [s] (at most the configured
+#: ones): above the crossover the spectra are smooth on this scale, and the coherence of
+#: strips d apart, exp(-C_z n d / U), on the scale U / (C_z d) (50 s for d = H on the
+#: reference building; 20 s left 0.8 % at 0.5 Hz there, 60 s leaves 0.03 %)
+HIGH_BAND_KERNEL = 60.0
+#: length of the kernel that brings the low band to the full rate [s]
+INTERPOLATION_KERNEL = 8.0
+
+
+def _smooth_step(x: ArrayLike) -> NDArray[np.float64]:
+    """0 below 0, 1 above 1, 3x^2 - 2x^3 between (zero slope at both ends)."""
+    c = np.clip(np.asarray(x, float), 0.0, 1.0)
+    return c * c * (3.0 - 2.0 * c)
+
+
+def crossover_weights(n: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    Amplitude weights (low, high) of the two bands at frequencies n [Hz].
+
+    cos and sin of (pi / 2) s((n - n_a) / (n_b - n_a)), s the smooth step, (n_a, n_b) =
+    :data:`CROSSOVER`: low^2 + high^2 = 1, so two independent bands with these weights
+    on their spectra add up to the whole spectrum exactly.
+    """
+    n = np.asarray(n, float)
+    theta = 0.5 * np.pi * _smooth_step((n - CROSSOVER[0]) / (CROSSOVER[1] - CROSSOVER[0]))
+    return np.cos(theta), np.sin(theta)
+
+
+class _Band:
+    """
+    The field's two FIR stages at one rate: strip coherence factor, then spectrum.
+
+    ``weight(n)`` (default 1) multiplies the spectrum stage's amplitude: the band
+    carries weight^2 times the strips' cross-spectral matrix.
+    """
+
+    def __init__(self, params: WindParameters, rate: float, rng: np.random.Generator,
+                 durations: tuple[float, float], weight=None) -> None:
+        self.params, self.rate, self._rng = params, float(rate), rng
+        self._weight = weight
+        self._k1 = kernel_length(durations[0], rate)
+        # the spectrum stage takes whole blocks of the coherence stage
+        self._k2 = self._k1 * max(1, -(-kernel_length(durations[1], rate) // self._k1))
+        self._stage1 = self._coherence_stage()
+        self._stage2 = self._spectrum_stage()
+        self._buffer = np.zeros((0, params.heights))
+
+    def _coherence_stage(self) -> OverlapSave:
+        p, k1, n_h = self.params, self._k1, self.params.heights
+        f = np.fft.rfftfreq(k1, 1.0 / self.rate)
+        u = p.mean_profile(p.z)
+        # Beyond f_cut only neighbouring strips are coherent (every other pair's strip
+        # coherence is below exp(-k dz) < _COHERENCE_NEGLIGIBLE): the factor is
+        # bidiagonal there, O(N) per frequency.
+        f_cut = -math.log(_COHERENCE_NEGLIGIBLE) * u.max() / (p.coherence_decay * p.strip)
+        n_low = int(min(np.searchsorted(f, f_cut) + 1, len(f)))
+        # Strips m >= 2 apart: their coherence, and so their factor entries, fall as
+        # exp(-C_z n (m - 1) dz / U) (x >= 1), below _COHERENCE_NEGLIGIBLE above
+        # f_cut / (m - 1); each such diagonal of the factor is kept only below that
+        # (O(N log N) in all, not N^2 per frequency).  What is dropped is measured.
+        offsets = np.arange(2, n_h)
+        n_kept = np.minimum(np.searchsorted(f, f_cut / np.maximum(offsets - 1, 1)) + 1, n_low)
+        responses = [np.zeros((n, n_h - m)) for m, n in zip(offsets, n_kept)]
+        diag, sub = np.empty((len(f), n_h)), np.empty((len(f), max(n_h - 1, 0)))
+        self.dropped_factor = 0.0   # the largest factor entry left out
+        for start in range(0, n_low, 256):  # the N x N matrices a few at a time
+            stop = min(start + 256, n_low)
+            factor = np.linalg.cholesky(strip_coherence(p, f[start:stop]) + _JITTER * np.eye(n_h))
+            diag[start:stop] = np.einsum("kii->ki", factor)
+            sub[start:stop] = np.diagonal(factor, offset=-1, axis1=1, axis2=2)
+            for m, n, response in zip(offsets, n_kept, responses):
+                entries = np.diagonal(factor, offset=-m, axis1=1, axis2=2)  # [i + m, i]
+                response[start:min(stop, n)] = entries[:max(min(stop, n) - start, 0)]
+                if stop > n:
+                    self.dropped_factor = max(self.dropped_factor,
+                                              float(np.abs(entries[max(n - start, 0):]).max()))
+        diag[n_low:], sub[n_low:] = _bidiagonal_factor(*strip_coherence_band(p, f[n_low:]))
+        n_fft = 2 * k1
+
+        def spectrum(response: NDArray[np.float64]) -> NDArray[np.complex128]:
+            return scipy.fft.rfft(causal_kernel(response, k1), n=n_fft, axis=0,
+                                  workers=FFT_WORKERS.value)
+
+        d_spec, s_spec = spectrum(diag), spectrum(sub)
+        # each far diagonal's kernels: their response is zero above its kept bins (a
+        # margin beyond them for the taper's leakage)
+        far = []
+        for m, n in zip(offsets, n_kept):
+            response = np.zeros((len(f), n_h - m))
+            response[:n] = responses.pop(0)
+            # a copy: a view would keep the whole spectrum alive
+            far.append((int(m), spectrum(response)[:int(min(2 * n + 64, k1 + 1))].copy()))
+        self._stage1_spectra = (d_spec, s_spec, far)
+
+        def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
+            y = d_spec * x
+            y[:, 1:] += s_spec * x[:, :-1]
+            for m, kernel in far:   # y_i += L_{i, i - m} x_{i - m}
+                y[:len(kernel), m:] += kernel * x[:len(kernel), :-m]
+            return y
+
+        return OverlapSave(k1, apply, self._rng.standard_normal((k1, n_h)))
+
+    def _spectrum_stage(self) -> OverlapSave:
+        p, k2 = self.params, self._k2
+        f = np.fft.rfftfreq(k2, 1.0 / self.rate)
+        z = p.z[:1] if p.spectrum == "davenport" else p.z  # Davenport: one shared kernel
+        # Unit-variance white noise at rate fs has one-sided PSD 2 / fs.
+        amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
+        if self._weight is not None:
+            amplitude *= self._weight(f)[:, None]
+        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0,
+                              workers=FFT_WORKERS.value)
+        shared = spec.shape[1] == 1
+        self._stage2_spectrum = spec
+
+        def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
+            return x * (spec if shared else spec[:, columns])
+
+        return OverlapSave(k2, apply, self._coherence_block(k2), per_column=True)
+
+    def _coherence_block(self, n: int) -> NDArray[np.float64]:
+        """N samples (a multiple of the stage-1 block) of the coherent unit field."""
+        parts = [self._stage1.process(self._rng.standard_normal((self._k1, self.params.heights)))
+                 for _ in range(n // self._k1)]
+        return np.concatenate(parts, axis=0)
+
+    def next_block(self, n: int) -> NDArray[np.float64]:
+        """The next n samples, shape (n, N)."""
+        out, self._buffer = take_rows(self._buffer, n,
+                                  lambda: self._stage2.process(self._coherence_block(self._k2)))
+        return out
+
+    def realised_spectra(self, weights: NDArray[np.float64]
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(f, G) of ``weights`` @ band at the frequencies m rate / (2 k1) (exact there)."""
+        d_spec, s_spec, far = self._stage1_spectra
+        q = self._k2 // self._k1
+        h2 = self._stage2_spectrum[::q][:len(d_spec)]          # (bins, 1 or N)
+        h2 = np.broadcast_to(h2, d_spec.shape)
+        ah = weights[:, None, :] * h2[None]                    # (A, bins, N): a_i H2_i
+        # v[a, bin, l] = sum_i a_i H2_i H1_il with H1 = diag + sub-diagonal + far pairs
+        v = ah * d_spec[None]
+        v[:, :, :-1] += ah[:, :, 1:] * s_spec[None]
+        for m, kernel in far:  # v_l += a_{l + m} H2_{l + m} L_{l + m, l}
+            v[:, :len(kernel), :-m] += ah[:, :len(kernel), m:] * kernel[None]
+        g = np.einsum("aki,bki->kab", v, np.conj(v)).real * 2.0 / self.rate
+        return np.arange(len(d_spec)) * self.rate / (2 * self._k1), g
+
+
+class _Upsampled:
+    """
+    A low-rate band brought to the full rate: zero-stuffed, then an interpolation FIR.
+
+    The interpolation response is R (the rate ratio) up to the crossover's end n_b and
+    falls smoothly to zero at rate_low - n_b, where the first image of the band (which
+    carries nothing above n_b) begins.
+    """
+
+    def __init__(self, band: _Band, factor: int) -> None:
+        self.band, self.factor = band, factor
+        rate = band.rate * factor
+        taps = factor * -(-kernel_length(INTERPOLATION_KERNEL, rate) // factor)
+        f = np.fft.rfftfreq(taps, 1.0 / rate)
+        edge = CROSSOVER[1]
+        response = factor * (1.0 - _smooth_step((f - edge) / (band.rate - 2.0 * edge)))
+        kernel = causal_kernel(response, taps)
+        self.kernel = kernel / factor   # unit gain: its response is |I| on the band
+        spec = scipy.fft.rfft(kernel, n=2 * taps, workers=FFT_WORKERS.value)[:, None]
+        self._taps = taps
+        self._ols = OverlapSave(taps, lambda x, _: x * spec, self._stuffed())
+        self._buffer = np.zeros((0, band.params.heights))
+
+    def _stuffed(self) -> NDArray[np.float64]:
+        low = self.band.next_block(self._taps // self.factor)
+        out = np.zeros((self._taps, low.shape[1]))
+        out[::self.factor] = low
+        return out
+
+    def next_block(self, n: int) -> NDArray[np.float64]:
+        out, self._buffer = take_rows(self._buffer, n, lambda: self._ols.process(self._stuffed()))
+        return out
+
+    def response(self, n: ArrayLike) -> NDArray[np.complex128]:
+        """The interpolation kernel's transfer function at frequencies n [Hz] (unit gain)."""
+        n = np.atleast_1d(np.asarray(n, float))
+        t = np.arange(self._taps) / (self.band.rate * self.factor)
+        return np.asarray(np.exp(-2j * np.pi * np.outer(n, t)) @ self.kernel, complex)
+
+    @property
+    def block(self) -> int:
+        """Samples per interpolation block (at the full rate)."""
+        return self._taps
+
+
 class WindField:
     """
     Continuous stream of the turbulent field over the N strips [m/s].
@@ -396,6 +608,15 @@ class WindField:
     bidiagonal above it: O(N) per frequency there), then each strip's turbulence
     spectrum.
 
+    From :data:`SPLIT_RATE` up the field is the sum of two independent bands (the
+    weights of :func:`crossover_weights`, whose powers add up to one): a low band below
+    :data:`CROSSOVER`'s end at about :data:`LOW_BAND_RATE` with the configured long
+    kernels, brought to the full rate by an interpolation kernel, and a high band above
+    the crossover's start at the full rate with :data:`HIGH_BAND_KERNEL` kernels.  The
+    long kernels' history is then kept at a few Hz, not at the full rate: at 1 kHz and
+    N = 40 the field needs about 0.5 GB and starts in seconds, where one band needed
+    1.3 GB and 24 s (README, bench_excitation.py).
+
     Parameters
     ----------
     params : WindParameters
@@ -403,107 +624,40 @@ class WindField:
         Sample rate [Hz].
     rng : numpy.random.Generator
         The only source of randomness; the same seed gives the same samples whatever
-        block sizes are drawn.
+        block sizes are drawn (the two bands draw from generators spawned from it).
 
     Notes
     -----
-    The white-noise history of both filter stages is drawn at construction, so the
+    The white-noise history of every filter stage is drawn at construction, so the
     field is stationary from the first sample.  The kernels are
-    ``coherence_kernel_duration`` and ``spectrum_kernel_duration`` long at every rate.
+    ``coherence_kernel_duration`` and ``spectrum_kernel_duration`` long (the low band's
+    when split) at every rate.
     """
 
     def __init__(self, params: WindParameters, rate: float, rng: np.random.Generator) -> None:
         # the rate is checked where it enters (configuration, CLI, node, Excitation)
-        self.params, self.rate, self._rng = params, float(rate), rng
-        n_h = params.heights
-        self._k1 = kernel_length(params.coherence_kernel_duration, rate)
-        # the spectrum stage takes whole blocks of the coherence stage
-        self._k2 = self._k1 * max(1, -(-kernel_length(params.spectrum_kernel_duration, rate)
-                                       // self._k1))
-        self._stage1 = self._coherence_stage()
-        self._stage2 = self._spectrum_stage()
-        self._buffer = np.zeros((0, n_h))
-
-    # -- construction ---------------------------------------------------------------
-    def _coherence_stage(self) -> OverlapSave:
-        p, k1, n_h = self.params, self._k1, self.params.heights
-        f = np.fft.rfftfreq(k1, 1.0 / self.rate)
-        u = p.mean_profile(p.z)
-        # Beyond f_cut only neighbouring strips are coherent (every other pair's strip
-        # coherence is below exp(-k dz) < _COHERENCE_NEGLIGIBLE): the factor is
-        # bidiagonal there, O(N) per frequency.
-        f_cut = -math.log(_COHERENCE_NEGLIGIBLE) * u.max() / (p.coherence_decay * p.strip)
-        n_low = int(min(np.searchsorted(f, f_cut) + 1, len(f)))
-        factor = np.zeros((n_low, n_h, n_h))
-        for start in range(0, n_low, 256):  # the N x N matrices a few at a time
-            chunk = strip_coherence(p, f[start:min(start + 256, n_low)])
-            factor[start:start + 256] = np.linalg.cholesky(chunk + _JITTER * np.eye(n_h))
-        diag, sub = _bidiagonal_factor(*strip_coherence_band(p, f[n_low:]))
-        diag = np.concatenate([np.einsum("kii->ki", factor), diag])
-        sub = np.concatenate([np.einsum("kii->ki", factor[:, 1:, :-1]), sub])
-        factor[:, np.arange(n_h), np.arange(n_h)] = 0.0      # what remains: off the band
-        factor[:, np.arange(1, n_h), np.arange(n_h - 1)] = 0.0
-        n_fft = 2 * k1
-
-        def spectrum(response: NDArray[np.float64]) -> NDArray[np.complex128]:
-            return scipy.fft.rfft(causal_kernel(response, k1), n=n_fft, axis=0,
-                                  workers=FFT_WORKERS.value)
-
-        d_spec, s_spec = spectrum(diag), spectrum(sub)
-        # the far pairs' kernels: their response is zero above f_cut (a margin beyond it
-        # for the taper's leakage), built one row at a time so only (kept x N x N) is held
-        keep = int(min(2 * n_low + 64, k1 + 1))
-        far = np.zeros((keep, n_h, n_h), dtype=complex)
-        if n_h > 2:
-            for i in range(2, n_h):
-                response = np.zeros((len(f), i - 1))
-                response[:n_low] = factor[:, i, :i - 1]
-                far[:, i, :i - 1] = spectrum(response)[:keep]
-
-        self._stage1_spectra = (d_spec, s_spec, far)
-
-        def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
-            y = d_spec * x
-            y[:, 1:] += s_spec * x[:, :-1]
-            if n_h > 2:
-                y[:keep] += np.einsum("kij,kj->ki", far, x[:keep])
-            return y
-
-        return OverlapSave(k1, apply, self._rng.standard_normal((k1, n_h)))
-
-    def _spectrum_stage(self) -> OverlapSave:
-        p, k2 = self.params, self._k2
-        f = np.fft.rfftfreq(k2, 1.0 / self.rate)
-        z = p.z[:1] if p.spectrum == "davenport" else p.z  # Davenport: one shared kernel
-        # Unit-variance white noise at rate fs has one-sided PSD 2 / fs.
-        amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
-        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0,
-                              workers=FFT_WORKERS.value)
-        shared = spec.shape[1] == 1
-        self._stage2_spectrum = spec
-
-        def apply(x: NDArray[np.complex128], columns: slice) -> NDArray[np.complex128]:
-            return x * (spec if shared else spec[:, columns])
-
-        return OverlapSave(k2, apply, self._coherence_block(k2), per_column=True)
-
-    # -- streaming --------------------------------------------------------------------
-    def _coherence_block(self, n: int) -> NDArray[np.float64]:
-        """N samples (a multiple of the stage-1 block) of the coherent unit field."""
-        parts = [self._stage1.process(self._rng.standard_normal((self._k1, self.params.heights)))
-                 for _ in range(n // self._k1)]
-        return np.concatenate(parts, axis=0)
-
-    def _generate(self) -> None:
-        block = self._stage2.process(self._coherence_block(self._k2))
-        self._buffer = np.concatenate([self._buffer, block], axis=0)
+        self.params, self.rate = params, float(rate)
+        durations = (params.coherence_kernel_duration, params.spectrum_kernel_duration)
+        if self.rate < SPLIT_RATE:
+            self._low: _Upsampled | None = None
+            self._high = _Band(params, self.rate, rng, durations)
+            return
+        low_rng, high_rng = rng.spawn(2)
+        factor = int(self.rate // LOW_BAND_RATE)
+        low = _Band(params, self.rate / factor, low_rng, durations,
+                    lambda n: crossover_weights(n)[0])
+        self._low = _Upsampled(low, factor)
+        self._high = _Band(params, self.rate, high_rng,
+                           (min(durations[0], HIGH_BAND_KERNEL),
+                            min(durations[1], HIGH_BAND_KERNEL)),
+                           lambda n: crossover_weights(n)[1])
 
     def next_block(self, n: int) -> NDArray[np.float64]:
         """Return the next n samples of U' at the N heights, shape (n, N) [m/s]."""
         n = int(n)
-        while len(self._buffer) < n:
-            self._generate()
-        out, self._buffer = self._buffer[:n], self._buffer[n:]
+        out = self._high.next_block(n)
+        if self._low is not None:
+            out = out + self._low.next_block(n)
         return out
 
     def realised_spectra(self, weights: ArrayLike
@@ -511,30 +665,42 @@ class WindField:
         """
         The spectra of ``weights`` @ field that the truncated kernels actually produce.
 
-        At the frequencies m rate / (2 k1) of the coherence kernel's length k1 (there the
-        kernels' transfer functions are their FFTs exactly): returns (f [Hz],
-        G (len(f), A, A)) for ``weights`` of shape (A, N), e.g. those of W and M_W
-        (:func:`force_weights`); their difference from the converged spectra is the
-        kernels' truncation (the README quotes it).
+        Returns (f [Hz], G (len(f), A, A)) for ``weights`` of shape (A, N), e.g. those of
+        W and M_W (:func:`force_weights`); their difference from the converged spectra
+        is the kernels' truncation (the README quotes it).  One band: at the frequencies
+        m rate / (2 k1) of the coherence kernel's length k1, where the kernels' transfer
+        functions are their FFTs exactly.  Two bands: the low band's frequencies below
+        the crossover's end, the high band's above; each band exact at its own
+        frequencies (the low band times the interpolation kernel's |I|^2, computed
+        exactly), the other band's contribution interpolated linearly (the high band
+        varies on scales of 1 / HIGH_BAND_KERNEL; the low band is only its kernels'
+        leakage above the crossover).  The low band's images above its Nyquist
+        frequency are left out: the interpolation kernel removes them to below
+        |I|^2 < 1e-6 there (tested), so they add less than 1e-4 of the spectrum.
         """
         a = np.atleast_2d(np.asarray(weights, float))
-        d_spec, s_spec, far = self._stage1_spectra
-        q = self._k2 // self._k1
-        h2 = self._stage2_spectrum[::q][:len(d_spec)]          # (bins, 1 or N)
-        h2 = np.broadcast_to(h2, d_spec.shape)
-        ah = a[:, None, :] * h2[None]                          # (A, bins, N): a_i H2_i
-        # v[a, bin, l] = sum_i a_i H2_i H1_il with H1 = diag + sub-diagonal + far pairs
-        v = ah * d_spec[None]
-        v[:, :, :-1] += ah[:, :, 1:] * s_spec[None]
-        keep = len(far)
-        v[:, :keep] += np.einsum("akl,kli->aki", ah[:, :keep], far)
-        g = np.einsum("aki,bki->kab", v, np.conj(v)).real * 2.0 / self.rate
-        return np.arange(len(d_spec)) * self.rate / (2 * self._k1), g
+        f_hi, g_hi = self._high.realised_spectra(a)
+        if self._low is None:
+            return f_hi, g_hi
+        f_lo, g_lo = self._low.band.realised_spectra(a)
+        g_lo = g_lo * (np.abs(self._low.response(f_lo)) ** 2)[:, None, None]
+        f = np.concatenate([f_lo[f_lo < CROSSOVER[1]], f_hi[f_hi >= CROSSOVER[1]]])
+
+        def at(f_from: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:
+            flat = g.reshape(len(f_from), -1)
+            out = np.stack([np.interp(f, f_from, col, right=0.0) for col in flat.T], axis=1)
+            return out.reshape((len(f),) + g.shape[1:])
+
+        return f, at(f_lo, g_lo) + at(f_hi, g_hi)
 
     @property
-    def kernel_lengths(self) -> tuple[int, int]:
-        """(coherence, spectrum) kernel lengths [samples]."""
-        return self._k1, self._k2
+    def block_lengths(self) -> tuple[int, ...]:
+        """Every internal block length of the stream [samples at the full rate]."""
+        high = (self._high._k1, self._high._k2)
+        if self._low is None:
+            return high
+        r = self._low.factor
+        return high + (self._low.band._k1 * r, self._low.band._k2 * r, self._low.block)
 
 
 class WindLoad:

@@ -51,7 +51,13 @@ import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import ConfigError
-from building_vibration.fir import FFT_WORKERS, OverlapSave, causal_kernel, kernel_length
+from building_vibration.fir import (
+    FFT_WORKERS,
+    OverlapSave,
+    causal_kernel,
+    kernel_length,
+    take_rows,
+)
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
@@ -338,11 +344,8 @@ class DirectWindLoad:
 
     def next_block(self, n: int) -> NDArray[np.float64]:
         """The next n samples of [W', M_W'], shape (n, 2) [N, N m]."""
-        n = int(n)
-        while len(self._buffer) < n:
-            block = self._stage.process(self._rng.standard_normal((self.length, 2)))
-            self._buffer = np.concatenate([self._buffer, block], axis=0)
-        out, self._buffer = self._buffer[:n], self._buffer[n:]
+        out, self._buffer = take_rows(self._buffer, int(n), lambda: self._stage.process(
+            self._rng.standard_normal((self.length, 2))))
         return out
 
     def realised_spectra(self, n: ArrayLike) -> NDArray[np.float64]:

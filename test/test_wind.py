@@ -26,11 +26,15 @@ from building_vibration.config import ConfigError, load_config
 from building_vibration.excitation import build_scenario
 from building_vibration.parameters import resolve
 from building_vibration.wind import (
+    CROSSOVER,
+    LOW_BAND_RATE,
+    SPLIT_RATE,
     WindField,
     WindLoad,
     WindParameters,
     admittances,
     coherence,
+    crossover_weights,
     force_spectra,
     force_weights,
     strip_coherence,
@@ -192,27 +196,30 @@ def test_the_strip_field_gives_the_converged_loads_where_point_strips_do_not(win
     assert force_spectra(p, f[at:at + 1], "points")[0, 0, 0] > 2 * converged[at, 0, 0]
 
 
-def test_same_seed_same_samples_whatever_the_block_sizes(wind):
-    one = WindField(wind, FS, np.random.default_rng(3)).next_block(10000)
-    field = WindField(wind, FS, np.random.default_rng(3))
+@pytest.mark.parametrize("rate", [FS, 40.0], ids=["one band", "two bands"])
+def test_same_seed_same_samples_whatever_the_block_sizes(wind, rate):
+    one = WindField(wind, rate, np.random.default_rng(3)).next_block(10000)
+    field = WindField(wind, rate, np.random.default_rng(3))
     many = np.concatenate([field.next_block(100) for _ in range(100)])
     np.testing.assert_array_equal(one, many)
-    mixed = WindField(wind, FS, np.random.default_rng(3))
+    mixed = WindField(wind, rate, np.random.default_rng(3))
     sizes = [1, 7, 4095, 0, 3, 5894]
     np.testing.assert_array_equal(one, np.concatenate([mixed.next_block(s) for s in sizes]))
-    other = WindField(wind, FS, np.random.default_rng(4)).next_block(10000)
+    other = WindField(wind, rate, np.random.default_rng(4)).next_block(10000)
     assert np.abs(other - one).max() > 0.1
 
 
-def test_no_seam_at_block_joins(wind):
+@pytest.mark.parametrize("rate", [FS, 40.0], ids=["one band", "two bands"])
+def test_no_seam_at_block_joins(wind, rate):
     """Increments across internal block joins have the statistics of all increments."""
     short = dataclasses.replace(wind, spectrum_kernel_duration=50.0,
                                 coherence_kernel_duration=20.0)
-    field = WindField(short, FS, np.random.default_rng(11))
-    k1, k2 = field.kernel_lengths
-    x = field.next_block(400 * k2)[:, 10]
+    field = WindField(short, rate, np.random.default_rng(11))
+    blocks = field.block_lengths
+    assert len(blocks) == (2 if rate < SPLIT_RATE else 5)
+    x = field.next_block(400 * max(blocks))[:, 10]
     inc = np.diff(x)
-    for k in (k1, k2):
+    for k in blocks:
         joins = np.arange(k, len(x) - 1, k) - 1  # increment from sample k-1 to k
         ratio = np.var(inc[joins]) / np.var(inc)
         dof = len(joins)
@@ -300,3 +307,77 @@ def test_the_fields_kernel_truncation_is_what_its_realised_spectra_say(wind):
         np.stack(force_weights(w)))
     converged, _ = integrate_load_spectra(w, f[1:2])
     assert abs(g[1, 0, 0] / converged[0, 0, 0] - 1) > 0.05
+
+
+def test_the_two_bands_powers_add_up_to_one():
+    n = np.linspace(0.0, 3.0, 3001)
+    low, high = crossover_weights(n)
+    np.testing.assert_allclose(low ** 2 + high ** 2, 1.0, rtol=0, atol=1e-15)
+    assert np.all(low[n <= CROSSOVER[0]] == 1.0) and np.all(high[n <= CROSSOVER[0]] == 0.0)
+    assert np.all(low[n >= CROSSOVER[1]] < 1e-16) and np.all(high[n >= CROSSOVER[1]] == 1.0)
+    assert np.all(np.diff(low) <= 0) and np.all(np.diff(high) >= 0)
+
+
+@pytest.mark.parametrize("rate", [40.0, 1000.0])
+def test_the_low_bands_interpolation_passes_it_and_removes_its_images(wind, rate):
+    field = WindField(wind, rate, np.random.default_rng(0))
+    up = field._low
+    assert up.band.rate == pytest.approx(rate / int(rate // LOW_BAND_RATE))
+    passband = np.abs(up.response(np.linspace(0.0, CROSSOVER[1], 101))) ** 2
+    assert np.abs(passband - 1).max() < 2e-3
+    images = np.linspace(up.band.rate - CROSSOVER[1], rate / 2, 4001)
+    assert (np.abs(up.response(images)) ** 2).max() < 1e-6
+
+
+@pytest.fixture(scope="module")
+def split_record(wind):
+    """1.8 h of the field at 40 Hz (two bands) and its loads."""
+    load = WindLoad(wind, 40.0, np.random.default_rng(17))
+    assert load.field._low is not None
+    field = load.field.next_block(2 ** 18)
+    return field, load.loads(field)
+
+
+def test_the_two_band_field_has_the_strip_spectra_across_the_crossover(wind, split_record):
+    field, loads = split_record
+    f, g, nu = welch(np.column_stack([field[:, [0, 19]], loads]), 40.0, 4096)
+    strips = np.einsum("kii->ki", strip_cross_spectral_matrix(wind, f))[:, [0, 19]]
+    forces = force_spectra(wind, f)
+    targets = (strips[:, 0], strips[:, 1], forces[:, 0, 0], forces[:, 1, 1])
+    bins = bins_in_band(f, 0.05, 5.0)
+    for j, name in enumerate(("U' at z = 3.75 m", "U' at z = 146.25 m", "G_WW", "G_MM")):
+        assert_psd_matches(f, g[:, j], targets[j], nu, bins, label=name)
+    f, c = scipy.signal.csd(loads[:, 0], loads[:, 1], fs=40.0, nperseg=4096)
+    assert_cross_spectrum_matches(c.real[bins], forces[bins, 0, 1], forces[bins, 0, 0],
+                                  forces[bins, 1, 1], nu, label="G_WM (two bands)")
+
+
+def test_the_two_band_fields_truncation_is_that_of_one_band_below_the_crossover(wind):
+    from building_vibration.wind_loads import integrate_load_spectra
+    w = dataclasses.replace(wind, heights=40)
+    weights = np.stack(force_weights(w))
+    f, g = WindField(w, 40.0, np.random.default_rng(0)).realised_spectra(weights)
+    f1, g1 = WindField(w, 4.0, np.random.default_rng(0)).realised_spectra(weights)
+    below = f1 < CROSSOVER[0]
+    np.testing.assert_array_equal(f[:np.count_nonzero(below)], f1[below])
+    # the low band below the crossover: one band times the interpolation's |I|^2
+    np.testing.assert_allclose(g[:np.count_nonzero(below)], g1[below], rtol=2e-3)
+    # from 0.1 Hz to the Nyquist frequency, across the crossover: within 0.5 %
+    inside = np.flatnonzero((f >= 0.1) & (f <= 19.0))
+    band = np.unique(inside[np.round(np.geomspace(1, len(inside), 80)).astype(int) - 1])
+    converged, _ = integrate_load_spectra(w, f[band])
+    for a in (0, 1):
+        assert np.abs(g[band, a, a] / converged[:, a, a] - 1).max() < 0.005
+
+
+def test_the_coherence_factor_keeps_each_far_diagonal_only_where_it_is_coherent(wind):
+    w = dataclasses.replace(wind, heights=80)
+    band = WindField(w, 40.0, np.random.default_rng(0))._high
+    _, _, far = band._stage1_spectra
+    assert [m for m, _ in far] == list(range(2, 80))
+    lengths = np.array([len(kernel) for _, kernel in far])
+    assert np.all(np.diff(lengths) <= 0) and lengths[-1] < lengths[0] / 10
+    held = sum(kernel.size for _, kernel in far)
+    assert held < 0.25 * lengths[0] * 78 * 79 / 2   # a full lower triangle: 4x more
+    # what is left out of the factor: entries below the coherence treated as zero
+    assert 0 < band.dropped_factor < 1e-6
