@@ -614,8 +614,8 @@ class WindField:
     kernels, brought to the full rate by an interpolation kernel, and a high band above
     the crossover's start at the full rate with :data:`HIGH_BAND_KERNEL` kernels.  The
     long kernels' history is then kept at a few Hz, not at the full rate: at 1 kHz and
-    N = 40 the field needs about 0.5 GB and starts in seconds, where one band needed
-    1.3 GB and 24 s (README, bench_excitation.py).
+    N = 40 the field needs 0.43 GB and starts in 6 s, where one band needed 1.4 GB and
+    22 s (README, bench_excitation.py).
 
     Parameters
     ----------

@@ -15,6 +15,7 @@
 """Shared test helpers: paths the tests read (statistics helpers are in statchecks)."""
 
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +57,24 @@ def channel_scale(reference):
         group = slice(start, start + 6)
         scale[group] = np.maximum(scale[group], 1e-5 * scale[group].max())
     return scale
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process [s], from /proc (Linux)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def wait_until_idle(pids, timeout: float = 60.0, window: float = 1.0,
+                    busy: float = 0.05) -> bool:
+    """
+    Wait until every process in ``pids`` used less than ``busy`` of a core over
+    ``window`` seconds (a node done with its backlog); False after ``timeout``.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        before = [_cpu_seconds(p) for p in pids]
+        time.sleep(window)
+        if all(_cpu_seconds(p) - b < busy * window for p, b in zip(pids, before)):
+            return True
+    return False

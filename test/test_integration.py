@@ -58,7 +58,7 @@ from building_vibration.oma import SENSOR_CHANNELS
 from building_vibration.parameters import resolve
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 
-from helpers import REPO, channel_scale
+from helpers import REPO, channel_scale, wait_until_idle
 
 
 @pytest.fixture
@@ -237,6 +237,9 @@ def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
                                         ("summary_file", tmp_path / "exc.json")])
     assert wait_for(lambda: (tmp_path / "exc.json").exists(), duration / rtf + 90), exc.log()
     wait_for(lambda: len(stats_box) > 0, 30)
+    # the simulator and the monitor may still hold a backlog of the last seconds (one
+    # run on a slow machine stopped the monitor 5,950 samples short): wait until both idle
+    wait_until_idle([sim.pid, mon.pid], busy=0.2)
     stop_all(exc, sim, mon)
     summary = json.loads((tmp_path / "mon.json").read_text())
     assert summary["samples_received"] == int(duration * rate)
