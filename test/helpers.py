@@ -68,8 +68,9 @@ def _cpu_seconds(pid: int) -> float:
 def wait_until_idle(pids, timeout: float = 60.0, window: float = 1.0,
                     busy: float = 0.05) -> bool:
     """
-    Wait until every process in ``pids`` used less than ``busy`` of a core over
-    ``window`` seconds (a node done with its backlog); False after ``timeout``.
+    Wait until every process in ``pids`` is idle (a node done with its backlog).
+
+    Idle: less than ``busy`` of a core over ``window`` seconds.  False after ``timeout``.
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
