@@ -69,7 +69,11 @@ def test_mypy_finds_no_type_error_in_the_package():
     mypy = shutil.which("mypy") or str(Path(sys.executable).parent / "mypy")
     if not Path(mypy).exists():
         pytest.skip("mypy is not installed (pip install '.[test]')")
+    # mypy's incremental cache outside the tree (it re-checks whatever changed, by
+    # content hash): 30 s cold, under 1 s warm, also from a fresh clone
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / \
+        "building_vibration" / "mypy"
     proc = subprocess.run([mypy, "--config-file", str(REPO / "setup.cfg"), "--cache-dir",
-                           os.devnull], cwd=REPO, capture_output=True, text=True, timeout=600)
+                           str(cache)], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     assert "Success: no issues found" in proc.stdout
