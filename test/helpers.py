@@ -60,8 +60,11 @@ def channel_scale(reference):
 
 
 def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process [s], from /proc (Linux)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    """User + system CPU time of a process [s], from /proc (Linux); 0 once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:  # ended: idle for this purpose, the test's assertions say the rest
+        return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
