@@ -486,9 +486,9 @@ class _Band:
         # each far diagonal's kernels: their response is zero above its kept bins (a
         # margin beyond them for the taper's leakage)
         far = []
-        for m, n in zip(offsets, n_kept):
+        for m, n, kept in zip(offsets, n_kept, responses):
             response = np.zeros((len(f), n_h - m))
-            response[:n] = responses.pop(0)
+            response[:n] = kept
             # a copy: a view would keep the whole spectrum alive
             far.append((int(m), spectrum(response)[:int(min(2 * n + 64, k1 + 1))].copy()))
         self._stage1_spectra = (d_spec, s_spec, far)
@@ -586,7 +586,9 @@ class _Upsampled:
         """The interpolation kernel's transfer function at frequencies n [Hz] (unit gain)."""
         n = np.atleast_1d(np.asarray(n, float))
         t = np.arange(self._taps) / (self.band.rate * self.factor)
-        return np.asarray(np.exp(-2j * np.pi * np.outer(n, t)) @ self.kernel, complex)
+        # a few frequencies at a time: (frequencies x taps) would be 0.5 GB for 4,000 x 8,000
+        return np.concatenate([np.exp(-2j * np.pi * np.outer(n[i:i + 256], t)) @ self.kernel
+                               for i in range(0, len(n), 256)] or [np.zeros(0)]).astype(complex)
 
     @property
     def block(self) -> int:
