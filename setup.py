@@ -65,6 +65,7 @@ setup(
             "simulator = building_vibration.nodes.simulator_node:main",
             "monitor = building_vibration.nodes.monitor_node:main",
             "replay = building_vibration.nodes.replay_node:main",
+            "pipeline = building_vibration.nodes.pipeline_node:main",
         ],
     },
 )

@@ -57,6 +57,7 @@ from building_vibration.link import link_parameters
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.nodes.testing import NodeProcess, Probe
 from building_vibration.nodes.testing import wait_until as wait_for
+from building_vibration.runner import PIPELINE, pipeline_parameters
 from building_vibration.streaming import STREAM_STARTED
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
@@ -91,7 +92,8 @@ def summary_of(path: Path) -> dict:
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
-        code: str | None = None, fifo: int = 0) -> dict:
+        code: str | None = None, fifo: int = 0, one_process: bool = False,
+        input_thread: bool = True) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -103,10 +105,13 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     ``code``: run the nodes of that source tree (PYTHONPATH) instead of this one;
     ``fifo``: the SCHED_FIFO priority of the pacer and the stepping (0: off);
     ``batch``: the links as ``run --link-batch`` sets them (None: as ``run`` does by
-    default, building_vibration.link.link_parameters).
+    default, building_vibration.link.link_parameters); ``one_process``: the three nodes
+    in one process (the pipeline executable, as ``run --one-process``); ``input_thread``:
+    the simulator's ``input_thread`` parameter (its input taken on a thread of its own).
     """
     link = link_parameters(factor, batch)
     tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
+           f"{'p' if one_process else ''}{'' if input_thread else 'e'}"
            f"-{time.monotonic_ns()}")  # a case given twice gets its own files
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
@@ -114,34 +119,43 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     if real_time:
         exc_box = probe.collect_raw(JointState, "excitation")
         state_box = probe.collect_raw(JointState, "state")
-    common = [("rate", rate)] + ([("use_sim_time", True)] if factor != 1.0 else [])
-    sim = NodeProcess("simulator", common + [("summary_file", tmp / f"sim{tag}.json"),
-                                             ("executor", executor), ("fifo_priority", fifo),
-                                             *link["simulator"].items()], tmp, env=env)
-    mon = NodeProcess("monitor", common + [("record", record), ("record_directory", tmp),
-                                           ("record_name", tag),
-                                           *link["monitor"].items(),
-                                           ("subscription_depth", depth),
-                                           ("summary_file", tmp / f"mon{tag}.json")], tmp,
-                      env=env)
-    probe.wait_for_publisher("state")
-    exc = NodeProcess("excitation", [("rate", rate), ("real_time_factor", factor),
-                                     ("duration", seconds),
-                                     ("wait_for_subscribers", 3 if real_time else 2),
-                                     ("executor", executor), *link["excitation"].items(),
-                                     ("fifo_priority", fifo),
-                                     ("summary_file", tmp / f"exc{tag}.json")], tmp,
-                      env=env)
+    sim_time = [("use_sim_time", True)] if factor != 1.0 else []
+    per_node = {
+        "simulator": [*sim_time, ("summary_file", tmp / f"sim{tag}.json"), ("executor", executor),
+                      ("fifo_priority", fifo), *link["simulator"].items(),
+                      *([] if code else [("input_thread", input_thread)])],
+        "monitor": [*sim_time, ("record", record), ("record_directory", tmp), ("record_name", tag),
+                    *link["monitor"].items(), ("subscription_depth", depth),
+                    ("summary_file", tmp / f"mon{tag}.json")],
+        "excitation": [("real_time_factor", factor), ("duration", seconds),
+                       ("wait_for_subscribers", 3 if real_time else 2),
+                       ("executor", executor), *link["excitation"].items(),
+                       ("fifo_priority", fifo), ("summary_file", tmp / f"exc{tag}.json")]}
+    if one_process:
+        params = tmp / f"pipeline{tag}.yaml"
+        params.write_text(pipeline_parameters(
+            {name: {k: (str(v) if isinstance(v, Path) else v) for k, v in values}
+             for name, values in per_node.items()}))
+        exc = NodeProcess(PIPELINE, [("rate", rate)], tmp, env=env,
+                          ros_args=["--params-file", str(params)])
+        processes = [exc]
+    else:
+        sim = NodeProcess("simulator", [("rate", rate)] + per_node["simulator"], tmp, env=env)
+        mon = NodeProcess("monitor", [("rate", rate)] + per_node["monitor"], tmp, env=env)
+        probe.wait_for_publisher("state")
+        exc = NodeProcess("excitation", [("rate", rate)] + per_node["excitation"], tmp,
+                          env=env)
+        processes = [exc, sim, mon]
     wait_for(lambda: STREAM_STARTED in exc.log(), 120)
     start = time.monotonic()
-    cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in (exc, sim, mon)}
+    cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in processes}
     wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
     streamed = time.monotonic()
-    done = wait_idle((sim, mon), 600)
+    done = wait_idle(processes[-2:], 600)  # the simulator and the monitor
     wall = done - start
-    cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in (exc, sim, mon)}
-    codes = {n.name: n.stop() for n in (exc, sim, mon)}
-    for n in (exc, sim, mon):
+    cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in processes}
+    codes = {n.name: n.stop() for n in processes}
+    for n in processes:
         if codes[n.name] != 0:
             print(f"{n.name} exited with {codes[n.name]} (None: killed 20 s after SIGINT); "
                   f"the end of its log:\n{n.log()[-3000:]}", flush=True)
@@ -194,6 +208,13 @@ def main() -> None:
     parser.add_argument("--fifo", nargs="+", type=int, default=[0], metavar="P",
                         help="SCHED_FIFO priorities of the pacer and the stepping compared "
                         "(default: 0, off; e.g. 0 10)")
+    parser.add_argument("--processes", nargs="+", type=int, default=[3], choices=[1, 3],
+                        help="the nodes as 3 processes (run's default) and/or 1 process "
+                        "(run --one-process); default: 3")
+    parser.add_argument("--input-thread", nargs="+", default=["true"],
+                        choices=["true", "false"], help="the simulator's input_thread "
+                        "parameter compared (true: its input on a thread of its own, the "
+                        "default; false: through the executor)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
                         "nodes of this source tree (e.g. a checkout of an older commit: "
                         "git worktree add /tmp/old <commit>), one message per sample")
@@ -204,17 +225,21 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
             links = [None if k == "auto" else int(k) for k in args.links]
-            variants = [(e, d, k, None, f) for e in args.executors for d in args.depths
-                        for k in links for f in args.fifo]
+            variants = [(e, d, k, None, f, n, t == "true") for e in args.executors
+                        for d in args.depths for k in links for f in args.fifo
+                        for n in args.processes for t in args.input_thread]
             if args.baseline:
-                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline, 0))
-            for executor, depth, batch, code, fifo in variants:
+                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline, 0, 3, False))
+            for executor, depth, batch, code, fifo, n, thread in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
-                        executor, factor, depth, batch, not args.no_record, code, fifo)
+                        executor, factor, depth, batch, not args.no_record, code, fifo,
+                        n == 1, thread)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
                         f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
+                        f"{' one process' if n == 1 else ''}"
+                        f"{'' if thread or code else ' input via executor'}"
                         f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "

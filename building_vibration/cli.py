@@ -328,6 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
                      "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "
                      "'ulimit -r'), else a warning from the node and the normal scheduler; "
                      "default 0: off")
+    run.add_argument("--one-process", action="store_true", help="run the three nodes in "
+                     "one process (the pipeline executable: same nodes, names and topics; "
+                     "in real time less latency and CPU on a small machine, far above real "
+                     "time slower; see docs/realtime.md)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
@@ -873,7 +877,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       seed=args.seed, config=config, log_dir=args.log_dir,
                       record_dir=record_dir, record_name=record_name,
                       executor=args.executor, link_batch=args.link_batch,
-                      fifo_priority=args.fifo_priority)
+                      fifo_priority=args.fifo_priority, one_process=args.one_process)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
 from building_vibration.link import link_parameters
 from building_vibration.node_parameters import EXECUTORS
@@ -48,6 +50,8 @@ __all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summar
            "run_problems", "LOSS_LIMIT"]
 
 NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
+#: the executable that runs the three nodes in one process (RunOptions.one_process)
+PIPELINE = "pipeline"
 #: the longest the nodes may take to start streaming [s]
 SETUP_LIMIT = 180.0
 
@@ -98,6 +102,7 @@ class RunOptions:
     executor: str = EXECUTORS[0]  # of the simulator and the excitation node
     link_batch: int | None = None  # samples per link message; None: link.link_batch
     fifo_priority: int = 0  # SCHED_FIFO of the pacer and the stepping (0: off)
+    one_process: bool = False  # the three nodes in one process (the pipeline executable)
 
 
 def _ros(value) -> str:
@@ -105,28 +110,53 @@ def _ros(value) -> str:
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
-def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
-    args = ["--ros-args", "--params-file", str(config_file(name)),
-            "-p", f"summary_file:={summary}", "-p", f"building_config:={building}"]
-    link = link_parameters(opts.real_time_factor, opts.link_batch).get(name, {})
-    args += [a for key, value in link.items() for a in ("-p", f"{key}:={_ros(value)}")]
+def _parameters(name: str, opts: RunOptions, summary: Path, building: Path) -> dict[str, Any]:
+    """The parameters the runner gives node ``name`` beyond config/<name>.yaml."""
+    values: dict[str, Any] = {"summary_file": str(summary), "building_config": str(building),
+                              **link_parameters(opts.real_time_factor,
+                                                opts.link_batch).get(name, {})}
     if name in ("excitation", "simulator"):
-        args += ["-p", f"executor:={opts.executor}",
-                 "-p", f"fifo_priority:={int(opts.fifo_priority)}"]
+        values.update(executor=opts.executor, fifo_priority=int(opts.fifo_priority))
     if name == "excitation":
-        args += ["-p", f"duration:={float(opts.duration)}",
-                 "-p", f"real_time_factor:={float(opts.real_time_factor)}",
-                 "-p", f"seed:={int(opts.seed)}",
-                 "-p", "wait_for_subscribers:=2"]
+        values.update(duration=float(opts.duration),
+                      real_time_factor=float(opts.real_time_factor), seed=int(opts.seed),
+                      wait_for_subscribers=2)
     elif opts.real_time_factor != 1.0:
-        args += ["-p", "use_sim_time:=true"]
+        values["use_sim_time"] = True
     if name == "monitor":
         if opts.record_dir is None:
-            args += ["-p", "record:=false"]
+            values["record"] = False
         else:
-            args += ["-p", f"record_directory:={Path(opts.record_dir).resolve()}",
-                     "-p", f"record_name:={opts.record_name}"]
+            values.update(record_directory=str(Path(opts.record_dir).resolve()),
+                          record_name=opts.record_name)
+    return values
+
+
+def _arguments(name: str, opts: RunOptions, summary: Path, building: Path) -> list[str]:
+    args = ["--ros-args", "--params-file", str(config_file(name))]
+    for key, value in _parameters(name, opts, summary, building).items():
+        args += ["-p", f"{key}:={_ros(value)}"]
     return args
+
+
+def node_parameters_file(name: str) -> dict[str, Any]:
+    """The parameters config/<name>.yaml sets (its ``/**`` section)."""
+    data = yaml.safe_load(config_file(name).read_text(encoding="utf-8")) or {}
+    return dict(data.get("/**", {}).get("ros__parameters", {}))
+
+
+def pipeline_parameters(parameters: dict[str, dict[str, Any]]) -> str:
+    """
+    A params file for the one-process pipeline: a section per node ({node: parameters}).
+
+    Each section starts from config/<node>.yaml and takes ``parameters[node]`` over it,
+    so each of the three nodes in the process gets what it would get as its own process
+    (``/**/<node>``: the node of that name in any namespace).
+    """
+    sections = {f"/**/{name}": {"ros__parameters": {**node_parameters_file(name), **values}}
+                for name, values in parameters.items()}
+    return ("# parameters of the one-process pipeline (building_vibration.runner), a "
+            "section per node\n" + yaml.safe_dump(sections, sort_keys=False))
 
 
 def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None], RunSummaries]:
@@ -154,11 +184,20 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     interrupted: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _: interrupted.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
+    commands = {name: node_command(name) + _arguments(name, opts, summaries[name], building)
+                for name in NODES}
+    if opts.one_process:
+        params = workdir / "pipeline.yaml"
+        params.write_text(pipeline_parameters(
+            {name: _parameters(name, opts, summaries[name], building) for name in NODES}),
+            encoding="utf-8")
+        commands = {PIPELINE: node_command(PIPELINE) + ["--ros-args", "--params-file",
+                                                        str(params)]}
+    stream_log = logs / f"{PIPELINE if opts.one_process else 'excitation'}.log"
     try:
-        for name in NODES:
+        for name, cmd in commands.items():
             if interrupted:
                 break
-            cmd = node_command(name) + _arguments(name, opts, summaries[name], building)
             with open(logs / f"{name}.log", "w") as log:  # the child keeps its own handle
                 procs[name] = subprocess.Popen(cmd, env=env, stdout=log,
                                                stderr=subprocess.STDOUT)
@@ -172,7 +211,7 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
         while time.monotonic() < deadline and not interrupted:
             if summaries["excitation"].exists():
                 break
-            if not streaming and STREAM_STARTED in _text(logs / "excitation.log"):
+            if not streaming and STREAM_STARTED in _text(stream_log):
                 streaming = True
                 deadline = time.monotonic() + expected + opts.grace
             if any(p.poll() is not None for p in procs.values()):
@@ -187,13 +226,13 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     result: RunSummaries = {"excitation": _read(summaries["excitation"]),
                             "simulator": _read(summaries["simulator"]),
                             "monitor": _read(summaries["monitor"])}
-    failed = any(c != 0 for c in codes.values()) or len(procs) < len(NODES)
+    failed = any(c != 0 for c in codes.values()) or len(procs) < len(commands)
     if interrupted:
         codes["interrupted"] = interrupted[0]
     if opts.log_dir or not failed or interrupted:
         shutil.rmtree(workdir, ignore_errors=True)
     else:
-        for path in [*summaries.values(), building]:
+        for path in [*summaries.values(), building, workdir / "pipeline.yaml"]:
             path.unlink(missing_ok=True)
         print(f"node logs kept in {workdir}", file=out)
     return codes, result

@@ -40,12 +40,15 @@ of gravity s2, and the foundation's centre of gravity s1.  See docs/model.md.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from building_vibration.units import STANDARD_GRAVITY
 
 __all__ = ["SENSORS", "BODIES", "sensor_readings", "sensor_records", "orientation_quaternion",
+           "imu_point", "specific_force", "quaternion_xw",
            "body_accelerations", "wind_wrench"]
 
 #: name -> (body index 0/1 for foundation/tower, height of the point above its
@@ -85,28 +88,51 @@ def sensor_readings(y: NDArray[np.float64], c: float, sensor: str
 def sensor_records(y: NDArray[np.float64], c: float, sensor: str
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """:func:`sensor_readings` of a whole record y (N, 18): (N, 3), (N, 3), (N, 4)."""
-    body, lever = SENSORS[sensor]
-    z, ydof, phi = 3 * body, 3 * body + 1, 3 * body + 2
-    arm = lever * c
+    phi = 3 * SENSORS[sensor][0] + 2
     n = len(y)
-    angle = y[:, phi]
-    a_y = y[:, 12 + ydof] + arm * y[:, 12 + phi]
-    up = STANDARD_GRAVITY + y[:, 12 + z]
-    cos, sin = np.cos(angle), np.sin(angle)
+    a_y, up, angle = imu_point(y, c, sensor)
     accel = np.zeros((n, 3))
-    accel[:, 1] = a_y * cos - up * sin
-    accel[:, 2] = a_y * sin + up * cos
+    accel[:, 1], accel[:, 2] = specific_force(a_y, up, angle, np.cos, np.sin)
     gyro = np.zeros((n, 3))
     gyro[:, 0] = -y[:, 6 + phi]
     return accel, gyro, orientation_quaternion(angle)
+
+
+def imu_point(y, c: float, sensor: str):
+    """
+    (a_y, g + a_z, phi) of a sensor point from y = [q, q', q''] (18,) or (N, 18).
+
+    The sensor point's world acceleration along y, its vertical acceleration plus
+    gravity, and its body's rocking angle: what :func:`specific_force` rotates.
+    """
+    body, lever = SENSORS[sensor]
+    z, ydof, phi = 3 * body, 3 * body + 1, 3 * body + 2
+    y = np.asarray(y)
+    return (y[..., 12 + ydof] + lever * c * y[..., 12 + phi],
+            STANDARD_GRAVITY + y[..., 12 + z], y[..., phi])
+
+
+def specific_force(a_y, up, angle, cos=math.cos, sin=math.sin):
+    """
+    The sensor-frame specific force (f_y, f_z) of the module's formula.
+
+    ``a_y``, ``up`` = g + a_z [m/s^2] and the rocking angle [rad] as floats (``math``'s
+    cos and sin, the default) or arrays (pass ``np.cos``, ``np.sin``).
+    """
+    c, s = cos(angle), sin(angle)
+    return a_y * c - up * s, a_y * s + up * c
+
+
+def quaternion_xw(angle, cos=math.cos, sin=math.sin):
+    """The non-zero components (x, w) of the sensor frame's quaternion; as specific_force."""
+    return -sin(angle / 2), cos(angle / 2)
 
 
 def orientation_quaternion(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     """Quaternions [x, y, z, w] (N, 4) of the sensor frame for rocking angles (N,) [rad]."""
     angle = np.asarray(angle, dtype=float)
     q = np.zeros((len(angle), 4))
-    q[:, 0] = -np.sin(angle / 2)
-    q[:, 3] = np.cos(angle / 2)
+    q[:, 0], q[:, 3] = quaternion_xw(angle, np.cos, np.sin)
     return q
 
 

@@ -35,7 +35,15 @@ from numpy.typing import ArrayLike, NDArray
 from building_vibration.integrate import Stepper, discretise
 from building_vibration.link import STEP_COLUMNS
 from building_vibration.parameters import PhysicalParameters
-from building_vibration.sensors import BODIES, body_accelerations, sensor_readings, sensor_records
+from building_vibration.sensors import (
+    BODIES,
+    body_accelerations,
+    imu_point,
+    quaternion_xw,
+    sensor_readings,
+    sensor_records,
+    specific_force,
+)
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 from building_vibration.summaries import SimulatorSummary
 from building_vibration.synchronise import Rejected, Synchroniser
@@ -93,6 +101,10 @@ class LiveSimulation:
         self.model = assemble(params)
         self.stepper = Stepper(discretise(self.model, 1.0 / self.rate), self.x0)
         self.reactions = reaction_model(params)
+        # _one_step: the linear map of step_table (made at first use), the IMU columns
+        self._linear: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._imu_columns = [(name, STEP_COLUMNS.index(f"{name}_force_y"))
+                             for name in IMU_FRAMES]
         self.sync = Synchroniser(dt_ns=round(1e9 / self.rate), width=len(INPUT_NAMES),
                                  max_fill=max(1, int(round(max_gap * self.rate))))
         self.steps = 0
@@ -115,7 +127,7 @@ class LiveSimulation:
                              f"{len(values)} values; expected names starting "
                              f"{list(INPUT_NAMES)}, one value each")
         u = np.asarray(values[:6], dtype=float)
-        if u.shape == (6,) and np.all(np.isfinite(u)) and np.any(np.abs(u) > INPUT_BOUNDS):
+        if u.shape == (6,) and np.isfinite(u).all() and (np.abs(u) > INPUT_BOUNDS).any():
             k = int(np.argmax(np.abs(u) > INPUT_BOUNDS))
             self.sync.refuse(f"{INPUT_NAMES[k]} = {u[k]:g} is beyond the physical bound "
                              f"{INPUT_BOUNDS[k]:g}", "range")
@@ -170,7 +182,7 @@ class LiveSimulation:
                 continue
             for k_stamp, uk in todo:
                 y = self.advance(uk)
-                if not np.all(np.isfinite(y)):
+                if not np.isfinite(y).all():
                     self.diverged += 1
                     self.reset()
                     break
@@ -179,8 +191,9 @@ class LiveSimulation:
                 us.append(uk)
         if not ys:
             return np.zeros(0, np.int64), np.zeros((0, len(STEP_COLUMNS))), refused
-        return np.array(stamps, dtype=np.int64), self.step_table(np.array(ys), np.array(us)), \
-            refused
+        table = (self._one_step(ys[0], us[0])[None, :] if len(ys) == 1 else
+                 self.step_table(np.array(ys), np.array(us)))
+        return np.array(stamps, dtype=np.int64), table, refused
 
     def step_table(self, y: NDArray[np.float64], u: NDArray[np.float64]
                    ) -> NDArray[np.float64]:
@@ -198,6 +211,30 @@ class LiveSimulation:
             accel, gyro, quat = sensor_records(y, self.c, name)
             parts.append(np.column_stack([accel, gyro[:, 0], quat[:, 0], quat[:, 3]]))
         return np.hstack(parts)
+
+    def _one_step(self, y: NDArray[np.float64], u: NDArray[np.float64]
+                  ) -> NDArray[np.float64]:
+        """
+        :meth:`step_table` of one step (36,), for one real-time sample.
+
+        Without the dozens of numpy calls on one-row arrays that cost ~0.4 ms here.
+        Every column but the IMUs' rotated force and quaternion is linear in (y, u): those
+        come from one matrix product, the matrix taken from :meth:`step_table` itself (its
+        response to each unit input, so both stay one formula); the rest from the
+        formulas of :mod:`building_vibration.sensors` in ``math``.  Equal to step_table to
+        rounding (tested).
+        """
+        if self._linear is None:
+            zero = self.step_table(np.zeros((1, 18)), np.zeros((1, 6)))[0]
+            unit = np.eye(24)
+            self._linear = ((self.step_table(unit[:, :18], unit[:, 18:]) - zero).T, zero)
+        matrix, offset = self._linear
+        row = matrix @ np.concatenate([y, u]) + offset
+        for name, first in self._imu_columns:
+            a_y, up, angle = imu_point(y, self.c, name)
+            row[first], row[first + 1] = specific_force(a_y, up, angle)
+            row[first + 3], row[first + 4] = quaternion_xw(angle)
+        return row
 
     def refuse_message(self, reason: str) -> Rejected:
         """Count a message that carried no readable sample (layout); the refusal."""

@@ -113,7 +113,7 @@ class Synchroniser:
             v = np.asarray(values, dtype=float)
             if v.shape != (self.width,):
                 raise Rejected(f"expected {self.width} values, got {v.size}", "length")
-            if not np.all(np.isfinite(v)):
+            if not np.isfinite(v).all():
                 raise Rejected("a value is NaN or infinite", "non_finite")
             jump = (self.last_stamp is not None and
                     abs(stamp_ns - self.last_stamp) > (self.max_fill + 1) * self.dt_ns)

@@ -360,3 +360,77 @@ def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait(monkey
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_the_private_rclpy_api_of_the_input_thread_still_exists():
+    """InputThread: _rclpy.WaitSet, Subscription.handle.take_message, Node._subscriptions."""
+    _needs_rclpy()
+    import inspect
+
+    import rclpy.executors
+    import rclpy.node
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    source = inspect.getsource(rclpy.executors)
+    # the executors build their wait sets as InputThread does, and take messages so
+    assert "_rclpy.WaitSet(" in source and "wait_set.add_subscription(" in source
+    assert "sub.handle.take_message(sub.msg_type, sub.raw)" in source
+    assert hasattr(_rclpy, "WaitSet")
+    # and read the node's subscriptions from the list InputThread takes its one out of
+    node_source = inspect.getsource(rclpy.node.Node)
+    assert "self._subscriptions: List[Subscription] = []" in node_source
+    assert "yield from self._subscriptions" in node_source
+
+
+def test_the_input_thread_takes_a_burst_in_order_and_the_executor_never_sees_it(monkeypatch):
+    """InputThread against a real burst on loopback; close() gives the node its reader back."""
+    _needs_rclpy()
+    if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:  # loopback, even in a bare pytest
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import threading
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import UInt32
+
+    from building_vibration.nodes.common import InputThread, TolerantExecutor
+    from building_vibration.nodes.testing import session_domain_id
+
+    context = Context()
+    rclpy.init(context=context, domain_id=session_domain_id())
+    try:
+        node = rclpy.create_node("input_thread_test", context=context)
+        got: list[tuple[int, str]] = []
+        qos = QoSProfile(depth=1000)
+
+        def read(data: bytes) -> None:
+            got.append((int.from_bytes(data[4:8], "little"), threading.current_thread().name))
+
+        sub = node.create_subscription(UInt32, "input_burst", read, qos, raw=True)
+        thread = InputThread(node, sub, read)
+        assert thread.start()
+        assert sub not in list(node.subscriptions)
+        assert not any(h in list(node.waitables) for h in sub.event_handlers)
+        executor = TolerantExecutor(context=context)
+        executor.add_node(node)
+        pub = node.create_publisher(UInt32, "input_burst", qos)
+        for k in range(500):
+            pub.publish(UInt32(data=k))
+        deadline = time.monotonic() + 10.0
+        while len(got) < 500 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)  # the executor runs beside it, takes none
+        assert [k for k, _ in got] == list(range(500)) and thread.taken == 500
+        assert {name for _, name in got} == {"input /input_burst"}
+        thread.close()
+        assert sub in list(node.subscriptions)
+        assert all(h in list(node.waitables) for h in sub.event_handlers)
+        pub.publish(UInt32(data=500))  # now the executor's again
+        deadline = time.monotonic() + 5.0
+        while len(got) < 501 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert got[-1] == (500, threading.current_thread().name)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

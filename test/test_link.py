@@ -122,9 +122,12 @@ def simulation():
     return LiveSimulation(resolve(load_config()), RATE, np.zeros(12), max_gap=1.0)
 
 
-def test_batches_give_the_states_of_the_per_sample_link_exactly():
+@pytest.mark.parametrize("size", [7, 1])
+def test_batches_give_the_states_of_the_per_sample_link_exactly(size):
     # Including what the synchroniser does inside a batch: a gap filled (sample 23 and
     # 24 missing), a non-finite sample refused, a stamp that does not advance refused.
+    # Size 1: one sample a message, whose one step takes the simulator's one-step path
+    # (LiveSimulation._one_step) unless it fills a gap (three steps at once).
     n = 200
     stamps = np.arange(n, dtype=np.int64) * DT_NS + 10 ** 9
     rows = excitation_rows(n, seed=4)
@@ -141,9 +144,9 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly():
         except Exception:
             refused += 1
     got, tables, reasons = [], [], []
-    for i in range(0, len(stamps), 7):  # batches of 7 straddle every event above
+    for i in range(0, len(stamps), size):  # batches of 7 straddle every event above
         steps, table, no = batched.accept_batch(*decode_batch(encode_batch(
-            stamps[i:i + 7], EXCITATION_CHANNELS, rows[i:i + 7])))
+            stamps[i:i + size], EXCITATION_CHANNELS, rows[i:i + size])))
         got += steps.tolist()
         tables.append(table)
         reasons += no
@@ -159,6 +162,25 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly():
     scale = np.maximum(np.max(np.abs(reference), axis=0), 1e-300)  # a column may be all 0
     assert np.max(np.abs(table - reference) / scale) <= 1e-12
     assert batched.summary()["rejected_by_reason"] == single.summary()["rejected_by_reason"]
+
+
+def test_the_one_step_outputs_equal_the_table_of_many_steps_at_large_angles_too():
+    # _one_step takes the linear columns from a matrix and rotates the IMUs by math:
+    # against step_table at random states with rocking angles up to 1 rad, where the
+    # rotation's nonlinearity is large, and at rest (+g on z, quaternion w = 1).
+    sim, rng = simulation(), np.random.default_rng(12)
+    y = rng.normal(size=(40, 18)) * np.r_[[1e-2] * 6, [1e-1] * 6, [1.0] * 6]
+    y[:, [2, 5]] = rng.uniform(-1.0, 1.0, size=(40, 2))
+    u = rng.normal(size=(40, 6)) * [1e-2, 1e-1, 1e-2, 1e-1, 1e6, 1e8]
+    y[0], u[0] = 0.0, 0.0
+    table = sim.step_table(y, u)
+    one = np.array([sim._one_step(y[i], u[i]) for i in range(len(y))])
+    scale = np.maximum(np.max(np.abs(table), axis=0), 1e-300)
+    assert np.max(np.abs(one - table) / scale) <= 1e-13
+    rest = dict(zip(STEP_COLUMNS, one[0]))
+    assert rest["roof_force_z"] == pytest.approx(9.80665) and rest["roof_quat_w"] == 1.0
+    assert not np.allclose(table[1:, STEP_COLUMNS.index("roof_force_z")], 9.80665,
+                           atol=0.1)  # the angles are large enough to matter
 
 
 def test_an_unreadable_batch_is_counted_as_a_rejected_layout():

@@ -235,20 +235,24 @@ def test_replay_drives_a_fresh_simulator_to_the_recorded_states(live_run, tmp_pa
     assert summary["published"] == len(run.state) and summary["finished"]
 
 
-def record_with_runner(tmp_path, name):
+def record_with_runner(tmp_path, name, *args):
     out = tmp_path / name
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
                            "20", "--real-time-factor", "4", "--seed", "5", "--record-dir",
-                           str(out), "--no-report"], env=node_environment(), capture_output=True,
-                          text=True, timeout=240)
+                           str(out), "--no-report", *args], env=node_environment(),
+                          capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (run_dir,) = out.iterdir()
-    return read_bag(run_dir)
+    return read_bag(run_dir), proc.stdout
 
 
 def test_two_seeded_faster_than_real_time_runs_record_identical_payloads(tmp_path):
-    first = record_with_runner(tmp_path, "a")
-    second = record_with_runner(tmp_path, "b")
+    # The second run has the three nodes in one process (run --one-process): the same
+    # nodes, so the same payloads, bit for bit.
+    first, _ = record_with_runner(tmp_path, "a")
+    second, out = record_with_runner(tmp_path, "b", "--one-process")
+    assert "started pipeline" in out and "pipeline exited with status 0" in out, out
+    assert "started simulator" not in out
     for topic in ("/excitation", "/state", "/roof/imu"):
         a = [m.data for m in first.by_topic(topic)]
         b = [m.data for m in second.by_topic(topic)]

@@ -33,6 +33,7 @@ The QoS profiles are built from the ROS-free descriptions of
 
 from __future__ import annotations
 
+import _thread
 import faulthandler
 import importlib
 import json
@@ -42,6 +43,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -51,6 +53,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -63,11 +66,12 @@ from building_vibration.msgdefs import QosProfile
 from building_vibration.node_parameters import BUILDING, EXECUTORS, Parameter
 from building_vibration.parameters import resolve
 
-__all__ = ["TolerantExecutor", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS", "OUTPUT_QOS",
+__all__ = ["TolerantExecutor", "InputThread", "STREAM_QOS", "SENSOR_QOS", "STATIC_QOS",
+           "OUTPUT_QOS",
            "NodeStartError",
            "rclpy_qos", "qos_description", "message_class",
            "declare", "declare_all", "load_model_config", "build_model", "to_time", "stamp_ns",
-           "diagnostic_array", "run_node", "write_summary", "RateMeter", "OK", "WARN",
+           "diagnostic_array", "run_node", "run_nodes", "write_summary", "RateMeter", "OK", "WARN",
            "ERROR", "LEVELS", "SetParametersResult", "wait_for_readers"]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
@@ -420,6 +424,101 @@ class TolerantExecutor(SingleThreadedExecutor):
         return taken
 
 
+class InputThread:
+    """
+    One raw subscription served by a thread of its own, from a persistent wait set.
+
+    rclpy's executors rebuild a wait set over every entity of the node (services, timers,
+    events: about 20 for the simulator) for each wait; measured here that costs 0.3-2 ms
+    of CPU per message at 200 Hz-1 kHz, most of the simulator's CPU.  This thread waits
+    on a wait set made once, holding only the subscription and a guard condition (to be
+    woken at :meth:`close`), and takes every message that is ready after each wait,
+    calling ``callback(data)`` with the raw bytes, in order.  The node's executor keeps
+    its timers, services and parameters and never sees the subscription.
+
+    It relies on rclpy's private API, all of it here: ``_rclpy.WaitSet`` (the class the
+    executors wait on), ``Subscription.handle.take_message`` (how they take a message)
+    and ``Node._subscriptions`` (the list the executors read the subscriptions from,
+    which the subscription leaves while this thread serves it and re-joins at
+    :meth:`close`, so ``destroy_node`` destroys it).  ``test_layout.py`` fails when any
+    of these changes; :meth:`start` returns False (and the subscription stays with the
+    executor, drained by :func:`run_nodes`) when they are missing at run time.
+    A message that cannot be converted is dropped and counted as
+    :class:`TolerantExecutor` does; a callback that raises ends the thread and stops
+    :func:`run_nodes`, which prints the traceback and exits 1 (as an executor would).
+    """
+
+    #: what the callbacks of every input thread of the process raised
+    failures: list[BaseException] = []
+
+    def __init__(self, node: Node, subscription, callback: Callable[[bytes], None]) -> None:
+        self.node, self.sub, self.callback = node, subscription, callback
+        self.taken = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._guard: Any = None
+
+    def start(self) -> bool:
+        """Serve the subscription from the thread; False: rclpy lacks what it needs."""
+        try:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+            subscriptions = self.node._subscriptions
+            context = self.node.context
+            # not the node's: the executor never waits on it (the EventsExecutor cannot)
+            self._guard = GuardCondition(None, None, context=context)
+            with context.handle:  # type: ignore[union-attr]
+                wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
+            subscriptions.remove(self.sub)
+        except (ImportError, AttributeError, TypeError, ValueError):
+            return False
+        # Its QoS event handlers too: they share the subscription's condition in Fast DDS,
+        # so each message woke the executor (about 3 empty waits a message, measured).
+        for handler in self.sub.event_handlers:
+            self.node.remove_waitable(handler)
+        self._thread = threading.Thread(target=self._serve, args=(wait_set,), daemon=True,
+                                        name=f"input {self.sub.topic_name}")
+        self._thread.start()
+        return True
+
+    def _serve(self, wait_set) -> None:
+        handle, msg_type, guard = self.sub.handle, self.sub.msg_type, self._guard.handle
+        while not self._stop.is_set():
+            with handle, guard:
+                wait_set.clear_entities()
+                wait_set.add_subscription(handle)
+                wait_set.add_guard_condition(guard)
+                wait_set.wait(100_000_000)  # [ns]: the stop flag is looked at 10 times a s
+            while not self._stop.is_set():
+                try:
+                    with handle:
+                        taken = handle.take_message(msg_type, True)
+                except RuntimeError:  # the conversion failure TolerantExecutor counts
+                    TolerantExecutor.take_failures += 1
+                    continue
+                if taken is None:
+                    break
+                try:
+                    self.callback(taken[0])
+                except BaseException as exc:  # a bug: end the process as a spin would
+                    InputThread.failures.append(exc)
+                    _thread.interrupt_main()
+                    return
+                self.taken += 1
+
+    def close(self) -> None:
+        """Stop the thread and give the subscription back to the node (to be destroyed)."""
+        if self._thread is None:
+            return
+        self._stop.set()
+        self._guard.trigger()
+        self._thread.join()
+        self._thread = None
+        self._guard.destroy()
+        for handler in self.sub.event_handlers:
+            self.node.add_waitable(handler)
+        self.node._subscriptions.append(self.sub)
+
+
 def _executor(node: Node):
     """
     The executor the node's ``executor`` parameter names (single when it has none).
@@ -467,6 +566,34 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     A shutdown still running after :data:`SHUTDOWN_TIMEOUT` prints every thread's stack;
     one still running after :data:`SHUTDOWN_LIMIT` exits with status 1 (never a hang).
     """
+    return run_nodes([factory], args,
+                     None if until is None else (lambda nodes: until(nodes[0])))
+
+
+def _spin(node: Node, executor, stop: threading.Event,
+          until: Callable[[], bool] | None = None) -> None:
+    """Spin ``node`` until ``stop`` is set, rclpy shuts down or ``until()``; drain raw reads."""
+    # The raw subscriptions (the streams) are drained after each wait (TolerantExecutor)
+    drained = ([sub for sub in node.subscriptions if sub.raw]
+               if isinstance(executor, TolerantExecutor) else [])
+    while not stop.is_set() and rclpy.ok() and not (until is not None and until()):
+        executor.spin_once(timeout_sec=0.1)
+        if drained:
+            executor.drain(drained)
+
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None,
+              until: Callable[[list[Node]], bool] | None = None) -> int:
+    """
+    Run several nodes in one process (:func:`run_node` is this with one node).
+
+    The nodes are built in the order given; each has its own executor (its ``executor``
+    parameter), and every node after the first is spun by a thread of its own, so that a
+    node's long callback (the monitor's spectra) does not delay another's (the
+    simulator's stepping).  SIGINT/SIGTERM, ``until(nodes)`` or a failure in any spin
+    thread stops them all: they are destroyed in the reverse order of their building.
+    Exit status as :func:`run_node`; 1 when a spin thread raised (its traceback printed).
+    """
     try:
         rclpy.init(args=None if args is None else list(args),
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -476,39 +603,59 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    nodes: list[Node] = []
+    threads: list[threading.Thread] = []
+    failures: list[BaseException] = []
+
+    def spin_thread(node: Node, executor) -> None:
+        try:
+            _spin(node, executor, stop)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except BaseException as exc:  # reported by the main thread, which then stops all
+            failures.append(exc)
+            stop.set()
+
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except rclpy.exceptions.ParameterException as exc:  # e.g. use_sim_time:=maybe
             raise NodeStartError(f"parameter: {exc}") from None
-        executor = _executor(node)
-        executor.add_node(node)
-        # The raw subscriptions (the streams) are drained after each wait (TolerantExecutor)
-        drained = ([sub for sub in node.subscriptions if sub.raw]
-                   if isinstance(executor, TolerantExecutor) else [])
-        while not stop.is_set() and rclpy.ok() and not (until is not None and until(node)):
-            executor.spin_once(timeout_sec=0.1)
-            if drained:
-                executor.drain(drained)
+        executors = [_executor(node) for node in nodes]
+        for node, executor in zip(nodes, executors):
+            executor.add_node(node)
+        for node, executor in zip(nodes[1:], executors[1:]):
+            threads.append(threading.Thread(target=spin_thread, args=(node, executor),
+                                            name=f"spin {node.get_name()}", daemon=True))
+            threads[-1].start()
+        _spin(nodes[0], executors[0], stop,
+              None if until is None else (lambda: until(nodes)))
     except BuildingVibrationError as exc:  # NodeStartError, or a core refusal at start
         rclpy.logging.get_logger("building_vibration").error(str(exc))
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.set()
         watchdogs = [threading.Timer(SHUTDOWN_TIMEOUT, _shutdown_slow),
                      threading.Timer(SHUTDOWN_LIMIT, _shutdown_stuck)]
         for watchdog in watchdogs:
             watchdog.daemon = True
             watchdog.start()
-        if node is not None:
+        for thread in threads:
+            thread.join()
+        for node in reversed(nodes):
             node.destroy_node()  # each node stops its threads there first
         rclpy.try_shutdown()
         for watchdog in watchdogs:
             watchdog.cancel()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    failures += InputThread.failures
+    if failures:
+        traceback.print_exception(failures[0])
+        return 1
     return 0
 
 

@@ -55,6 +55,7 @@ from building_vibration.nodes.common import (
     LEVELS,
     STATIC_QOS,
     STREAM_QOS,
+    InputThread,
     NodeStartError,
     RateMeter,
     build_model,
@@ -111,6 +112,7 @@ class SimulatorNode(Node):
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
+        self.input_thread: InputThread | None = None
         self.payloads, self._read = StepPayloads(), InputReader(p["input_batches"])
         # state/batch: one per input batch, or collected (output_batch steps, <= 50 ms)
         self.batch_pub, self._held = None, BatchCollector(p["output_batch"], STEP_COLUMNS)
@@ -122,9 +124,14 @@ class SimulatorNode(Node):
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
-        else:  # raw: read by InputReader, drained by run_node
-            self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"] else
-                                     "excitation", self._on_input, STREAM_QOS, raw=True)
+        else:  # raw: read by InputReader, on the input thread or drained by run_node
+            sub = self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"]
+                                           else "excitation", self._on_input, STREAM_QOS,
+                                           raw=True)
+            self.input_thread = InputThread(self, sub, self._on_input)
+            if p["input_thread"] and not self.input_thread.start():
+                self.get_logger().warn("this rclpy has no persistent wait set (private API "
+                                       "changed): the input goes through the executor")
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
                                f"{modal.frequencies_hz[0]:.4f} Hz")
 
@@ -214,6 +221,8 @@ class SimulatorNode(Node):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        if self.input_thread is not None:
+            self.input_thread.close()
         try:
             self._flush_held(everything=True)
         except Exception:  # the context may be gone already: those steps are not sent
