@@ -93,7 +93,7 @@ def summary_of(path: Path) -> dict:
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
         code: str | None = None, fifo: int = 0, one_process: bool = False,
-        input_thread: bool = True) -> dict:
+        input_thread: bool | None = None) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -107,11 +107,12 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     ``batch``: the links as ``run --link-batch`` sets them (None: as ``run`` does by
     default, building_vibration.link.link_parameters); ``one_process``: the three nodes
     in one process (the pipeline executable, as ``run --one-process``); ``input_thread``:
-    the simulator's ``input_thread`` parameter (its input taken on a thread of its own).
+    the simulator's ``input_thread`` parameter (its input taken on a thread of its own;
+    None: as the link sets it).
     """
     link = link_parameters(factor, batch)
     tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
-           f"{'p' if one_process else ''}{'' if input_thread else 'e'}"
+           f"{'p' if one_process else ''}{input_thread}"
            f"-{time.monotonic_ns()}")  # a case given twice gets its own files
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
@@ -123,7 +124,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     per_node = {
         "simulator": [*sim_time, ("summary_file", tmp / f"sim{tag}.json"), ("executor", executor),
                       ("fifo_priority", fifo), *link["simulator"].items(),
-                      *([] if code else [("input_thread", input_thread)])],
+                      *([] if code or input_thread is None else
+                        [("input_thread", input_thread)])],
         "monitor": [*sim_time, ("record", record), ("record_directory", tmp), ("record_name", tag),
                     *link["monitor"].items(), ("subscription_depth", depth),
                     ("summary_file", tmp / f"mon{tag}.json")],
@@ -211,13 +213,14 @@ def main() -> None:
     parser.add_argument("--processes", nargs="+", type=int, default=[3], choices=[1, 3],
                         help="the nodes as 3 processes (run's default) and/or 1 process "
                         "(run --one-process); default: 3")
-    parser.add_argument("--input-thread", nargs="+", default=["true"],
-                        choices=["true", "false"], help="the simulator's input_thread "
-                        "parameter compared (true: its input on a thread of its own, the "
-                        "default; false: through the executor)")
+    parser.add_argument("--input-thread", nargs="+", default=["auto"],
+                        choices=["auto", "true", "false"], help="the simulator's "
+                        "input_thread parameter compared (auto: as the link sets it, the "
+                        "default: in real time; true: its input on a thread of its own; "
+                        "false: through the executor)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
                         "nodes of this source tree (e.g. a checkout of an older commit: "
-                        "git worktree add /tmp/old <commit>), one message per sample")
+                        "git worktree add /tmp/old <commit>), on each of the --links")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -227,9 +230,12 @@ def main() -> None:
             links = [None if k == "auto" else int(k) for k in args.links]
             variants = [(e, d, k, None, f, n, t == "true") for e in args.executors
                         for d in args.depths for k in links for f in args.fifo
-                        for n in args.processes for t in args.input_thread]
-            if args.baseline:
-                variants.append((EXECUTORS[0], args.depths[0], 1, args.baseline, 0, 3, False))
+                        for n in args.processes
+                        for t in [{"auto": None, "true": True, "false": False}[v]
+                                  for v in args.input_thread]]
+            if args.baseline:  # the older nodes on the same links
+                variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, 3, None)
+                             for k in links]
             for executor, depth, batch, code, fifo, n, thread in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
@@ -239,7 +245,7 @@ def main() -> None:
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
                         f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
                         f"{' one process' if n == 1 else ''}"
-                        f"{'' if thread or code else ' input via executor'}"
+                        f"{'' if thread is None else ' input_thread ' + str(thread)}"
                         f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "

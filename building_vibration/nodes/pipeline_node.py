@@ -17,13 +17,14 @@ The simulator, the monitor and the excitation node in one process.
 
 ``ros2 run building_vibration pipeline --ros-args --params-file pipeline.yaml``: the
 same three nodes, with the same names, topics and parameters as when each is its own
-process, built in this order (the pacer last) and each spun by its own executor and
+process, built in the order of :data:`NODES` and each spun by its own executor and
 thread (:func:`building_vibration.nodes.common.run_nodes`).  Their messages still go
-through the middleware (rclpy has no intra-process path), but within one process Fast
-DDS delivers them without the shared-memory transport and the three nodes share one
-interpreter: in real time this is the path with the lowest latency and CPU on a small
-machine; far above real time (thousands of samples per second) the interpreter lock
-makes separate processes faster (docs/realtime.md has the measurements).
+through the middleware (rclpy has no intra-process path) and the three share one
+interpreter lock.  Measured on a 2-core machine (README, Benchmarks): at 200 Hz in real
+time it takes a little less CPU than three processes (0.52 against 0.59 cores) with a
+longer latency tail; at 1 kHz and far above real time the interpreter lock makes it
+fall behind where three processes keep up better.  One process to start, watch and
+stop is its use.
 
 Parameters: a params file whose sections are named after the nodes (``excitation:``,
 ``simulator:``, ``monitor:``, each with ``ros__parameters:``) gives each node its own;
@@ -40,9 +41,9 @@ from building_vibration.nodes.excitation_node import ExcitationNode
 from building_vibration.nodes.monitor_node import MonitorNode
 from building_vibration.nodes.simulator_node import SimulatorNode
 
-#: the nodes of the process, in the order they are built (the pacer last, as the runner
-#: starts the processes)
-NODES = (SimulatorNode, MonitorNode, ExcitationNode)
+#: the nodes of the process, in the order they are built (the pacer last) and, reversed,
+#: stopped: the excitation first, the monitor last (it then has every state to record)
+NODES = (MonitorNode, SimulatorNode, ExcitationNode)
 
 
 def main(args=None) -> None:
