@@ -228,7 +228,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
             links = [None if k == "auto" else int(k) for k in args.links]
-            variants = [(e, d, k, None, f, n, t == "true") for e in args.executors
+            variants = [(e, d, k, None, f, n, t) for e in args.executors
                         for d in args.depths for k in links for f in args.fifo
                         for n in args.processes
                         for t in [{"auto": None, "true": True, "false": False}[v]
