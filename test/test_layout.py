@@ -324,42 +324,52 @@ def test_the_launch_testing_example_launches_the_installed_bringup_and_checks_re
     assert "assertExitCodes" in path.read_text()
 
 
-def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait(monkeypatch):
-    """TolerantExecutor.drain (run_node's drain loop) against a real burst on loopback."""
+@pytest.fixture
+def loopback_context(monkeypatch):
+    """An rclpy context of its own on the session's domain, on loopback; shut down after."""
     _needs_rclpy()
     if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:  # loopback, even in a bare pytest
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.context import Context
-    from rclpy.qos import QoSProfile
-    from std_msgs.msg import UInt32
 
-    from building_vibration.nodes.common import TolerantExecutor
     from building_vibration.nodes.testing import session_domain_id
 
     context = Context()
     rclpy.init(context=context, domain_id=session_domain_id())
     try:
-        node = rclpy.create_node("drain_test", context=context)
-        got: list[int] = []
-        qos = QoSProfile(depth=1000)
-        sub = node.create_subscription(UInt32, "drain_burst", lambda data: got.append(
-            int.from_bytes(data[4:8], "little")), qos, raw=True)
-        pub = node.create_publisher(UInt32, "drain_burst", qos)
-        executor = TolerantExecutor(context=context)
-        executor.add_node(node)
-        for k in range(500):
-            pub.publish(UInt32(data=k))
-        time.sleep(0.5)  # the whole burst is in the reader's queue
-        executor.spin_once(timeout_sec=1.0)  # one wait, one message
-        assert got == [0]
-        assert executor.drain([sub], limit=300) == 300  # the limit holds
-        assert executor.drain([sub]) == 199 and executor.drain([sub]) == 0
-        assert got == list(range(500))
-        executor.shutdown()
-        node.destroy_node()
+        yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_the_drain_takes_every_message_of_a_burst_in_order_after_one_wait(loopback_context):
+    """TolerantExecutor.drain (run_node's drain loop) against a real burst on loopback."""
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import UInt32
+
+    from building_vibration.nodes.common import TolerantExecutor
+
+    context = loopback_context
+    node = rclpy.create_node("drain_test", context=context)
+    got: list[int] = []
+    qos = QoSProfile(depth=1000)
+    sub = node.create_subscription(UInt32, "drain_burst", lambda data: got.append(
+        int.from_bytes(data[4:8], "little")), qos, raw=True)
+    pub = node.create_publisher(UInt32, "drain_burst", qos)
+    executor = TolerantExecutor(context=context)
+    executor.add_node(node)
+    for k in range(500):
+        pub.publish(UInt32(data=k))
+    time.sleep(0.5)  # the whole burst is in the reader's queue
+    executor.spin_once(timeout_sec=1.0)  # one wait, one message
+    assert got == [0]
+    assert executor.drain([sub], limit=300) == 300  # the limit holds
+    assert executor.drain([sub]) == 199 and executor.drain([sub]) == 0
+    assert got == list(range(500))
+    executor.shutdown()
+    node.destroy_node()
 
 
 def test_the_private_rclpy_api_of_the_input_thread_still_exists():
@@ -382,55 +392,47 @@ def test_the_private_rclpy_api_of_the_input_thread_still_exists():
     assert "yield from self._subscriptions" in node_source
 
 
-def test_the_input_thread_takes_a_burst_in_order_and_the_executor_never_sees_it(monkeypatch):
+def test_the_input_thread_takes_a_burst_in_order_and_the_executor_never_sees_it(
+        loopback_context):
     """InputThread against a real burst on loopback; close() gives the node its reader back."""
-    _needs_rclpy()
-    if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:  # loopback, even in a bare pytest
-        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import threading
 
     import rclpy
-    from rclpy.context import Context
     from rclpy.qos import QoSProfile
     from std_msgs.msg import UInt32
 
     from building_vibration.nodes.common import InputThread, TolerantExecutor
-    from building_vibration.nodes.testing import session_domain_id
 
-    context = Context()
-    rclpy.init(context=context, domain_id=session_domain_id())
-    try:
-        node = rclpy.create_node("input_thread_test", context=context)
-        got: list[tuple[int, str]] = []
-        qos = QoSProfile(depth=1000)
+    context = loopback_context
+    node = rclpy.create_node("input_thread_test", context=context)
+    got: list[tuple[int, str]] = []
+    qos = QoSProfile(depth=1000)
 
-        def read(data: bytes) -> None:
-            got.append((int.from_bytes(data[4:8], "little"), threading.current_thread().name))
+    def read(data: bytes) -> None:
+        got.append((int.from_bytes(data[4:8], "little"), threading.current_thread().name))
 
-        sub = node.create_subscription(UInt32, "input_burst", read, qos, raw=True)
-        thread = InputThread(node, sub, read)
-        assert thread.start()
-        assert sub not in list(node.subscriptions)
-        assert not any(h in list(node.waitables) for h in sub.event_handlers)
-        executor = TolerantExecutor(context=context)
-        executor.add_node(node)
-        pub = node.create_publisher(UInt32, "input_burst", qos)
-        for k in range(500):
-            pub.publish(UInt32(data=k))
-        deadline = time.monotonic() + 10.0
-        while len(got) < 500 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)  # the executor runs beside it, takes none
-        assert [k for k, _ in got] == list(range(500)) and thread.taken == 500
-        assert {name for _, name in got} == {"input /input_burst"}
-        thread.close()
-        assert sub in list(node.subscriptions)
-        assert all(h in list(node.waitables) for h in sub.event_handlers)
-        pub.publish(UInt32(data=500))  # now the executor's again
-        deadline = time.monotonic() + 5.0
-        while len(got) < 501 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        assert got[-1] == (500, threading.current_thread().name)
-        executor.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
+    sub = node.create_subscription(UInt32, "input_burst", read, qos, raw=True)
+    thread = InputThread(node, sub, read)
+    assert thread.start()
+    assert sub not in list(node.subscriptions)
+    assert not any(h in list(node.waitables) for h in sub.event_handlers)
+    executor = TolerantExecutor(context=context)
+    executor.add_node(node)
+    pub = node.create_publisher(UInt32, "input_burst", qos)
+    for k in range(500):
+        pub.publish(UInt32(data=k))
+    deadline = time.monotonic() + 10.0
+    while len(got) < 500 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)  # the executor runs beside it, takes none
+    assert [k for k, _ in got] == list(range(500)) and thread.taken == 500
+    assert {name for _, name in got} == {"input /input_burst"}
+    thread.close()
+    assert sub in list(node.subscriptions)
+    assert all(h in list(node.waitables) for h in sub.event_handlers)
+    pub.publish(UInt32(data=500))  # now the executor's again
+    deadline = time.monotonic() + 5.0
+    while len(got) < 501 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    assert got[-1] == (500, threading.current_thread().name)
+    executor.shutdown()
+    node.destroy_node()
