@@ -414,19 +414,21 @@ def test_the_input_thread_takes_a_burst_in_order_and_the_executor_never_sees_it(
     sub = node.create_subscription(UInt32, "input_burst", read, qos, raw=True)
     thread = InputThread(node, sub, read)
     assert thread.start()
-    assert sub not in list(node.subscriptions)
-    assert not any(h in list(node.waitables) for h in sub.event_handlers)
-    executor = TolerantExecutor(context=context)
-    executor.add_node(node)
-    pub = node.create_publisher(UInt32, "input_burst", qos)
-    for k in range(500):
-        pub.publish(UInt32(data=k))
-    deadline = time.monotonic() + 10.0
-    while len(got) < 500 and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)  # the executor runs beside it, takes none
-    assert [k for k, _ in got] == list(range(500)) and thread.taken == 500
-    assert {name for _, name in got} == {"input /input_burst"}
-    thread.close()
+    try:
+        assert sub not in list(node.subscriptions)
+        assert not any(h in list(node.waitables) for h in sub.event_handlers)
+        executor = TolerantExecutor(context=context)
+        executor.add_node(node)
+        pub = node.create_publisher(UInt32, "input_burst", qos)
+        for k in range(500):
+            pub.publish(UInt32(data=k))
+        deadline = time.monotonic() + 10.0
+        while len(got) < 500 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)  # the executor runs beside it, takes none
+        assert [k for k, _ in got] == list(range(500)) and thread.taken == 500
+        assert {name for _, name in got} == {"input /input_burst"}
+    finally:  # a failed assertion must not leave the thread running
+        thread.close()
     assert sub in list(node.subscriptions)
     assert all(h in list(node.waitables) for h in sub.event_handlers)
     pub.publish(UInt32(data=500))  # now the executor's again
@@ -435,4 +437,42 @@ def test_the_input_thread_takes_a_burst_in_order_and_the_executor_never_sees_it(
         executor.spin_once(timeout_sec=0.05)
     assert got[-1] == (500, threading.current_thread().name)
     executor.shutdown()
+    node.destroy_node()
+
+
+def test_an_input_callback_that_raises_stops_its_thread_and_asks_the_node_to_end(
+        loopback_context, monkeypatch):
+    """The failure is kept for run_nodes (exit 1) and the main thread is interrupted."""
+    import types
+
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import UInt32
+
+    from building_vibration.nodes import common
+
+    interrupted: list[bool] = []
+    monkeypatch.setattr(common, "_thread", types.SimpleNamespace(
+        interrupt_main=lambda: interrupted.append(True)))
+    monkeypatch.setattr(common.InputThread, "failures", [])
+    node = rclpy.create_node("input_failure_test", context=loopback_context)
+    qos = QoSProfile(depth=10)
+
+    def read(data: bytes) -> None:
+        raise ValueError(f"bad sample {int.from_bytes(data[4:8], 'little')}")
+
+    sub = node.create_subscription(UInt32, "input_failure", read, qos, raw=True)
+    thread = common.InputThread(node, sub, read)
+    assert thread.start()
+    try:
+        pub = node.create_publisher(UInt32, "input_failure", qos)
+        deadline = time.monotonic() + 10.0
+        while not interrupted and time.monotonic() < deadline:
+            pub.publish(UInt32(data=7))
+            time.sleep(0.05)
+        assert interrupted and [str(e) for e in common.InputThread.failures] == [
+            "bad sample 7"]
+        assert thread.taken == 0 and not thread._thread.is_alive()
+    finally:
+        thread.close()
     node.destroy_node()
