@@ -15,6 +15,9 @@
 """
 Bring-up without ``ros2 launch``: start the three node executables as processes.
 
+(With ``RunOptions.one_process``: the ``pipeline`` executable, the three nodes in one
+process, their parameters in one params file with a section per node.)
+
 The same bring-up as ``launch/bringup.launch.py``: each node with its config file
 (config/<node>.yaml) and the building YAML, DDS kept on loopback
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set), the environment's ROS_DOMAIN_ID.

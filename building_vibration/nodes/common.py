@@ -429,8 +429,9 @@ class InputThread:
     One raw subscription served by a thread of its own, from a persistent wait set.
 
     rclpy's executors rebuild a wait set over every entity of the node (services, timers,
-    events: about 20 for the simulator) for each wait; measured here that costs 0.3-2 ms
-    of CPU per message at 200 Hz-1 kHz, most of the simulator's CPU.  This thread waits
+    QoS events: about 20 for the simulator) for each wait, and were woken about three
+    times per message (measured: at 200 Hz the simulator took 58 % of a core reading
+    through its executor, 23 % through this thread; docs/realtime.md).  This thread waits
     on a wait set made once, holding only the subscription and a guard condition (to be
     woken at :meth:`close`), and takes every message that is ready after each wait,
     calling ``callback(data)`` with the raw bytes, in order.  The node's executor keeps
