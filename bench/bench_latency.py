@@ -107,8 +107,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     ``batch``: the links as ``run --link-batch`` sets them (None: as ``run`` does by
     default, building_vibration.link.link_parameters); ``one_process``: the three nodes
     in one process (the pipeline executable, as ``run --one-process``); ``input_thread``:
-    the simulator's ``input_thread`` parameter (its input taken on a thread of its own;
-    None: as the link sets it).
+    the simulator's ``input_thread`` parameter (its one-sample input taken on a thread of
+    its own; None: the node's default).
     """
     link = link_parameters(factor, batch)
     tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
@@ -215,9 +215,9 @@ def main() -> None:
                         "(run --one-process); default: 3")
     parser.add_argument("--input-thread", nargs="+", default=["auto"],
                         choices=["auto", "true", "false"], help="the simulator's "
-                        "input_thread parameter compared (auto: as the link sets it, the "
-                        "default: in real time; true: its input on a thread of its own; "
-                        "false: through the executor)")
+                        "input_thread parameter compared (auto: the node's default, the "
+                        "default; true: one-sample input on a thread of its own; false: "
+                        "through the executor; batches always go through the executor)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
                         "nodes of this source tree (e.g. a checkout of an older commit: "
                         "git worktree add /tmp/old <commit>), on each of the --links")

@@ -98,21 +98,14 @@ def link_parameters(real_time_factor: float, requested: int | None = None
     a message (its latency) while the monitor reads the batches (``state/batch`` collected
     by the simulator, ``excitation/batch``): a monitor reading every per-sample topic is
     what costs most CPU at 1 kHz.  ``requested`` 1: one message per sample everywhere.
-    A simulator reading one sample a message takes it on its input thread
-    (``input_thread``: 200 Hz in real time, 58 % -> 23 % of a core); batches go through
-    its executor, whose drain loop takes a burst at once (at 200 Hz x20 the input thread
-    fell behind: 6,650-23,300 of 120,000 samples filled, the executor none; measured
-    side by side, README).
     """
     batch = link_batch(real_time_factor, requested)
     if batch == 1 and requested is None:  # real time
         return {"excitation": {"batch": OFF_REAL_TIME_BATCH},
-                "simulator": {"input_batches": False, "output_batch": OFF_REAL_TIME_BATCH,
-                              "input_thread": True},
+                "simulator": {"input_batches": False, "output_batch": OFF_REAL_TIME_BATCH},
                 "monitor": {"input_batches": True}}
     return {"excitation": {"batch": batch},
-            "simulator": {"input_batches": batch > 1, "output_batch": 0,
-                          "input_thread": batch == 1},
+            "simulator": {"input_batches": batch > 1, "output_batch": 0},
             "monitor": {"input_batches": batch > 1}}
 
 

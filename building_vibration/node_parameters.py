@@ -93,10 +93,11 @@ SIMULATOR = (
               "many steps a message, sent when full or 50 ms after its first step came "
               "(1 s after the last step at the stream's end; 0: off; the runner's choice in "
               "real time)", 0, MAX_BATCH),
-    Parameter("input_thread", True, "take the input stream on a thread of its own from a "
-              "persistent wait set instead of through the executor (whose wait over every "
-              "entity of the node costs most of the simulator's CPU; docs/realtime.md); "
-              "false: through the executor"),
+    Parameter("input_thread", True, "take the one-sample input stream on a thread of its "
+              "own from a persistent wait set instead of through the executor (whose wait "
+              "over every entity of the node costs most of the simulator's CPU; "
+              "docs/realtime.md); false: through the executor.  With input_batches the "
+              "executor always reads the batches (its drain loop takes a burst at once)"),
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
 )
 

@@ -59,7 +59,6 @@ def generate_launch_description():
     # collecting its steps for the monitor.
     batched = PythonExpression(["float('", rtf, "') != 1.0"])
     collected = PythonExpression(["0 if float('", rtf, "') != 1.0 else 10"])
-    per_sample = PythonExpression(["float('", rtf, "') == 1.0"])  # the input thread
     common = {"building_config": building}
     timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool)}
     return LaunchDescription([
@@ -77,8 +76,7 @@ def generate_launch_description():
              namespace=namespace,
              parameters=[os.path.join(config, "simulator.yaml"), common, timed,
                          {"input_batches": ParameterValue(batched, value_type=bool),
-                          "output_batch": ParameterValue(collected, value_type=int),
-                          "input_thread": ParameterValue(per_sample, value_type=bool)}]),
+                          "output_batch": ParameterValue(collected, value_type=int)}]),
         Node(package="building_vibration", executable="monitor", name="monitor",
              namespace=namespace,
              parameters=[os.path.join(config, "monitor.yaml"), common, timed,

@@ -437,15 +437,12 @@ def test_the_link_parameters_batch_the_monitor_and_off_real_time_the_simulator(r
     k = link["excitation"]["batch"]
     if requested == 1:  # one message a sample everywhere: nobody reads a batch
         assert link == {"excitation": {"batch": 1},
-                        "simulator": {"input_batches": False, "output_batch": 0,
-                                      "input_thread": True},
+                        "simulator": {"input_batches": False, "output_batch": 0},
                         "monitor": {"input_batches": False}}
     elif rtf == 1.0 and requested is None:  # real time: the simulator's input per sample
         assert k == OFF_REAL_TIME_BATCH and link["monitor"]["input_batches"]
-        assert link["simulator"] == {"input_batches": False, "output_batch": k,
-                                     "input_thread": True}
+        assert link["simulator"] == {"input_batches": False, "output_batch": k}
     else:
         assert k == (requested or OFF_REAL_TIME_BATCH)
-        assert link["simulator"] == {"input_batches": True, "output_batch": 0,
-                                     "input_thread": False}  # batches: the executor
+        assert link["simulator"] == {"input_batches": True, "output_batch": 0}
         assert link["monitor"] == {"input_batches": True}
