@@ -329,9 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "'ulimit -r'), else a warning from the node and the normal scheduler; "
                      "default 0: off")
     run.add_argument("--one-process", action="store_true", help="run the three nodes in "
-                     "one process (the pipeline executable: same nodes, names and topics; "
-                     "in real time less latency and CPU on a small machine, far above real "
-                     "time slower; see docs/realtime.md)")
+                     "one process (the pipeline executable: same nodes, names and topics, one "
+                     "process to start and stop; measured on 2 cores: a little less CPU at "
+                     "200 Hz, behind at 1 kHz and far above real time; docs/realtime.md)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")

@@ -109,17 +109,19 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     # Off real time through the batched link, as the runner does (building_vibration.link):
     # excitation and state must still come one message per sample.
     batch = link_batch(rtf)
-    # and, off real time, under SCHED_FIFO where permitted (reported either way)
-    fifo = [("fifo_priority", 10)] if rtf != 1 else []
-    sim_params = [("rate", rate), ("input_batches", batch > 1)] + fifo + (
+    # (Not under SCHED_FIFO: its threads starve this normal-priority probe of the two
+    # cores - states missed at 5x, arrivals bunched to 205.6 /s in real time, seen here;
+    # test_the_nodes_run_their_threads_under_sched_fifo_where_permitted checks it.)
+    sim_params = [("rate", rate), ("input_batches", batch > 1)] + (
         [("use_sim_time", "true")] if rtf != 1 else [])
     sim = start("simulator", sim_params)
     assert probe.wait_for_publisher("state"), sim.log()
     exc = start("excitation", [("rate", rate), ("duration", duration), ("batch", batch),
                                      ("real_time_factor", rtf), ("wait_for_subscribers", 2),
-                                     ("summary_file", tmp_path / "exc.json")] + fifo)
+                                     ("summary_file", tmp_path / "exc.json")])
     n = int(duration * rate)
-    assert wait_for(lambda: len(state_box) >= n, timeout=duration / rtf + 60), exc.log()
+    assert wait_for(lambda: len(state_box) >= n, timeout=duration / rtf + 60), \
+        f"{len(state_box)} of {n} states, {len(exc_box)} excitation samples\n" + exc.log()
     wait_for(lambda: (tmp_path / "exc.json").exists(), 5)
     stop_all(exc, sim)
     check_stream(exc_box, rate, n, rtf)
@@ -133,11 +135,23 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
     assert decoded[0].names == ["z1", "y1", "phi1", "z2", "y2", "phi2"]
     if rtf != 1:
         assert len(clock_box) > 0 and _stamp(exc_box[0][1]) == 0
-        for node, thread in ((sim, "stepping"), (exc, "pacer")):
-            assert re.search(f"{thread}: (running under SCHED_FIFO priority 10|SCHED_FIFO "
-                             f"priority 10 not permitted here)", node.log()), node.log()
     else:
         assert not clock_box
+
+
+def test_the_nodes_run_their_threads_under_sched_fifo_where_permitted(start, tmp_path):
+    """fifo_priority: the pacer and the stepping under SCHED_FIFO, or the refusal, logged."""
+    sim = start("simulator", [("rate", 200.0), ("fifo_priority", 10)])
+    exc = start("excitation", [("rate", 200.0), ("duration", 1.0), ("fifo_priority", 10),
+                               ("wait_for_subscribers", 1),
+                               ("summary_file", tmp_path / "exc.json")])
+    assert wait_for(lambda: (tmp_path / "exc.json").exists(), 60), exc.log()
+    stop_all(exc, sim)
+    for node, thread in ((sim, "stepping"), (exc, "pacer")):
+        assert re.search(f"{thread}: (running under SCHED_FIFO priority 10|SCHED_FIFO "
+                         f"priority 10 not permitted here)", node.log()), node.log()
+    summary = json.loads((tmp_path / "exc.json").read_text())
+    assert summary["samples_published"] == 200
 
 
 def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):

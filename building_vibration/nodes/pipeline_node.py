@@ -26,10 +26,11 @@ longer latency tail; at 1 kHz and far above real time the interpreter lock makes
 fall behind where three processes keep up better.  One process to start, watch and
 stop is its use.
 
-Parameters: a params file whose sections are named after the nodes (``excitation:``,
-``simulator:``, ``monitor:``, each with ``ros__parameters:``) gives each node its own;
-``-p name:=value`` and ``/**:`` sections apply to all three.  ``building-vibration run
---one-process`` writes such a file from config/<node>.yaml and its options.
+Parameters: a params file whose sections are named after the nodes (``/**/excitation:``,
+``/**/simulator:``, ``/**/monitor:`` - any namespace - each with ``ros__parameters:``)
+gives each node its own; ``-p name:=value`` and ``/**:`` sections apply to all three.
+``building-vibration run --one-process`` writes such a file from config/<node>.yaml and
+its options.
 """
 
 from __future__ import annotations
