@@ -63,7 +63,7 @@ from building_vibration.cdr import (
 )
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
-__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH",
+__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S",
            "OFF_REAL_TIME_BATCH", "link_batch", "link_parameters", "encode_batch", "decode_batch",
            "ExcitationPayloads", "StepPayloads", "InputReader", "encode_batches",
            "BatchCollector"]
@@ -86,6 +86,12 @@ def link_batch(real_time_factor: float, requested: int | None = None) -> int:
     if requested is not None:
         return int(requested)
     return 1 if real_time_factor == 1.0 else OFF_REAL_TIME_BATCH
+
+
+#: the longest a simulator collecting steps for state/batch (``output_batch``) holds the
+#: last steps of a stream before it sends them [s] (a timer of this period: each wake
+#: costs rclpy ~2 ms on a slow day); the runner waits this long after the stream ends
+TAIL_S = 1.0
 
 
 def link_parameters(real_time_factor: float, requested: int | None = None

@@ -42,7 +42,7 @@ from typing import Any
 import yaml
 
 from building_vibration.config import Config, config_yaml, default_config_path, load_config
-from building_vibration.link import link_parameters
+from building_vibration.link import TAIL_S, link_parameters
 from building_vibration.node_parameters import EXECUTORS
 from building_vibration.oma import Identification
 from building_vibration.streaming import STREAM_STARTED
@@ -221,7 +221,9 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
                 break
             time.sleep(0.2)
         if not interrupted:
-            time.sleep(0.5)  # let the last samples reach the simulator and the monitor
+            # let the last samples reach the simulator and the monitor, and a simulator
+            # collecting state/batch send its last steps (within link.TAIL_S)
+            time.sleep(TAIL_S + 0.5)
     finally:
         codes: dict[str, int | None] = dict(_stop(procs, out))
         for sig, handler in previous.items():

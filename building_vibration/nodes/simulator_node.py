@@ -44,6 +44,7 @@ from building_vibration.link import (
     BATCH_TOPIC,
     STATE_BATCH_TOPIC,
     STEP_COLUMNS,
+    TAIL_S,
     BatchCollector,
     InputReader,
     StepPayloads,
@@ -72,7 +73,6 @@ from building_vibration.streaming import InputWatch, duplicate_publishers, paced
 from building_vibration.summaries import SimulatorSummary
 
 HOLD_S = 0.05  # the longest a step waits for its state/batch message while steps come [s]
-TAIL_S = 1.0  # ... and after the last step (a timer: each wake costs rclpy ~2 ms here)
 
 
 class SimulatorNode(Node):
