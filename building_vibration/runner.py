@@ -187,8 +187,6 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     interrupted: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _: interrupted.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    commands = {name: node_command(name) + _arguments(name, opts, summaries[name], building)
-                for name in NODES}
     if opts.one_process:
         params = workdir / "pipeline.yaml"
         params.write_text(pipeline_parameters(
@@ -196,6 +194,9 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
             encoding="utf-8")
         commands = {PIPELINE: node_command(PIPELINE) + ["--ros-args", "--params-file",
                                                         str(params)]}
+    else:
+        commands = {name: node_command(name) + _arguments(name, opts, summaries[name],
+                                                          building) for name in NODES}
     stream_log = logs / f"{PIPELINE if opts.one_process else 'excitation'}.log"
     try:
         for name, cmd in commands.items():

@@ -471,6 +471,9 @@ class InputThread:
                 wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
             subscriptions.remove(self.sub)
         except (ImportError, AttributeError, TypeError, ValueError):
+            if self._guard is not None:
+                self._guard.destroy()
+                self._guard = None
             return False
         # Its QoS event handlers too: they share the subscription's condition in Fast DDS,
         # so each message woke the executor (about 3 empty waits a message, measured).

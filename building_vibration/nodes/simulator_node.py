@@ -128,13 +128,14 @@ class SimulatorNode(Node):
             sub = self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"]
                                            else "excitation", self._on_input, STREAM_QOS,
                                            raw=True)
-            self.input_thread = InputThread(self, sub, self._on_input)
             # batches: through the executor, whose drain loop takes a burst at once (the
             # thread fell behind at 200 Hz x20: 6,650-23,300 of 120,000 filled, the drain 0)
-            if p["input_thread"] and not p["input_batches"] and \
-                    not self.input_thread.start():
-                self.get_logger().warn("this rclpy has no persistent wait set (private API "
-                                       "changed): the input goes through the executor")
+            if p["input_thread"] and not p["input_batches"]:
+                self.input_thread = InputThread(self, sub, self._on_input)
+                if not self.input_thread.start():
+                    self.get_logger().warn("this rclpy has no persistent wait set (private "
+                                           "API changed): the input goes through the "
+                                           "executor")
         self.get_logger().info(f"simulating at {self.rate:g} Hz; fundamental "
                                f"{modal.frequencies_hz[0]:.4f} Hz")
 
