@@ -23,23 +23,38 @@ the same 6-DOF system built from rigid links and zero-length springs/dashpots, i
 same run.  Prints steps per second, the ratio and the largest difference between the
 two responses.
 
-    python bench/bench_integrator.py [--duration 3600] [--rate 200]
+With ``--cli-minutes M`` (10 by default; 0 skips it) it also times the offline
+commands end to end as a user runs them, each in a fresh interpreter, best of
+``--repeats``: ``building-vibration simulate --input in.csv --output out.csv`` on an
+M-minute record at ``--rate`` against OpenSeesPy's transient analysis alone of the same
+record (``analyze``, not its model building or output), and ``building-vibration model
+--json`` (run it from the repository root: ``-m building_vibration.cli`` then imports
+this tree).
+
+    python bench/bench_integrator.py [--duration 3600] [--rate 200] [--cli-minutes 10]
+        [--baseline DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import importlib.util
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from building_vibration.config import load_config
 from building_vibration.integrate import Stepper, discretise, simulate
 from building_vibration.parameters import resolve
-from building_vibration.structure import assemble
+from building_vibration.records import write_csv
+from building_vibration.structure import INPUT_NAMES, assemble
 
 
 def random_wind(n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
@@ -52,10 +67,99 @@ def random_wind(n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
     return u
 
 
+def load_opensees():
+    """
+    openseespy.opensees, or None with the reason printed.
+
+    The openseespylinux wheel carries its BLAS, LAPACK and Fortran run-time in
+    openseespylinux/lib but does not put that folder on the loader's path; on a machine
+    without Debian's libblas3 the import fails.  Then the wheel's own libraries are
+    loaded first (by absolute path, globally), and the import is tried again.
+    """
+    try:
+        import openseespy.opensees as ops
+        return ops
+    except (ImportError, RuntimeError) as first:
+        spec = importlib.util.find_spec("openseespylinux")
+        if spec is None or not spec.submodule_search_locations:
+            print(f"OpenSeesPy not available ({first}); install '.[bench]' to compare")
+            return None
+        libs = Path(list(spec.submodule_search_locations)[0]) / "lib"
+        pending = sorted(libs.glob("lib*.so*"))
+        while pending:  # in dependency order: retry what failed until nothing loads
+            failed = []
+            for lib in pending:
+                try:
+                    ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+                except OSError:
+                    failed.append(lib)
+            if len(failed) == len(pending):
+                break
+            pending = failed
+        try:
+            import openseespy.opensees as ops
+            print(f"OpenSeesPy: loaded with the wheel's own libraries from {libs}")
+            return ops
+        except (ImportError, RuntimeError) as exc:
+            print(f"OpenSeesPy not available ({exc}); install '.[bench]' to compare")
+            return None
+
+
+def best_wall_time(command: list[str], repeats: int, source: str | None = None) -> float:
+    """
+    The shortest wall time [s] of ``repeats`` runs of a command (each must succeed).
+
+    ``source``: a source tree whose package is imported instead (a baseline checkout).
+    """
+    env = dict(os.environ)
+    if source is not None:
+        env["PYTHONPATH"] = os.pathsep.join([source] + [p for p in env.get(
+            "PYTHONPATH", "").split(os.pathsep) if p])
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env,
+                       cwd=source or os.getcwd())
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def compare_cli(p, ops, minutes: float, rate: float, repeats: int,
+                baseline: str | None = None) -> None:
+    """The offline commands end to end, and OpenSeesPy's analysis of the same record."""
+    dt = 1.0 / rate
+    n = int(round(minutes * 60 * rate)) + 1
+    u = random_wind(n, dt, np.random.default_rng(2))
+    cli = [sys.executable, "-m", "building_vibration.cli"]
+    with tempfile.TemporaryDirectory() as tmp:
+        source, target = os.path.join(tmp, "in.csv"), os.path.join(tmp, "out.csv")
+        write_csv(source, ("t",) + INPUT_NAMES, np.column_stack([np.arange(n) * dt, u]))
+        print(f"\noffline commands, {minutes:g} min at {rate:g} Hz ({n} rows), best of "
+              f"{repeats}, each a fresh interpreter:")
+        trees = [("this tree", None)] + ([("baseline", baseline)] if baseline else [])
+        took: dict[str, float] = {}
+        for name, tree in trees:
+            took[name] = best_wall_time(cli + ["simulate", "--input", source, "--output",
+                                               target], repeats, tree)
+            print(f"  simulate --input in.csv --output out.csv: {took[name]:.2f} s end to end "
+                  f"({name})")
+            model = best_wall_time(cli + ["model", "--json"], repeats, tree)
+            print(f"  model --json:                             {model:.2f} s end to end "
+                  f"({name})")
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import numpy"], check=True)
+        print(f"  (python -c 'import numpy':                {time.perf_counter() - start:.2f} s)")
+    sim = took["this tree"]
+    if ops is None:
+        return
+    elapsed = min(opensees_response(p, u, dt)[1] for _ in range(repeats))
+    print(f"  OpenSeesPy transient analysis alone:      {elapsed:.2f} s (best of {repeats})")
+    print(f"  OpenSeesPy analysis / simulate end to end: {elapsed / sim:.2f}x (goal >= 2x)")
+
+
 def opensees_response(p, u: np.ndarray, dt: float) -> tuple[np.ndarray, float]:
     """Response [q] of the same model by OpenSeesPy, and the analysis wall time [s]."""
-    import openseespy.opensees as ops
-
+    ops = load_opensees()
     ops.wipe()
     ops.model("basic", "-ndm", 2, "-ndf", 3)
     # OpenSees x = our y (horizontal), OpenSees y = our z (up); its rotation theta is
@@ -114,6 +218,14 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=200.0, help="sample rate [Hz]")
     parser.add_argument("--stepper-steps", type=int, default=200_000,
                         help="steps timed for the streaming stepper")
+    parser.add_argument("--cli-minutes", type=float, default=10.0,
+                        help="record length [min] of the end-to-end simulate comparison "
+                        "(0: skip it)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs of each end-to-end case; the best is reported")
+    parser.add_argument("--baseline", metavar="DIR",
+                        help="also time the offline commands of this source tree (e.g. "
+                        "git worktree add /tmp/old <commit>)")
     args = parser.parse_args()
     dt = 1.0 / args.rate
     n = int(round(args.duration * args.rate))
@@ -138,10 +250,10 @@ def main() -> None:
     per_step = (time.perf_counter() - start) / m
     print(f"streaming stepper:    {1 / per_step:14,.0f} steps/s ({per_step * 1e6:.2f} us/step)")
 
-    try:
-        import openseespy.opensees  # noqa: F401
-    except (ImportError, RuntimeError) as exc:
-        print(f"OpenSeesPy not available ({exc}); install '.[bench]' to compare")
+    ops = load_opensees()
+    if args.cli_minutes > 0:
+        compare_cli(p, ops, args.cli_minutes, args.rate, args.repeats, args.baseline)
+    if ops is None:
         return
     q_ops, elapsed = opensees_response(p, u, dt)
     print(f"OpenSeesPy transient: {n / elapsed:14,.0f} steps/s ({elapsed:.2f} s)")

@@ -35,7 +35,6 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from building_vibration.bag import BagError
 from building_vibration.config import (
     Config,
     ConfigError,
@@ -46,9 +45,8 @@ from building_vibration.config import (
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
-from building_vibration.link import MAX_BATCH, OFF_REAL_TIME_BATCH, link_batch
+from building_vibration.link import EXECUTORS, MAX_BATCH, OFF_REAL_TIME_BATCH, link_batch
 from building_vibration.modal import modal_analysis
-from building_vibration.node_parameters import EXECUTORS
 from building_vibration.parameters import resolve
 from building_vibration.records import (
     ACCELERATION_COLUMNS,
@@ -886,6 +884,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"recording: {run_dir}  (ros2 bag info {run_dir}; building-vibration replay "
               f"{run_dir})")
         if not args.no_report and (run_dir / "metadata.yaml").exists():
+            from building_vibration.bag import BagError
             from building_vibration.report import write_report
             try:
                 print(write_report(run_dir, run_dir / "report", config))

@@ -27,13 +27,13 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
-import scipy.fft
 from numpy.typing import NDArray
 
 __all__ = ["kernel_length", "causal_kernel", "OverlapSave", "FFT_WORKERS", "fft_workers",
-           "take_rows"]
+           "take_rows", "rfft", "irfft", "next_fast_length"]
 
 
 class _Workers:
@@ -58,6 +58,42 @@ def fft_workers(count: int) -> Iterator[None]:
         FFT_WORKERS.value = previous
 
 
+def rfft(x: NDArray[np.float64], n: int | None = None, axis: int = 0
+         ) -> NDArray[np.complex128]:
+    """scipy.fft.rfft on :data:`FFT_WORKERS` threads (imported at the first transform)."""
+    import scipy.fft  # here, not at start-up: 0.13 s of every command's start
+    return scipy.fft.rfft(x, n=n, axis=axis, workers=FFT_WORKERS.value)
+
+
+def irfft(x: NDArray[Any], n: int, axis: int = 0) -> NDArray[np.float64]:
+    """scipy.fft.irfft on :data:`FFT_WORKERS` threads (imported at the first transform)."""
+    import scipy.fft
+    return scipy.fft.irfft(x, n=n, axis=axis, workers=FFT_WORKERS.value)
+
+
+def next_fast_length(target: int) -> int:
+    """
+    The smallest 2^a 3^b 5^c >= target: scipy.fft.next_fast_len(target, real=True).
+
+    Here (a few loops) so that building a configuration does not import scipy.fft.
+    """
+    target = int(target)
+    if target <= 6:
+        return max(target, 1)
+    best = 1 << (target - 1).bit_length()  # the next power of two
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            # the least power of two taking p35 to the target or above
+            quotient = -(-target // p35)
+            candidate = p35 << (quotient - 1).bit_length()
+            best = min(best, candidate)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def kernel_length(duration: float, rate: float) -> int:
     """
     Taps of a kernel covering ``duration`` seconds at ``rate`` Hz (at least 64).
@@ -65,7 +101,7 @@ def kernel_length(duration: float, rate: float) -> int:
     Any length with fast FFTs, not a power of two: a kernel, and so its low-frequency
     error, is the same length in seconds at every rate (to 1 %).
     """
-    return scipy.fft.next_fast_len(max(64, int(math.ceil(duration * rate))), real=True)
+    return next_fast_length(max(64, int(math.ceil(duration * rate))))
 
 
 def _taper(length: int) -> NDArray[np.float64]:
@@ -93,7 +129,7 @@ def causal_kernel(response: NDArray[np.float64], length: int) -> NDArray[np.floa
     ``response`` holds the response on the rfft grid of ``length`` points along axis 0.
     The zero-phase kernel is centred (a delay of length/2 samples) and tapered.
     """
-    h = scipy.fft.irfft(response, n=length, axis=0, workers=FFT_WORKERS.value)
+    h = irfft(response, n=length, axis=0)
     h = np.roll(h, length // 2, axis=0)
     return h * _taper(length).reshape((-1,) + (1,) * (h.ndim - 1))
 
@@ -119,14 +155,13 @@ class OverlapSave:
         self._history = x
         n = 2 * self.block
         if not self._per_column:
-            spec = scipy.fft.rfft(seg, axis=0, workers=FFT_WORKERS.value)
-            return scipy.fft.irfft(self._apply(spec, slice(None)), n=n, axis=0,
-                                   workers=FFT_WORKERS.value)[self.block:]
+            spec = rfft(seg, axis=0)
+            return irfft(self._apply(spec, slice(None)), n=n, axis=0)[self.block:]
         out = np.empty_like(x)
         for j in range(seg.shape[1]):
-            spec = scipy.fft.rfft(seg[:, j], workers=FFT_WORKERS.value)
-            out[:, j] = scipy.fft.irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
-                                        n=n, workers=FFT_WORKERS.value)[self.block:]
+            spec = rfft(seg[:, j])
+            out[:, j] = irfft(self._apply(spec[:, None], slice(j, j + 1))[:, 0],
+                              n=n)[self.block:]
         return out
 
 

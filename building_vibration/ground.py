@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import (
@@ -57,6 +56,7 @@ from building_vibration.fields import (
     positive,
     text,
 )
+from building_vibration.linalg import expm, solve_lyapunov
 
 __all__ = ["FilterParameters", "Envelope", "GroundMotionFilter", "SOIL_PRESETS",
            "ENVELOPES", "MODELS", "state_matrices", "stationary_covariance",
@@ -250,7 +250,7 @@ def state_matrices(f: FilterParameters) -> tuple[NDArray[np.float64], NDArray[np
 def stationary_covariance(f: FilterParameters) -> NDArray[np.float64]:
     """Stationary state covariance P: A P + P A^T + 2 pi S0 G G^T = 0 (4 x 4)."""
     a, g, _ = state_matrices(f)
-    return scipy.linalg.solve_continuous_lyapunov(a, -2 * np.pi * f.s0 * np.outer(g, g))
+    return solve_lyapunov(a, -2 * np.pi * f.s0 * np.outer(g, g))
 
 
 def unit_acceleration_variance(f: FilterParameters) -> float:
@@ -314,7 +314,7 @@ class GroundMotionFilter:
         q = 2 * np.pi * params.s0 * np.outer(g, g)
         big = np.zeros((8, 8))
         big[:4, :4], big[:4, 4:], big[4:, 4:] = -a * dt, q * dt, a.T * dt
-        e = scipy.linalg.expm(big)
+        e = expm(big)
         self._phi = e[4:, 4:].T
         qd = self._phi @ e[:4, 4:]
         qd = 0.5 * (qd + qd.T)

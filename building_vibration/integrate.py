@@ -45,9 +45,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from building_vibration.linalg import expm
 from building_vibration.structure import DOF_NAMES, StructuralModel
 
 __all__ = ["Discretisation", "discretise", "Stepper", "simulate", "OUTPUT_NAMES"]
@@ -142,7 +142,7 @@ def discretise(model: StructuralModel, dt: float) -> Discretisation:
     big[:n, :n] = a * dt
     big[:n, n:n + m] = bc * dt
     big[n:n + m, n + m:] = np.eye(m)
-    e = scipy.linalg.expm(big)
+    e = expm(big)
     phi, g1, g2 = e[:n, :n], e[:n, n:n + m], e[:n, n + m:]
     c = np.vstack([np.eye(n), a[6:]])  # [q; q'; q''] = [I 0; 0 I; A_lower] x
     d = np.vstack([np.zeros((n, m)), bc[6:]])

@@ -63,7 +63,7 @@ from building_vibration.cdr import (
 )
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
-__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S",
+__all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S", "EXECUTORS",
            "OFF_REAL_TIME_BATCH", "link_batch", "link_parameters", "encode_batch", "decode_batch",
            "ExcitationPayloads", "StepPayloads", "InputReader", "encode_batches",
            "BatchCollector"]
@@ -92,6 +92,9 @@ def link_batch(real_time_factor: float, requested: int | None = None) -> int:
 #: last steps of a stream before it sends them [s] (a timer of this period: each wake
 #: costs rclpy ~2 ms on a slow day); the runner waits this long after the stream ends
 TAIL_S = 1.0
+#: the executors a node can spin (nodes.common.run_node); the first is the default (here,
+#: beside the links, so that the CLI's parser gets it without the node parameter tables)
+EXECUTORS = ("single", "events")
 
 
 def link_parameters(real_time_factor: float, requested: int | None = None

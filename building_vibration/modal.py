@@ -27,10 +27,9 @@ from dataclasses import dataclass
 from typing import TypedDict
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 from numpy.typing import NDArray
 
+from building_vibration.linalg import assign, generalized_eigh
 from building_vibration.structure import DOF_NAMES, StructuralModel
 
 __all__ = ["ModalAnalysis", "ComplexModes", "ModalSummary", "modal_analysis", "complex_modes"]
@@ -163,7 +162,7 @@ def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] 
         raise ValueError(f"the state matrix has {len(upper)} oscillatory pairs and "
                          f"{len(reals)} real eigenvalues; expected 6 modes")
     by_frequency = reference_shapes is None
-    ref: NDArray[np.float64] = (scipy.linalg.eigh(model.K, model.M)[1]
+    ref: NDArray[np.float64] = (generalized_eigh(model.K, model.M)[1]
                                 if reference_shapes is None else reference_shapes)
 
     def mac(rows: NDArray[np.intp], modes: list[int]) -> NDArray[np.float64]:
@@ -176,12 +175,12 @@ def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] 
     # two real roots l1, l2 with l1 l2 = omega_n^2 and l1 + l2 = -2 zeta omega_n.  Both
     # by the modal assurance criterion against the real mode shapes.
     members: dict[int, list[int]] = {}
-    rows, cols = scipy.optimize.linear_sum_assignment(-mac(upper, list(range(6))))
+    rows, cols = assign(mac(upper, list(range(6))))
     for r, c in zip(rows, cols):
         members[int(c)] = [int(upper[r])]
     left = [m for m in range(6) if m not in members]
     if left:
-        rows, cols = scipy.optimize.linear_sum_assignment(-mac(reals, left * 2))
+        rows, cols = assign(mac(reals, left * 2))
         for r, c in zip(rows, cols):
             members.setdefault(left[c % len(left)], []).append(int(reals[r]))
     lam = np.zeros(6, dtype=complex)
@@ -210,7 +209,7 @@ def complex_modes(model: StructuralModel, reference_shapes: NDArray[np.float64] 
 
 def _assign(score: NDArray[np.float64]) -> NDArray[np.intp]:
     """Column for each row maximising the total score (a permutation)."""
-    rows, cols = scipy.optimize.linear_sum_assignment(-score)
+    rows, cols = assign(score)
     order = np.empty(score.shape[0], dtype=np.intp)
     order[rows] = cols
     return order
@@ -228,7 +227,7 @@ def modal_analysis(model: StructuralModel) -> ModalAnalysis:
     -------
     ModalAnalysis
     """
-    w2, chi = scipy.linalg.eigh(model.K, model.M)
+    w2, chi = generalized_eigh(model.K, model.M)
     # A deterministic sign: the largest component of each shape is positive.
     signs = np.sign(chi[np.argmax(np.abs(chi), axis=0), np.arange(6)])
     chi = chi * signs

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from building_vibration.excitation import SEED_MAX
-from building_vibration.link import MAX_BATCH
+from building_vibration.link import EXECUTORS, MAX_BATCH
 from building_vibration.recorder import RecorderSettings
 from building_vibration.topics import TOPICS
 
@@ -61,8 +61,6 @@ BUILDING = (
 _SUMMARY = Parameter("summary_file", "", "write a JSON summary here at the end (used by "
                      "the runner)")
 _DIAGNOSTICS = Parameter("diagnostics_period", 1.0, "period of /diagnostics [s]", 0.05, 60.0)
-#: the executors a node can spin (run_node); the first is the default
-EXECUTORS = ("single", "events")
 _EXECUTOR = Parameter("executor", EXECUTORS[0], "the executor that runs the node: single "
                       "(rclpy's SingleThreadedExecutor; survives a failed message "
                       "conversion) or events (rclpy.experimental.EventsExecutor: less CPU "

@@ -52,6 +52,7 @@ from typing import TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
+from building_vibration.linalg import assign
 from building_vibration.sensors import SENSORS, sensor_records
 from building_vibration.structure import StructuralModel
 from building_vibration.units import STANDARD_GRAVITY
@@ -681,7 +682,6 @@ def match(poles: list[IdentifiedPole], refs: list[ReferenceMode], record_s: floa
     uncertainty (fewer than 4 groups), is reported as not identified (record too short)
     rather than with a number.
     """
-    import scipy.optimize
     use = np.ones(6, dtype=bool) if channels is None else channels
     score = np.full((len(refs), len(poles)), -np.inf)
     macs = np.zeros((len(refs), len(poles)))
@@ -696,7 +696,7 @@ def match(poles: list[IdentifiedPole], refs: list[ReferenceMode], record_s: floa
     assigned: dict[int, int] = {}
     if len(poles):
         finite = np.where(np.isfinite(score), score, -1e6)
-        for m, k in zip(*scipy.optimize.linear_sum_assignment(-finite)):
+        for m, k in zip(*assign(finite)):
             if np.isfinite(score[m, k]):
                 assigned[int(m)] = int(k)
     out = []

@@ -51,7 +51,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import (
@@ -65,10 +64,10 @@ from building_vibration.fields import (
     zero_or_at_least_two,
 )
 from building_vibration.fir import (
-    FFT_WORKERS,
     OverlapSave,
     causal_kernel,
     kernel_length,
+    rfft,
     take_rows,
 )
 
@@ -479,8 +478,7 @@ class _Band:
         n_fft = 2 * k1
 
         def spectrum(response: NDArray[np.float64]) -> NDArray[np.complex128]:
-            return scipy.fft.rfft(causal_kernel(response, k1), n=n_fft, axis=0,
-                                  workers=FFT_WORKERS.value)
+            return rfft(causal_kernel(response, k1), n=n_fft, axis=0)
 
         d_spec, s_spec = spectrum(diag), spectrum(sub)
         # each far diagonal's kernels: their response is zero above its kept bins (a
@@ -510,8 +508,7 @@ class _Band:
         amplitude = np.sqrt(turbulence_psd(p, z, f) * self.rate / 2.0)
         if self._weight is not None:
             amplitude *= self._weight(f)[:, None]
-        spec = scipy.fft.rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0,
-                              workers=FFT_WORKERS.value)
+        spec = rfft(causal_kernel(amplitude, k2), n=2 * k2, axis=0)
         shared = spec.shape[1] == 1
         self._stage2_spectrum = spec
 
@@ -567,7 +564,7 @@ class _Upsampled:
         response = factor * (1.0 - _smooth_step((f - edge) / (band.rate - 2.0 * edge)))
         kernel = causal_kernel(response, taps)
         self.kernel = kernel / factor   # unit gain: its response is |I| on the band
-        spec = scipy.fft.rfft(kernel, n=2 * taps, workers=FFT_WORKERS.value)[:, None]
+        spec = rfft(kernel, n=2 * taps)[:, None]
         self._taps = taps
         self._ols = OverlapSave(taps, lambda x, _: x * spec, self._stuffed())
         self._buffer = np.zeros((0, band.params.heights))

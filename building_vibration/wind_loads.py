@@ -47,17 +47,17 @@ import functools
 import math
 
 import numpy as np
-import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
 from building_vibration.fields import ConfigError
 from building_vibration.fir import (
-    FFT_WORKERS,
     OverlapSave,
     causal_kernel,
     kernel_length,
+    rfft,
     take_rows,
 )
+from building_vibration.linalg import CubicSpline
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
@@ -204,7 +204,6 @@ class LoadSpectra:
 
     def __init__(self, params: WindParameters, f_max: float = 2500.0, f_min: float = 1e-4,
                  per_decade: int = 24, points: int = GRID_POINTS) -> None:
-        import scipy.interpolate  # here, not at start-up
         self.params = params
         self.f_min, self.f_max = float(f_min), float(f_max)
         count = int(math.ceil(per_decade * math.log10(f_max / f_min))) + 1
@@ -213,8 +212,8 @@ class LoadSpectra:
         self.quadrature_error = float(error.max())
         x = np.log(self.grid)
         ys = self._curves(g)
-        self._splines = [scipy.interpolate.CubicSpline(x, y) for y in ys]
-        half = [scipy.interpolate.CubicSpline(x[::2], y[::2]) for y in ys]
+        self._splines = [CubicSpline(x, y) for y in ys]
+        half = [CubicSpline(x[::2], y[::2]) for y in ys]
         left_out = x[1::2]
         g_half = self._assemble([s(left_out) for s in half])
         self.interpolation_error = float(_relative(g[1::2], g_half).max())
@@ -316,7 +315,7 @@ class DirectWindLoad:
         # Unit-variance white noise at fs has the one-sided PSD 2 / fs.
         root = spectral_root(load_spectra(params, f) * (self.rate / 2.0))
         self.kernel = causal_kernel(root.reshape(len(f), 4), self.length).reshape(-1, 2, 2)
-        spec = scipy.fft.rfft(self.kernel, n=2 * self.length, axis=0, workers=FFT_WORKERS.value)
+        spec = rfft(self.kernel, n=2 * self.length, axis=0)
 
         def apply(x: NDArray[np.complex128], _: slice) -> NDArray[np.complex128]:
             return np.einsum("kij,kj->ki", spec, x)

@@ -325,3 +325,87 @@ def test_csv_values_read_back_to_the_same_doubles_with_either_writer(tmp_path, m
                            for v, k in (("nan", 7), ("inf", 8), ("-inf", 9))]
     write_csv(out, ["a"], np.zeros((0, 1)))  # no rows: the header alone
     assert out.read_text() == "a\n"
+
+
+def _without_pyarrow(monkeypatch):
+    """Make ``import pyarrow`` fail, as on an install without the test extra."""
+    import builtins
+    real_import = builtins.__import__
+
+    def no_pyarrow(name, *args, **kwargs):
+        if name.startswith("pyarrow"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+
+
+def _read_outcome(path):
+    from building_vibration.records import RecordError, read_input_csv
+    try:
+        return read_input_csv(path)
+    except RecordError as exc:
+        return str(exc)
+
+
+@pytest.mark.parametrize("body", [
+    "0,1.5,2\n0.01,-0,5e-324\n0.02,1e308,-1.7976931348623157e308\n",
+    '0,1,2\n0.01,"3",4\n',          # quoted: not a number for either reader
+    "0,1,2\n# a comment\n0.01,3,4\n",  # numpy skips comments
+    "0,1,2\n0.01, 3 ,4\n",           # numpy accepts spaces around a number
+    "0,1,2\n0.01,,4\n",              # an empty cell
+    "0,1,2\n0.01,nan,4\n",           # not finite: named by the checks after parsing
+    "0,1,2\n0.01,3\n",               # a short row
+    "0,1,2\n0.01,3,4,5\n",           # a long row
+    "0,1,2\n\n0.01,3,4\n",           # a blank line
+    "0,1,2\n0.01,0x10,4\n",          # not a decimal number
+])
+def test_the_fast_csv_reader_gives_what_numpy_gives(tmp_path, monkeypatch, body):
+    pytest.importorskip("pyarrow")
+    path = tmp_path / "in.csv"
+    path.write_text("t,W,Mw\n" + body)
+    fast = _read_outcome(path)
+    _without_pyarrow(monkeypatch)
+    slow = _read_outcome(path)
+    if isinstance(slow, str):
+        assert fast == slow
+    else:
+        assert not isinstance(fast, str)
+        for a, b in zip(fast, slow):
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+def test_the_fast_csv_reader_rounds_every_double_as_numpy(tmp_path, monkeypatch):
+    pytest.importorskip("pyarrow")
+    from building_vibration.records import read_input_csv
+    rng = np.random.default_rng(8)
+    values = rng.normal(size=(3000, 2)) * np.logspace(-310, 307, 3000)[:, None]
+    lines = [f"{k * 0.01!r},{float(a)!r},{b:.25g}" for k, (a, b) in enumerate(values)]
+    path = tmp_path / "in.csv"
+    path.write_text("t,W,Mw\n" + "\n".join(lines) + "\n")
+    fast = read_input_csv(path)
+    _without_pyarrow(monkeypatch)
+    slow = read_input_csv(path)
+    assert np.array_equal(fast[1], slow[1]) and np.array_equal(fast[0], slow[0])
+    assert np.array_equal(fast[1][:, 4], values[:, 0])  # the shortest repr reads back
+
+
+def test_csv_rows_written_on_several_threads_are_the_bytes_of_one(tmp_path, monkeypatch):
+    pytest.importorskip("pyarrow")
+    from building_vibration import records
+    data = np.random.default_rng(9).normal(size=(1001, 4)) * 1e3
+    one, several = tmp_path / "one.csv", tmp_path / "several.csv"
+    records.write_csv(one, ["a", "b", "c", "d"], data)  # 1,001 rows: one thread
+    monkeypatch.setattr(records, "_ROWS_PER_THREAD", 100)
+    monkeypatch.setattr(records.os, "cpu_count", lambda: 4)
+    threads = []
+    real = records.np.array_split
+
+    def split(rows, parts):
+        threads.append(parts)
+        return real(rows, parts)
+
+    monkeypatch.setattr(records.np, "array_split", split)
+    records.write_csv(several, ["a", "b", "c", "d"], data)
+    assert threads == [4]
+    assert several.read_bytes() == one.read_bytes()
