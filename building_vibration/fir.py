@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["kernel_length", "causal_kernel", "OverlapSave", "FFT_WORKERS", "fft_workers",
-           "take_rows", "rfft", "irfft", "next_fast_length"]
+           "take_rows", "rfft", "irfft", "next_fast_length", "NUMPY_COLUMNS"]
 
 
 class _Workers:
@@ -58,15 +58,31 @@ def fft_workers(count: int) -> Iterator[None]:
         FFT_WORKERS.value = previous
 
 
+#: transforms of at most this many columns are numpy's (the same pocketfft, the same
+#: bits - tested - and no threads to gain); wider ones are scipy.fft's on FFT_WORKERS
+#: threads (twice as fast for 40 columns on 2 cores), imported at the first one: its
+#: import costs 0.3-0.6 s, more than a model report's whole computation
+NUMPY_COLUMNS = 4
+
+
+def _narrow(x: NDArray[Any], axis: int) -> bool:
+    return x.ndim == 0 or x.size <= NUMPY_COLUMNS * max(x.shape[axis], 1) or \
+        FFT_WORKERS.value == 1
+
+
 def rfft(x: NDArray[np.float64], n: int | None = None, axis: int = 0
          ) -> NDArray[np.complex128]:
-    """scipy.fft.rfft on :data:`FFT_WORKERS` threads (imported at the first transform)."""
-    import scipy.fft  # here, not at start-up: 0.13 s of every command's start
+    """The real FFT along ``axis`` (numpy's or scipy.fft's, see NUMPY_COLUMNS)."""
+    if _narrow(np.asarray(x), axis):
+        return np.fft.rfft(x, n=n, axis=axis)
+    import scipy.fft
     return scipy.fft.rfft(x, n=n, axis=axis, workers=FFT_WORKERS.value)
 
 
 def irfft(x: NDArray[Any], n: int, axis: int = 0) -> NDArray[np.float64]:
-    """scipy.fft.irfft on :data:`FFT_WORKERS` threads (imported at the first transform)."""
+    """The inverse real FFT along ``axis`` (numpy's or scipy.fft's, see NUMPY_COLUMNS)."""
+    if _narrow(np.asarray(x), axis):
+        return np.fft.irfft(x, n=n, axis=axis)
     import scipy.fft
     return scipy.fft.irfft(x, n=n, axis=axis, workers=FFT_WORKERS.value)
 

@@ -37,14 +37,20 @@ points per panel).
 :class:`LoadSpectra` evaluates the rule on a logarithmic frequency grid and
 interpolates (cubic splines of log G_WW, log G_MM and of the correlation
 G_WM / sqrt(G_WW G_MM) in log n), with its interpolation error estimated from a spline
-on every other grid point; frequencies outside the grid are integrated directly.
+on every other grid point; frequencies outside the grid are integrated directly.  The
+grid's values are kept on disk (:func:`cache_dir`) and read back by the next process
+that needs the same wind: integrating them is most of a node's or ``model``'s start.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import hashlib
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,6 +67,7 @@ from building_vibration.linalg import CubicSpline
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
+           "cache_dir", "CACHE_VARIABLE",
            "DirectWindLoad", "ConvergedWindLoad", "spectral_root", "mean_loads", "wind_load",
            "discretisation", "field_heights", "FIELD_HEIGHTS",
            "FIELD_TOLERANCE", "FIELD_LOWEST_HZ"]
@@ -208,7 +215,7 @@ class LoadSpectra:
         self.f_min, self.f_max = float(f_min), float(f_max)
         count = int(math.ceil(per_decade * math.log10(f_max / f_min))) + 1
         self.grid = np.geomspace(f_min, f_max, count)
-        g, error = integrate_load_spectra(params, self.grid, points)
+        g, error = _grid_values(params, self.grid, points)
         self.quadrature_error = float(error.max())
         x = np.log(self.grid)
         ys = self._curves(g)
@@ -249,6 +256,77 @@ class LoadSpectra:
         return out
 
 
+#: the environment variable naming the cache directory ("off" or empty: no cache)
+CACHE_VARIABLE = "BUILDING_VIBRATION_CACHE"
+
+
+def cache_dir() -> Path | None:
+    """
+    Where computed load spectra are kept (None: nowhere).
+
+    ``$BUILDING_VIBRATION_CACHE``, else ``$XDG_CACHE_HOME/building_vibration`` or
+    ``~/.cache/building_vibration``; None when the variable is ``off`` or empty.
+    """
+    value = os.environ.get(CACHE_VARIABLE)
+    if value is not None:
+        return None if value.strip().lower() in ("", "off", "0", "no") else Path(value)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                            ".cache")
+    return Path(base) / "building_vibration"
+
+
+@functools.cache
+def _code_version() -> str:
+    """A digest of the code the spectra come from (this module and the wind model)."""
+    from building_vibration import wind
+    digest = hashlib.sha256()
+    for module in (__file__, wind.__file__):
+        digest.update(Path(module).read_bytes())
+    return digest.hexdigest()
+
+
+def _grid_values(params: WindParameters, grid: NDArray[np.float64], points: int
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    integrate_load_spectra(params, grid, points), from the cache when it holds them.
+
+    The file is named by a digest of the wind's parameters, the grid, the rule and the
+    code (any edit of this module or of wind.py makes a new name); it is read only when
+    its grid equals this one exactly and every value is finite, and written beside its
+    name and moved into place, so concurrent nodes never read half a file.  A cache
+    that cannot be read or written is passed over: the values are computed.
+    """
+    folder = cache_dir()
+    path = None
+    if folder is not None:
+        key = hashlib.sha256(repr((dataclasses.astuple(params), grid.tobytes(), points,
+                                   _code_version())).encode()).hexdigest()[:32]
+        path = folder / f"load_spectra_{key}.npz"
+        try:
+            with np.load(path, allow_pickle=False) as held:
+                g, error = held["g"], held["error"]
+                if (np.array_equal(held["grid"], grid) and g.shape == (len(grid), 2, 2)
+                        and error.shape == (len(grid), 3) and np.isfinite(g).all()
+                        and np.isfinite(error).all()):
+                    return g, error
+        except (OSError, ValueError, KeyError, EOFError):
+            pass  # absent or unusable: computed below and written again
+    g, error = integrate_load_spectra(params, grid, points)
+    if path is not None:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(tmp, "wb") as fh:
+                np.savez(fh, grid=grid, g=g, error=error)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only or full disk: the next start computes them again
+        finally:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+    return g, error
+
+
 @functools.lru_cache(maxsize=16)
 def _spectra(params: WindParameters) -> LoadSpectra:
     """The spectra of a wind, on a grid twice as dense where 24 points a decade fall short."""
@@ -265,8 +343,8 @@ def load_spectra(params: WindParameters, n: ArrayLike) -> NDArray[np.float64]:
     """
     The converged one-sided spectra of [W, M_W] at frequencies n [Hz], (len(n), 2, 2).
 
-    Built once per wind (about half a second) and cached; its estimated error is
-    checked against :data:`CONVERGED_TOLERANCE`.
+    Built once per wind (about a second; kept in memory and in :func:`cache_dir`); its
+    estimated error is checked against :data:`CONVERGED_TOLERANCE`.
     """
     return _spectra(params)(n)
 

@@ -14,6 +14,9 @@
 
 """Shared fixtures: the reference building and its model."""
 
+import os
+import shutil
+import tempfile
 from importlib.metadata import entry_points
 
 import numpy as np
@@ -29,6 +32,24 @@ from building_vibration.structure import assemble
 PLUGIN = "building_vibration.nodes.testing"
 if not any(ep.value == PLUGIN for ep in entry_points(group="pytest11")):
     pytest_plugins = [PLUGIN]
+
+
+def pytest_configure(config):
+    """
+    The suite's own cache of computed load spectra (unless one is named already).
+
+    Shared by the suite's processes (nodes inherit the environment), never the user's.
+    """
+    if "BUILDING_VIBRATION_CACHE" not in os.environ:
+        config._bv_cache = tempfile.mkdtemp(prefix="building_vibration_cache_")
+        os.environ["BUILDING_VIBRATION_CACHE"] = config._bv_cache
+
+
+def pytest_unconfigure(config):
+    folder = getattr(config, "_bv_cache", None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+        os.environ.pop("BUILDING_VIBRATION_CACHE", None)
 
 
 @pytest.fixture(scope="session")

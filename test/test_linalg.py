@@ -160,20 +160,29 @@ def _modules_after(code: str) -> set[str]:
     return set(out.stdout.split())
 
 
-def test_simulate_imports_no_scipy_and_model_only_its_fft(tmp_path):
+def test_simulate_and_model_import_no_scipy(tmp_path):
     source = tmp_path / "in.csv"
     source.write_text("t,W,Mw\n" + "".join(f"{k * 0.01:g},{1e5 * np.sin(k):.6g},0\n"
                                            for k in range(500)))
-    simulate = (f"from building_vibration.cli import main\n"
-                f"assert main(['simulate', '--input', {str(source)!r}, '--output', "
-                f"{str(tmp_path / 'out.csv')!r}]) == 0")
-    loaded = _modules_after(simulate)
+    code = (f"from building_vibration.cli import main\n"
+            f"assert main(['simulate', '--input', {str(source)!r}, '--output', "
+            f"{str(tmp_path / 'out.csv')!r}]) == 0\n"
+            f"assert main(['model', '--json']) == 0")  # builds the wind's FIR kernel
+    loaded = _modules_after(code)
     assert (tmp_path / "out.csv").exists()
     assert sorted(m for m in loaded if m.split(".")[0] in ("scipy", "mcap", "rclpy")) == []
-    # model builds the wind's FIR kernel to state its error (scipy.fft), nothing more
-    loaded = _modules_after("from building_vibration.cli import main\n"
-                            "assert main(['model', '--json']) == 0")
-    assert "scipy.fft" in loaded
-    assert sorted(m for m in loaded if m.split(".")[0] == "mcap" or m in (
-        "scipy.linalg", "scipy.optimize", "scipy.interpolate", "scipy.signal",
-        "scipy.stats")) == []
+
+
+@pytest.mark.parametrize("shape,axis", [((4096,), 0), ((3000, 2), 0), ((2, 2500), 1),
+                                        ((1024, 2, 2), 0), ((2048, 40), 0)])
+def test_the_generators_ffts_are_the_same_bits_from_numpy_and_scipy(shape, axis,
+                                                                     monkeypatch):
+    from building_vibration import fir
+    x = np.random.default_rng(len(shape)).normal(size=shape)
+    n = 2 * shape[axis]
+    spec = fir.rfft(x, n=n, axis=axis)
+    assert np.array_equal(spec, scipy.fft.rfft(x, n=n, axis=axis))
+    assert np.array_equal(fir.irfft(spec, n=n, axis=axis),
+                          scipy.fft.irfft(spec, n=n, axis=axis))
+    monkeypatch.setattr(fir, "NUMPY_COLUMNS", 10 ** 9)  # numpy for every shape
+    assert np.array_equal(fir.rfft(x, n=n, axis=axis), spec)

@@ -371,3 +371,48 @@ def test_automatic_strips_are_the_fewest_within_one_percent_of_the_converged_loa
     assert build_scenario(config, resolve(config)).wind.heights == chosen
     plain = load_config()
     assert build_scenario(plain, resolve(plain)).wind.heights == 20
+
+
+def test_the_grid_values_are_cached_on_disk_and_read_back_only_when_valid(tmp_path,
+                                                                          monkeypatch):
+    from building_vibration import wind_loads
+    monkeypatch.setenv(wind_loads.CACHE_VARIABLE, str(tmp_path / "cache"))
+    p = reference(mean_speed=27.0)
+    first = LoadSpectra(p, f_max=50.0, f_min=0.01, per_decade=8)
+    files = list((tmp_path / "cache").glob("load_spectra_*.npz"))
+    assert len(files) == 1
+    calls = []
+    real = wind_loads.integrate_load_spectra
+
+    def counted(*args, **kwargs):
+        calls.append(args[1])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(wind_loads, "integrate_load_spectra", counted)
+    n = np.geomspace(0.02, 40.0, 9)
+    second = LoadSpectra(p, f_max=50.0, f_min=0.01, per_decade=8)
+    assert calls == [] and np.array_equal(second(n), first(n))
+    assert second.error == first.error
+    # another wind, another file; a garbled file is recomputed and replaced
+    LoadSpectra(reference(mean_speed=28.0), f_max=50.0, f_min=0.01, per_decade=8)
+    assert len(calls) == 1 and len(list((tmp_path / "cache").glob("*.npz"))) == 2
+    files[0].write_bytes(b"\x93NUMPY garbage")
+    third = LoadSpectra(p, f_max=50.0, f_min=0.01, per_decade=8)
+    assert len(calls) == 2 and np.array_equal(third(n), first(n))
+    with np.load(files[0]) as held:
+        assert np.array_equal(held["g"], real(p, third.grid, wind_loads.GRID_POINTS)[0])
+    assert sorted(f.name[0] for f in (tmp_path / "cache").iterdir()) == ["l", "l"]
+    # off: nothing read or written; an unwritable place: computed all the same
+    monkeypatch.setenv(wind_loads.CACHE_VARIABLE, "off")
+    assert wind_loads.cache_dir() is None
+    LoadSpectra(p, f_max=50.0, f_min=0.01, per_decade=8)
+    assert len(calls) == 3
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv(wind_loads.CACHE_VARIABLE, str(blocker / "cache"))
+    assert np.array_equal(LoadSpectra(p, f_max=50.0, f_min=0.01, per_decade=8)(n),
+                          first(n))
+    assert len(calls) == 4
+    monkeypatch.delenv(wind_loads.CACHE_VARIABLE)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert wind_loads.cache_dir() == tmp_path / "xdg" / "building_vibration"
