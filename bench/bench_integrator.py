@@ -17,7 +17,8 @@ Benchmark the integrators (run by hand; not part of the test suite).
 
 Times the block integrator and the streaming stepper on a 1-hour record at 200 Hz of
 the reference building under random wind force and moment, and - when openseespy is
-installed (``pip install '.[bench]'``; it needs Debian's libblas3 and liblapack3) -
+installed (``pip install '.[bench]'``; without Debian's libblas3 the wheel's own BLAS
+and LAPACK are loaded, see load_opensees) -
 OpenSeesPy's transient analysis (Newmark average acceleration, linear algorithm) of
 the same 6-DOF system built from rigid links and zero-length springs/dashpots, in the
 same run.  Prints steps per second, the ratio and the largest difference between the

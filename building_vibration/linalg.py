@@ -21,7 +21,7 @@ generalised symmetric eigenproblem K chi = omega^2 M chi (the modal analysis) an
 small assignment (matching complex modes to real ones), and a cubic spline (the
 converged wind-load spectra between their grid points).  scipy.linalg, scipy.optimize
 and scipy.interpolate have them, but importing them costs about 1 s of every command's
-start on the 2-core machine (measured with ``python -X importtime``; docs/realtime.md),
+start on the 2-core machine (measured with ``python -X importtime``; docs/architecture.md),
 longer than the 10-minute simulation itself.  These versions work on the matrices of
 this model (at most 24 x 24) and are checked against scipy in test/test_linalg.py;
 scipy is still used where it is imported anyway (identification, ensembles).
