@@ -48,9 +48,11 @@ from typing import IO, Iterator, NamedTuple, Sequence
 
 import yaml
 import zstandard
+from mcap.data_stream import RecordBuilder
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.records import Channel, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
@@ -154,6 +156,102 @@ def _write_atomic(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+# A Message record's fixed part: opcode, record length, channel id, sequence, log time,
+# publish time (MCAP specification, "Message"); the data follow.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIXED = _MESSAGE_HEAD.size - 9  # the length counts what follows the length
+
+
+def _fast_writer_parts(writer: Writer):
+    """
+    The mcap Writer's chunk state for :func:`append_messages`, or None.
+
+    mcap (1.6) adds a message in pure Python through a Message object, a RecordBuilder
+    of struct calls and a per-message chunk check, and writes each message's index
+    entry by two more calls when the chunk closes: about 10 us a message here, at 24,000
+    messages a second in a run at 20 times real time.  The parts reached here are its
+    private statistics, chunk builder, chunk size and chunk check; test_bag.py checks
+    that they are still there and that a file written through them is the same bytes
+    as one written by ``add_message``.  Without them (another mcap), None: the caller
+    uses ``add_message``.
+    """
+    try:
+        parts = (writer._Writer__statistics, writer._Writer__chunk_size,  # type: ignore
+                 writer._Writer__maybe_finalize_chunk)  # type: ignore[attr-defined]
+        chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
+    except AttributeError:
+        return None
+    if chunk is None or not all(hasattr(chunk, a) for a in (
+            "message_indices", "record_writer", "num_messages", "message_start_time",
+            "message_end_time")):
+        return None
+    return parts
+
+
+class _PackedIndex(MessageIndex):
+    """A MessageIndex that writes its entries with one struct call (the same bytes)."""
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 16)
+        flat = [value for entry in self.records for value in entry]
+        stream.write(struct.pack(f"<{len(flat)}Q", *flat))
+        stream.finish_record()
+
+
+def append_messages(writer: Writer, channel: int, log_time: int, publish_time: int,
+                    payloads: Sequence[bytes], parts=None) -> None:
+    """
+    ``writer.add_message(channel, log_time, data, publish_time)`` for every payload.
+
+    The same records, indexes, statistics and chunk boundaries, with one struct call a
+    message (about 3 times faster, chunk compression included); through
+    ``add_message`` where the writer's parts are not the expected ones
+    (:func:`_fast_writer_parts`; ``parts`` is its result for this writer, if known).
+    """
+    parts = _fast_writer_parts(writer) if parts is None else parts
+    if parts is None:
+        for data in payloads:
+            writer.add_message(channel, log_time, data, publish_time)
+        return
+    if not payloads:
+        return
+    statistics, size, finalize = parts
+    pack = _MESSAGE_HEAD.pack
+    chunk = None
+    for data in payloads:
+        if chunk is None:  # at the start, and again after a chunk was closed
+            chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
+            out = chunk.record_writer
+            if chunk.num_messages == 0:
+                chunk.message_start_time = chunk.message_end_time = log_time
+            chunk.message_start_time = min(chunk.message_start_time, log_time)
+            chunk.message_end_time = max(chunk.message_end_time, log_time)
+            index = chunk.message_indices.get(channel)
+            if index is None:
+                index = chunk.message_indices[channel] = _PackedIndex(channel_id=channel,
+                                                                      records=[])
+            records = index.records
+            position = out.count
+        records.append((log_time, position))
+        chunk.num_messages += 1
+        out.write(pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel, 0, log_time,
+                       publish_time) + data)
+        position += _MESSAGE_HEAD.size + len(data)
+        if position > size:
+            finalize()
+            chunk = None
+    if statistics.message_count == 0:
+        statistics.message_start_time = log_time
+    else:
+        statistics.message_start_time = min(log_time, statistics.message_start_time)
+    statistics.message_end_time = max(log_time, statistics.message_end_time)
+    statistics.channel_message_counts[channel] += len(payloads)
+    statistics.message_count += len(payloads)
+
+
 class BagWriter:
     """
     Write a run directory of rosbag2-compatible MCAP files.
@@ -231,6 +329,7 @@ class BagWriter:
         self.files: list[_FileInfo] = []
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
+        self._parts: tuple | None = None  # (writer, its _fast_writer_parts)
         self._last_flush = clock()
         self.closed = False
         self.failed: str | None = None
@@ -368,6 +467,43 @@ class BagWriter:
             self._fail(exc)
         info.message_count += 1
         current.count += 1
+        if current.start_ns is None or log_time < current.start_ns:
+            current.start_ns = log_time
+        if current.end_ns is None or log_time > current.end_ns:
+            current.end_ns = log_time
+        if self.flush_interval and self._clock() - self._last_flush >= self.flush_interval:
+            self._guard(self._flush)
+
+    def write_many(self, topic: str, payloads: Sequence[bytes], log_time: int,
+                   publish_time: int | None = None) -> None:
+        """
+        :meth:`write` of several messages of one topic with the same times, at once.
+
+        The same file as writing them one by one (:func:`append_messages`); a writer
+        that splits files takes them one by one, so that every split falls where it
+        would.
+        """
+        if self.split_size or self.split_duration_ns:
+            for data in payloads:
+                self.write(topic, data, log_time, publish_time)
+            return
+        if not payloads:
+            return
+        info = self.topics[topic]
+        current = self.files[-1]
+        writer = self._writer
+        if writer is None:
+            raise BagWriteError(f"recording stopped: {self.failed or 'closed'}")
+        try:
+            if self._parts is None or self._parts[0] is not writer:
+                self._parts = (writer, _fast_writer_parts(writer))
+            append_messages(writer, self._channels[topic], log_time,
+                            log_time if publish_time is None else publish_time, payloads,
+                            self._parts[1])
+        except OSError as exc:
+            self._fail(exc)
+        info.message_count += len(payloads)
+        current.count += len(payloads)
         if current.start_ns is None or log_time < current.start_ns:
             current.start_ns = log_time
         if current.end_ns is None or log_time > current.end_ns:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 from building_vibration.bag import COMPRESSION, BagError, BagWriteError, BagWriter
 from building_vibration.msgdefs import QosProfile
@@ -141,6 +141,13 @@ class Recorder:
         self.written = 0
         self.dropped = 0
 
+    def _add_topic(self, topic: str, type_name: str) -> None:
+        offered: list[QosProfile] = list(self._qos_lookup(topic))
+        if not offered:
+            key = topic.lstrip("/") if topic.lstrip("/") in TOPICS else topic
+            offered = [TOPICS[key].qos] if key in TOPICS else []
+        self.writer.add_topic(topic, type_name, offered)
+
     def write(self, topic: str, type_name: str, data: bytes, log_time: int,
               publish_time: int) -> bool:
         """Record one payload (absolute topic name); False once recording has stopped."""
@@ -149,17 +156,30 @@ class Recorder:
             return False
         try:
             if topic not in self.writer.topics:
-                offered: list[QosProfile] = list(self._qos_lookup(topic))
-                if not offered:
-                    key = topic.lstrip("/") if topic.lstrip("/") in TOPICS else topic
-                    offered = [TOPICS[key].qos] if key in TOPICS else []
-                self.writer.add_topic(topic, type_name, offered)
+                self._add_topic(topic, type_name)
             self.writer.write(topic, data, log_time, publish_time)
         except (BagError, OSError) as exc:
             self._stop(exc)
             self.dropped += 1
             return False
         self.written += 1
+        return True
+
+    def write_many(self, topic: str, type_name: str, payloads: Sequence[bytes],
+                   log_time: int, publish_time: int) -> bool:
+        """:meth:`write` of several payloads of one topic with the same times, at once."""
+        if self.error is not None:
+            self.dropped += len(payloads)
+            return False
+        try:
+            if topic not in self.writer.topics:
+                self._add_topic(topic, type_name)
+            self.writer.write_many(topic, payloads, log_time, publish_time)
+        except (BagError, OSError) as exc:
+            self._stop(exc)
+            self.dropped += len(payloads)
+            return False
+        self.written += len(payloads)
         return True
 
     def tick(self) -> None:

@@ -386,3 +386,60 @@ def test_truncated_or_garbled_files_give_messages_or_a_reason_never_a_crash(
     assert stamps == sorted(stamps) and len(stamps) <= 300
     if len(data) < len(small_file):
         assert not contents.complete or len(stamps) == 300
+
+
+def _batched_run(directory, batches, many: bool):
+    """A run of two topics written message by message or a batch at a time."""
+    writer = BagWriter(directory, compression="zstd", chunk_size=1024, flush_interval=0.0,
+                       clock=lambda: 0.0)
+    writer.add_topic("/state", "sensor_msgs/msg/JointState")
+    writer.add_topic("/roof/imu", "sensor_msgs/msg/Imu")
+    for topic, payloads, log_time, publish_time in batches:
+        if many:
+            writer.write_many(topic, payloads, log_time, publish_time)
+        else:
+            for data in payloads:
+                writer.write(topic, data, log_time, publish_time)
+    writer.close()
+    return (directory / f"{directory.name}_0.mcap").read_bytes()
+
+
+def test_a_batch_written_at_once_is_the_same_file_as_its_messages_one_by_one(tmp_path,
+                                                                            monkeypatch):
+    from building_vibration import bag
+    rng = np.random.default_rng(12)
+    batches, t = [], 1_700_000_000_000_000_000
+    for k in range(60):  # sizes 0..36 and payloads up to 900 bytes: chunks close mid-batch
+        topic = ("/state", "/roof/imu")[k % 2]
+        payloads = [rng.bytes(int(rng.integers(1, 900))) for _ in range(k * 7 % 37)]
+        t += int(rng.integers(-2_000, 5_000_000))  # also out of order
+        batches.append((topic, payloads, t, t - 1_000 * k))
+    one = _batched_run(tmp_path / "a" / "run", batches, many=False)
+    many = _batched_run(tmp_path / "b" / "run", batches, many=True)
+    assert many == one
+    # the private parts of mcap's writer it uses are there (else it falls back, below)
+    probe = BagWriter(tmp_path / "c" / "run")
+    assert bag._fast_writer_parts(probe._writer) is not None
+    probe.close()
+    monkeypatch.setattr(bag, "_fast_writer_parts", lambda writer: None)
+    assert _batched_run(tmp_path / "d" / "run", batches, many=True) == one
+    contents = read_bag(tmp_path / "b" / "run")
+    assert [len(contents.by_topic(t)) for t in ("/state", "/roof/imu")] == [
+        sum(len(b[1]) for b in batches if b[0] == t) for t in ("/state", "/roof/imu")]
+    with AnyReader([tmp_path / "b" / "run"]) as reader:
+        assert sum(c.msgcount for c in reader.connections) == sum(len(b[1]) for b in batches)
+
+
+def test_the_recorder_writes_a_batch_at_once_and_counts_it(tmp_path):
+    recorder = Recorder(RecorderSettings(directory=str(tmp_path), name="run"))
+    payloads = [bytes([k]) * 40 for k in range(25)]
+    assert recorder.write_many("/state", "sensor_msgs/msg/JointState", payloads, 10, 9)
+    assert recorder.write_many("/state", "sensor_msgs/msg/JointState", [], 11, 11)
+    assert recorder.written == 25 and recorder.dropped == 0
+    recorder.writer.close()
+    messages = read_bag(tmp_path / "run").by_topic("/state")
+    assert [m.data for m in messages] == payloads and {m.log_time for m in messages} == {10}
+    # once stopped, a batch is dropped whole and counted
+    recorder.error = "disk full"
+    assert not recorder.write_many("/state", "sensor_msgs/msg/JointState", payloads, 12, 12)
+    assert recorder.dropped == 25

@@ -177,11 +177,10 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
             except CdrError:
                 undecodable()
                 return
-            for name, messages in payloads.items():
-                for message in messages:
-                    if recorder is not None:
-                        recorder.write(full[name], TOPICS[name].type, message,
-                                       info["received_timestamp"], info["source_timestamp"])
+            if recorder is not None:
+                for name, messages in payloads.items():
+                    recorder.write_many(full[name], TOPICS[name].type, messages,
+                                        info["received_timestamp"], info["source_timestamp"])
             handler(stamps, rows)
         return on_message
 
