@@ -361,6 +361,12 @@ class GroundMotionFilter:
         noise = self._rng.standard_normal((n, 4)) @ self._chol.T
         t_mid = (self._k - self._origin + np.arange(n) + 0.5) / self.rate
         noise *= self._gain * self.envelope(t_mid)[:, None]
+        if self._gain == 0.0 and not self._x.any():
+            # silent and at rest (the earthquake off): the motion stays zero.  The
+            # noise is drawn all the same, so the stream is the same whether or not
+            # this shortcut is taken (3 us a sample per filter in the loop below).
+            self._k += n
+            return np.zeros((n, 3))
         states = np.empty((n, 4))
         x = self._x
         phi = self._phi

@@ -137,6 +137,51 @@ def test_enveloped_motion_returns_to_rest():
     assert np.abs(x[after, 1]).max() < 1e-3 * np.abs(x[:, 1]).max()
 
 
+def _reference_blocks(gen, sizes, actions):
+    """next_block by the plain recursion (no shortcut), with silence/trigger between."""
+    out = []
+    for n, action in zip(sizes, actions):
+        if action == "silence":
+            gen.silence(at_rest=True)
+        elif action == "decay":
+            gen.silence()
+        elif action == "trigger":
+            gen.trigger()
+        noise = gen._rng.standard_normal((n, 4)) @ gen._chol.T
+        t_mid = (gen._k - gen._origin + np.arange(n) + 0.5) / gen.rate
+        noise *= gen._gain * gen.envelope(t_mid)[:, None]
+        states = np.empty((n, 4))
+        x = gen._x
+        for k in range(n):
+            states[k] = x
+            x = gen._phi @ x + noise[k]
+        gen._x, gen._k = x, gen._k + n
+        out.append(states @ gen._c.T)
+    return np.concatenate(out)
+
+
+def test_a_silent_filter_at_rest_gives_zeros_and_the_same_stream_after():
+    env = Envelope(kind="jennings_housner_tsai", start=1.0, rise=2.0, plateau_end=6.0,
+                   decay=0.3)
+    sizes = [300, 700, 250, 1200, 900]
+    actions = ["silence", None, "trigger", None, "decay"]
+    fast, ref = (GroundMotionFilter(MEDIUM, env, 100.0, np.random.default_rng(4))
+                 for _ in range(2))
+    got = []
+    for n, action in zip(sizes, actions):
+        if action == "silence":
+            fast.silence(at_rest=True)
+        elif action == "decay":
+            fast.silence()
+        elif action == "trigger":
+            fast.trigger()
+        got.append(fast.next_block(n))
+    assert np.array_equal(np.concatenate(got), _reference_blocks(ref, sizes, actions))
+    assert not got[0].any() and not got[1].any() and np.abs(got[3]).max() > 0
+    # silenced while moving: it decays (the recursion runs), not cut to zero
+    assert got[4][0].any() and np.abs(got[4][-1]).max() < np.abs(got[4][0]).max()
+
+
 def test_envelope_shapes():
     jht = Envelope(kind="jennings_housner_tsai", start=1.0, rise=2.0, plateau_end=10.0,
                    decay=0.5)
