@@ -169,16 +169,50 @@ class ResponseMonitor:
 
     def add_excitation_rows(self, rows: NDArray[np.float64]) -> None:
         """Excitation samples (k, channels), as from an ``excitation/batch`` message."""
+        rows = np.asarray(rows, dtype=float)
+        if rows.ndim == 2 and rows.shape[1] >= 6:
+            self._pending_inputs.extend(rows[:, :6])
+            return
         for row in rows:
             self.add_excitation(row)
+
+    def _follows(self, stamps: NDArray[np.int64], last: int | None) -> bool:
+        """Whether the stamps go on one sample period at a time from ``last``."""
+        steps = np.diff(stamps)
+        return bool((steps == self._dt_ns).all() and
+                    (last is None or stamps[0] - last == self._dt_ns))
 
     def add_step_rows(self, stamps_ns: NDArray[np.int64], rows: NDArray[np.float64]) -> None:
         """
         Steps as from a ``state/batch`` message (rows of ``link.STEP_COLUMNS``).
 
-        Each row is one state sample and the two IMUs' readings of its stamp.
+        Each row is one state sample and the two IMUs' readings of its stamp: the same
+        as :meth:`add_state` and :meth:`add_imu` for each row, a whole batch at a time
+        when its stamps follow on from the last ones one period apart (the usual case),
+        row by row otherwise.
         """
-        for stamp, row in zip(np.asarray(stamps_ns).tolist(), rows):
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        rows = np.asarray(rows, dtype=float)
+        if len(stamps) and self._follows(stamps, self._last_stamp) and (
+                self.identification is None or (not self._imu_waiting and
+                                                self._follows(stamps, self._imu_last))):
+            self._last_stamp = int(stamps[-1])
+            self.received += len(stamps)
+            self._pending.extend(rows[:, :6])
+            channels = []
+            for name in ("roof", "foundation"):  # the order of SENSOR_CHANNELS
+                col = IMU_COLUMNS[name]
+                along = np.abs(rows[:, col + 1])
+                along = along[~np.isnan(along)]
+                if len(along):
+                    self.add_imu_acceleration(name, float(along.max()))
+                channels.append(rows[:, col + 1:col + 4])
+            if self.identification is not None:
+                self._imu_last = int(stamps[-1])
+                imu = np.concatenate(channels, axis=1)
+                self._imu_rows.extend(imu[np.isfinite(imu).all(axis=1)])
+            return
+        for stamp, row in zip(stamps.tolist(), rows):
             self.add_state(stamp, row[:6])
             for name, col in IMU_COLUMNS.items():
                 self.add_imu(name, stamp, row[col:col + 3], np.array([row[col + 3], 0.0, 0.0]))

@@ -497,10 +497,16 @@ def test_a_state_batch_reaches_the_monitor_as_its_per_sample_messages_do(params)
     rows = rng.normal(size=(300, len(STEP_COLUMNS)))
     stamps = np.arange(300, dtype=np.int64) * 5_000_000
     stamps[150:] += 5_000_000  # a lost sample
+    stamps[233] = stamps[232]  # a repeated stamp
+    roof = STEP_COLUMNS.index("roof_force_x")
+    rows[40, roof + 1] = np.nan   # an IMU reading that is not finite: not identified from
+    rows[41, roof + 2] = np.inf
+    rows[77, roof + 1] = -40.0    # the peak
     batched, single = monitor(), monitor()
-    for i in range(0, 300, 10):
-        batched.add_step_rows(stamps[i:i + 10], rows[i:i + 10])
-        batched.add_excitation_rows(rows[i:i + 10, :8])
+    edges = [0, 10, 20, 37, 60, 150, 151, 170, 230, 240, 300]  # also across the gap
+    for i, j in zip(edges[:-1], edges[1:]):
+        batched.add_step_rows(stamps[i:j], rows[i:j])
+        batched.add_excitation_rows(rows[i:j, :8])
     for stamp, row in zip(stamps.tolist(), rows):
         single.add_state(stamp, row[:6])
         single.add_excitation(row[:8])
@@ -508,9 +514,14 @@ def test_a_state_batch_reaches_the_monitor_as_its_per_sample_messages_do(params)
             col = STEP_COLUMNS.index(f"{name}_force_x")
             single.add_imu(name, stamp, row[col:col + 3], np.array([row[col + 3], 0, 0]))
     a, b = batched.statistics(), single.statistics()
-    assert batched.received == single.received == 300 and batched.lost == single.lost == 1
+    assert batched.received == single.received == 299
+    assert batched.lost == single.lost == 2  # the gap, and the one the repeat leaves
+    assert batched.repeated == single.repeated == 1
     assert np.array_equal(a["psd"], b["psd"]) and batched.imu_peak == single.imu_peak
-    assert batched.identification.acc.samples == single.identification.acc.samples == 300
+    assert batched.imu_peak["roof"] == 40.0
+    assert batched.excitation_received == single.excitation_received == 300
+    assert np.array_equal(batched._input_sum_sq, single._input_sum_sq)
+    assert batched.identification.acc.samples == single.identification.acc.samples == 297
     # the published table: the stride-rule layout and the values, through the decoder
     table = np.vstack([a["frequency_hz"], a["psd"].T])
     dims, data = decode_float64_multi_array(array_payload(["f", *"abcdef"], "bin", table))
