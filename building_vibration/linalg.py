@@ -120,6 +120,8 @@ def assign(score: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.int
     permutation; larger ones by scipy.
     """
     score = np.asarray(score, dtype=float)
+    if not np.isfinite(score).all():
+        raise ValueError("assign needs a finite score matrix")
     rows, cols = score.shape
     if rows > cols:  # every column gets a row: the transposed problem, in row order
         c, r = assign(score.T)

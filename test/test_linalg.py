@@ -126,6 +126,8 @@ def test_assign_reaches_the_same_total_as_scipy(rows, cols):
         assert len(set(r.tolist())) == len(set(c.tolist())) == pairs
         assert score[r, c].sum() == pytest.approx(score[ref_r, ref_c].sum(), rel=1e-14)
     assert [len(x) for x in assign(np.zeros((0, 4)))] == [0, 0]
+    with pytest.raises(ValueError, match="finite"):  # as scipy: no silent choice
+        assign(np.array([[1.0, np.nan], [0.5, 0.2]]))
 
 
 @pytest.mark.parametrize("n", [4, 5, 12, 181])
