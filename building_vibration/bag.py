@@ -44,7 +44,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Iterator, NamedTuple, Sequence
+from typing import IO, Iterable, Iterator, NamedTuple, Sequence
 
 import yaml
 import zstandard
@@ -201,55 +201,69 @@ class _PackedIndex(MessageIndex):
         stream.finish_record()
 
 
-def append_messages(writer: Writer, channel: int, log_time: int, publish_time: int,
-                    payloads: Sequence[bytes], parts=None) -> None:
+def append_records(writer: Writer, records: Iterable[tuple[int, int, int, bytes]],
+                   parts=None) -> None:
     """
-    ``writer.add_message(channel, log_time, data, publish_time)`` for every payload.
+    ``writer.add_message(channel, log_time, data, publish_time)`` for every record.
 
-    The same records, indexes, statistics and chunk boundaries, with one struct call a
-    message (about 3 times faster, chunk compression included); through
-    ``add_message`` where the writer's parts are not the expected ones
-    (:func:`_fast_writer_parts`; ``parts`` is its result for this writer, if known).
+    ``records`` yields (channel, log_time, publish_time, data).  The same Message
+    records, indexes, statistics and chunk boundaries, with one struct call a message
+    (about 3 times faster, chunk compression included); through ``add_message`` where
+    the writer's parts are not the expected ones (:func:`_fast_writer_parts`; ``parts``
+    is its result for this writer, if known).
     """
     parts = _fast_writer_parts(writer) if parts is None else parts
     if parts is None:
-        for data in payloads:
+        for channel, log_time, publish_time, data in records:
             writer.add_message(channel, log_time, data, publish_time)
         return
-    if not payloads:
-        return
     statistics, size, finalize = parts
-    pack = _MESSAGE_HEAD.pack
+    pack, head = _MESSAGE_HEAD.pack, _MESSAGE_HEAD.size
     chunk = None
-    for data in payloads:
+    counts: dict[int, int] = {}
+    first = last = None
+    for channel, log_time, publish_time, data in records:
         if chunk is None:  # at the start, and again after a chunk was closed
             chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
-            out = chunk.record_writer
-            if chunk.num_messages == 0:
-                chunk.message_start_time = chunk.message_end_time = log_time
-            chunk.message_start_time = min(chunk.message_start_time, log_time)
-            chunk.message_end_time = max(chunk.message_end_time, log_time)
-            index = chunk.message_indices.get(channel)
-            if index is None:
-                index = chunk.message_indices[channel] = _PackedIndex(channel_id=channel,
-                                                                      records=[])
-            records = index.records
+            out, indices = chunk.record_writer, chunk.message_indices
             position = out.count
-        records.append((log_time, position))
+        if chunk.num_messages == 0:
+            chunk.message_start_time = chunk.message_end_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = indices.get(channel)
+        if index is None:
+            index = indices[channel] = _PackedIndex(channel_id=channel, records=[])
+        index.records.append((log_time, position))
         chunk.num_messages += 1
         out.write(pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel, 0, log_time,
                        publish_time) + data)
-        position += _MESSAGE_HEAD.size + len(data)
+        position += head + len(data)
+        counts[channel] = counts.get(channel, 0) + 1
+        first = log_time if first is None or log_time < first else first
+        last = log_time if last is None or log_time > last else last
         if position > size:
             finalize()
             chunk = None
+    if first is None:
+        return
     if statistics.message_count == 0:
-        statistics.message_start_time = log_time
+        statistics.message_start_time = first
     else:
-        statistics.message_start_time = min(log_time, statistics.message_start_time)
-    statistics.message_end_time = max(log_time, statistics.message_end_time)
-    statistics.channel_message_counts[channel] += len(payloads)
-    statistics.message_count += len(payloads)
+        statistics.message_start_time = min(first, statistics.message_start_time)
+    statistics.message_end_time = max(last, statistics.message_end_time)
+    for channel, count in counts.items():
+        statistics.channel_message_counts[channel] += count
+        statistics.message_count += count
+
+
+def append_messages(writer: Writer, channel: int, log_time: int, publish_time: int,
+                    payloads: Sequence[bytes], parts=None) -> None:
+    """:func:`append_records` of payloads of one channel with the same times."""
+    append_records(writer, ((channel, log_time, publish_time, data) for data in payloads),
+                   parts)
 
 
 class BagWriter:
@@ -526,11 +540,12 @@ class BagWriter:
         if writer is None:
             raise BagWriteError(f"recording stopped: {self.failed or 'closed'}")
         ids = [(self._channels[topic], payloads) for topic, payloads in streams]
-        add = writer.add_message
+        if self._parts is None or self._parts[0] is not writer:
+            self._parts = (writer, _fast_writer_parts(writer))
         try:
-            for k, t in enumerate(log_times):
-                for channel, payloads in ids:
-                    add(channel, t, payloads[k], t)
+            append_records(writer, ((channel, t, t, payloads[k])
+                                    for k, t in enumerate(log_times)
+                                    for channel, payloads in ids), self._parts[1])
         except OSError as exc:
             self._fail(exc)
         if not log_times:

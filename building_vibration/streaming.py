@@ -46,7 +46,8 @@ from building_vibration.topics import EXCITATION_CHANNELS
 
 __all__ = ["SampleSource", "Pacer", "InputWatch", "use_fifo", "WIND_CHUNK_S", "STREAM_STARTED",
            "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
-           "PREFETCH_MAX_S", "paced", "build_source", "SourceError", "ClockTicks", "CLOCK_HZ"]
+           "PREFETCH_MAX_S", "paced", "build_source", "SourceError", "ClockTicks", "CLOCK_HZ",
+           "ReaderCount", "READER_RECHECK_S"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 #: the most wind generated ahead [simulated s] (memory: 48 MB at 5 kHz)
@@ -338,6 +339,34 @@ def prefetch_horizon(wall_s: float, real_time_factor: float) -> float:
     Capped at :data:`PREFETCH_MAX_S`.
     """
     return min(wall_s * real_time_factor, PREFETCH_MAX_S)
+
+
+#: how long a publisher's subscriber count is taken as known [s]: a reader that joins
+#: gets its first per-sample message at most this much later
+READER_RECHECK_S = 0.1
+
+
+class ReaderCount:
+    """
+    A publisher's subscriber count, asked of it at most every ``period`` seconds.
+
+    rclpy's ``get_subscription_count`` costs about 10 us a call here; asked for every
+    sample of every per-sample topic it was 7 % of a core at 1 kHz.  ``publisher`` is
+    anything with ``get_subscription_count()``.
+    """
+
+    def __init__(self, publisher, period: float = READER_RECHECK_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.publisher, self.period, self._clock = publisher, float(period), clock
+        self._count = 0
+        self._next = -math.inf
+
+    def __call__(self) -> int:
+        now = self._clock()
+        if now >= self._next:
+            self._count = self.publisher.get_subscription_count()
+            self._next = now + self.period
+        return self._count
 
 
 class ClockTicks:

@@ -443,3 +443,32 @@ def test_the_recorder_writes_a_batch_at_once_and_counts_it(tmp_path):
     recorder.error = "disk full"
     assert not recorder.write_many("/state", "sensor_msgs/msg/JointState", payloads, 12, 12)
     assert recorder.dropped == 25
+
+
+def test_interleaved_offline_writes_are_the_file_of_message_by_message_writes(tmp_path,
+                                                                             monkeypatch):
+    from building_vibration import bag
+    rng = np.random.default_rng(13)
+    n = 700
+    log_times = [1_000_000_000 + 5_000_000 * k for k in range(n)]
+    streams = [(topic, [rng.bytes(int(rng.integers(20, 300))) for _ in range(n)])
+               for topic in ("/state", "/roof/imu")]
+
+    def run(name, how):
+        writer = BagWriter(tmp_path / name / "run", chunk_size=2048, flush_interval=0.0)
+        writer.add_topic("/state", "sensor_msgs/msg/JointState")
+        writer.add_topic("/roof/imu", "sensor_msgs/msg/Imu")
+        if how == "one by one":
+            for k, t in enumerate(log_times):
+                for topic, payloads in streams:
+                    writer.write(topic, payloads[k], t)
+        else:
+            writer.write_interleaved([(t, p[:300]) for t, p in streams], log_times[:300])
+            writer.write_interleaved([(t, p[300:]) for t, p in streams], log_times[300:])
+        writer.close()
+        return (tmp_path / name / "run" / "run_0.mcap").read_bytes()
+
+    one = run("a", "one by one")
+    assert run("b", "interleaved") == one
+    monkeypatch.setattr(bag, "_fast_writer_parts", lambda writer: None)
+    assert run("c", "interleaved") == one

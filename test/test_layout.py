@@ -476,3 +476,20 @@ def test_an_input_callback_that_raises_stops_its_thread_and_asks_the_node_to_end
     finally:
         thread.close()
     node.destroy_node()
+
+
+def test_the_rate_meter_counts_bursts_and_never_divides_by_a_zero_span(monkeypatch):
+    from building_vibration.nodes import common
+    now = [50.0]
+    monkeypatch.setattr(common.time, "monotonic", lambda: now[0])
+    meter = common.RateMeter(window=2.0)
+    assert meter.rate == 0.0
+    meter.tick(10)  # one batch: ten events at one instant, no span to divide by
+    assert meter.rate == 0.0
+    now[0] += 0.01
+    meter.tick(10)
+    assert meter.rate == pytest.approx(19 / 0.01)
+    for _ in range(300):  # 1,000 events/s for 3 s: the window keeps the last 2 s
+        now[0] += 0.01
+        meter.tick(10)
+    assert meter.rate == pytest.approx(1000.0, rel=0.01)

@@ -529,3 +529,29 @@ def test_a_state_batch_reaches_the_monitor_as_its_per_sample_messages_do(params)
     assert np.array_equal(np.asarray(data).reshape(table.shape), table)
     with pytest.raises(ValueError, match="6 row labels for 7 rows"):
         array_payload(list("abcdef"), "bin", table)
+
+
+def test_a_reader_count_is_asked_of_the_publisher_at_most_once_a_period():
+    from building_vibration.streaming import READER_RECHECK_S, ReaderCount
+
+    class Publisher:
+        calls = 0
+        readers = 0
+
+        def get_subscription_count(self):
+            self.calls += 1
+            return self.readers
+
+    now = [100.0]
+    pub = Publisher()
+    count = ReaderCount(pub, clock=lambda: now[0])
+    assert count.period == READER_RECHECK_S == 0.1
+    assert count() == 0 and pub.calls == 1          # asked at the first call
+    pub.readers = 2
+    now[0] += 0.05
+    assert [count() for _ in range(1000)] == [0] * 1000 and pub.calls == 1  # cached
+    now[0] += 0.05
+    assert count() == 2 and pub.calls == 2          # one period on: asked again
+    pub.readers = 0
+    now[0] += 0.1
+    assert count() == 0 and pub.calls == 3

@@ -362,10 +362,12 @@ class RateMeter:
 
     @property
     def rate(self) -> float:
-        """Events per second over the window [Hz]."""
-        if len(self._times) < 2:
+        """Events per second over the window [Hz] (0 until two instants are known)."""
+        times = self._times
+        if len(times) < 2:
             return 0.0
-        return (len(self._times) - 1) / (self._times[-1] - self._times[0])
+        span = times[-1] - times[0]  # one burst of events so far: no span yet
+        return (len(times) - 1) / span if span > 0 else 0.0
 
 
 class TolerantExecutor(SingleThreadedExecutor):

@@ -65,6 +65,7 @@ from building_vibration.streaming import (
     STREAM_STARTED,
     ClockTicks,
     Pacer,
+    ReaderCount,
     SourceError,
     build_source,
     prefetch_horizon,
@@ -196,6 +197,7 @@ class ExcitationNode(Node):
         t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
         ticks, clock, channels = ClockTicks(self.rate, self.rtf), Clock(), self.source.channels
         payloads, held = ExcitationPayloads(channels), BatchCollector(self.batch, channels)
+        readers = [(pub, ReaderCount(pub)) for pub in (self.pub, self.load_pub)]
 
         def publish_batches(batches: list[bytes]) -> None:
             if self.batch_pub is not None:
@@ -208,7 +210,7 @@ class ExcitationNode(Node):
             if self.clock_pub is not None and ticks.due(k, len(rows)):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)
-            read = [pub for pub in (self.pub, self.load_pub) if pub.get_subscription_count()]
+            read = [pub for pub, count in readers if count()]
             if read:
                 for messages in zip(*payloads.encode(stamps, rows)):
                     for pub, payload in zip((self.pub, self.load_pub), messages):

@@ -30,6 +30,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from building_vibration.link import StepPayloads
 from building_vibration.nodes.common import rclpy_qos
+from building_vibration.streaming import ReaderCount
 from building_vibration.topics import ACCEL_FRAMES, OUTPUT
 from building_vibration.topics import IMU_FRAMES as FRAMES
 
@@ -55,16 +56,18 @@ class StepPublishers:
         self.by_topic = {"state": self.state_pub,
                          **{f"{b}/accel": p for b, p in self.accel_pub.items()},
                          **{f"{n}/imu": p for n, p in self.imu_pub.items()}}
+        self._readers = {t: ReaderCount(p) for t, p in self.by_topic.items()}
 
     def publish_rows(self, stamps, rows, encoder: StepPayloads) -> None:
         """
         Publish steps given as rows of :data:`~building_vibration.link.STEP_COLUMNS`.
 
         Each topic that has a subscriber gets one message per step, as CDR bytes built
-        for all the steps at once by ``encoder``; a topic nobody reads costs nothing.
+        for all the steps at once by ``encoder``; a topic nobody reads costs nothing
+        (its subscriber count is asked every READER_RECHECK_S, not every step).
         """
         pubs = self.by_topic
-        read = [t for t, pub in pubs.items() if pub.get_subscription_count() > 0]
+        read = [t for t, count in self._readers.items() if count() > 0]
         if not read:
             return
         payloads = encoder.encode(stamps, rows, read)
