@@ -479,8 +479,13 @@ class BagWriter:
                                log_time if publish_time is None else publish_time)
         except OSError as exc:
             self._fail(exc)
-        info.message_count += 1
-        current.count += 1
+        self._written(info, current, 1, log_time)
+
+    def _written(self, info: TopicInfo, current: _FileInfo, count: int, log_time: int
+                 ) -> None:
+        """Count ``count`` messages of one topic at ``log_time``; flush when it is due."""
+        info.message_count += count
+        current.count += count
         if current.start_ns is None or log_time < current.start_ns:
             current.start_ns = log_time
         if current.end_ns is None or log_time > current.end_ns:
@@ -516,14 +521,7 @@ class BagWriter:
                             self._parts[1])
         except OSError as exc:
             self._fail(exc)
-        info.message_count += len(payloads)
-        current.count += len(payloads)
-        if current.start_ns is None or log_time < current.start_ns:
-            current.start_ns = log_time
-        if current.end_ns is None or log_time > current.end_ns:
-            current.end_ns = log_time
-        if self.flush_interval and self._clock() - self._last_flush >= self.flush_interval:
-            self._guard(self._flush)
+        self._written(info, current, len(payloads), log_time)
 
     def write_interleaved(self, streams: list[tuple[str, list[bytes]]], log_times: list[int]
                           ) -> None:

@@ -151,19 +151,7 @@ class Recorder:
     def write(self, topic: str, type_name: str, data: bytes, log_time: int,
               publish_time: int) -> bool:
         """Record one payload (absolute topic name); False once recording has stopped."""
-        if self.error is not None:
-            self.dropped += 1
-            return False
-        try:
-            if topic not in self.writer.topics:
-                self._add_topic(topic, type_name)
-            self.writer.write(topic, data, log_time, publish_time)
-        except (BagError, OSError) as exc:
-            self._stop(exc)
-            self.dropped += 1
-            return False
-        self.written += 1
-        return True
+        return self.write_many(topic, type_name, (data,), log_time, publish_time)
 
     def write_many(self, topic: str, type_name: str, payloads: Sequence[bytes],
                    log_time: int, publish_time: int) -> bool:

@@ -137,16 +137,21 @@ def test_enveloped_motion_returns_to_rest():
     assert np.abs(x[after, 1]).max() < 1e-3 * np.abs(x[:, 1]).max()
 
 
+def _act(gen, action):
+    """Silence (to rest), decay (silence: the motion dies out) or trigger a filter."""
+    if action == "silence":
+        gen.silence(at_rest=True)
+    elif action == "decay":
+        gen.silence()
+    elif action == "trigger":
+        gen.trigger()
+
+
 def _reference_blocks(gen, sizes, actions):
     """next_block by the plain recursion (no shortcut), with silence/trigger between."""
     out = []
     for n, action in zip(sizes, actions):
-        if action == "silence":
-            gen.silence(at_rest=True)
-        elif action == "decay":
-            gen.silence()
-        elif action == "trigger":
-            gen.trigger()
+        _act(gen, action)
         noise = gen._rng.standard_normal((n, 4)) @ gen._chol.T
         t_mid = (gen._k - gen._origin + np.arange(n) + 0.5) / gen.rate
         noise *= gen._gain * gen.envelope(t_mid)[:, None]
@@ -169,12 +174,7 @@ def test_a_silent_filter_at_rest_gives_zeros_and_the_same_stream_after():
                  for _ in range(2))
     got = []
     for n, action in zip(sizes, actions):
-        if action == "silence":
-            fast.silence(at_rest=True)
-        elif action == "decay":
-            fast.silence()
-        elif action == "trigger":
-            fast.trigger()
+        _act(fast, action)
         got.append(fast.next_block(n))
     assert np.array_equal(np.concatenate(got), _reference_blocks(ref, sizes, actions))
     assert not got[0].any() and not got[1].any() and np.abs(got[3]).max() > 0

@@ -479,6 +479,7 @@ def test_an_input_callback_that_raises_stops_its_thread_and_asks_the_node_to_end
 
 
 def test_the_rate_meter_counts_bursts_and_never_divides_by_a_zero_span(monkeypatch):
+    _needs_rclpy()
     from building_vibration.nodes import common
     now = [50.0]
     monkeypatch.setattr(common.time, "monotonic", lambda: now[0])

@@ -293,23 +293,27 @@ def test_the_configuration_is_loaded_into_frozen_typed_sections_of_the_schema(co
     assert config.wind.mean_speed == 30.0 and faster.building == config.building
 
 
+def _without_pyarrow(monkeypatch):
+    """Make ``import pyarrow`` fail, as on an install without the test extra."""
+    import builtins
+    real_import = builtins.__import__
+
+    def no_pyarrow(name, *args, **kwargs):
+        if name.startswith("pyarrow"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+
+
 @pytest.mark.parametrize("writer", ["pyarrow", "savetxt"])
 def test_csv_values_read_back_to_the_same_doubles_with_either_writer(tmp_path, monkeypatch,
                                                                      writer):
-    import builtins
-
     from building_vibration.records import write_csv
     if writer == "pyarrow":
         pytest.importorskip("pyarrow")
     else:  # as without pyarrow installed: numpy.savetxt
-        real_import = builtins.__import__
-
-        def no_pyarrow(name, *args, **kwargs):
-            if name.startswith("pyarrow"):
-                raise ImportError(name)
-            return real_import(name, *args, **kwargs)
-
-        monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+        _without_pyarrow(monkeypatch)
     rng = np.random.default_rng(5)
     data = rng.normal(size=(500, 6)) * np.logspace(-300, 300, 6)
     data[:9, 0] = [0.0, -0.0, 5e-324, -1e-310, 1e308, -1.7976931348623157e308, np.nan,
@@ -325,19 +329,6 @@ def test_csv_values_read_back_to_the_same_doubles_with_either_writer(tmp_path, m
                            for v, k in (("nan", 7), ("inf", 8), ("-inf", 9))]
     write_csv(out, ["a"], np.zeros((0, 1)))  # no rows: the header alone
     assert out.read_text() == "a\n"
-
-
-def _without_pyarrow(monkeypatch):
-    """Make ``import pyarrow`` fail, as on an install without the test extra."""
-    import builtins
-    real_import = builtins.__import__
-
-    def no_pyarrow(name, *args, **kwargs):
-        if name.startswith("pyarrow"):
-            raise ImportError(name)
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
 
 
 def _read_outcome(path):
