@@ -930,6 +930,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BuildingVibrationError as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # the reader of stdout went away (e.g. `model --json | head`): not an error of
+        # the input; stop quietly, as the Python documentation advises for pipes
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except OSError as exc:
         print(f"building-vibration: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

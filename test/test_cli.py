@@ -189,3 +189,16 @@ def test_a_record_with_contradicting_settings_is_refused(overrides, message, tmp
     assert proc.returncode == 2 and message in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "never.csv").exists()
+
+
+def test_a_reader_that_closes_the_pipe_early_ends_the_command_quietly():
+    # as `model --json | head -c 100`: the reader is gone before the report is written
+    # (closed at once here; the command takes a third of a second to import)
+    repo = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, "-m", "building_vibration.cli", "model",
+                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=repo)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 1
+    assert err == ""  # no "error: [Errno 32] Broken pipe", no traceback
