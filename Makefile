@@ -23,8 +23,14 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/building-vibration run --duration $(DURATION) $(RUN_ARGS)
 
+# The tests that time streams through nodes (marker 'timed') run one at a time after the
+# others, which share the cores (pytest-xdist); both parts run, either failing fails.
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m 'not timed' test; \
+	shared=$$?; $(BIN)/python -m pytest -q -m timed test; timed=$$?; \
+	echo "make test: shared part exit $$shared, timed part exit $$timed"; \
+	test $$shared -eq 0 -a $$timed -eq 0
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet '.[bench]'

@@ -46,9 +46,11 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         # rosbags and mcap-ros2-support are independent readers of the logs in the tests;
         # test_msgs provides the types of rosbag2's own test files; ruff and mypy are the
-        # lint and type checks test_lint.py runs.
-        "test": ["pytest>=7", "sympy>=1.12", "hypothesis>=6", "rosbags>=0.10", "ruff>=0.5",
-                 "mypy>=1.8", "mcap-ros2-support>=0.5", "ros-jazzy-test-msgs",
+        # lint and type checks test_lint.py runs; pytest-xdist runs the untimed tests on
+        # every core (make test).
+        "test": ["pytest>=7", "pytest-xdist>=3.5", "sympy>=1.12", "hypothesis>=6",
+                 "rosbags>=0.10", "ruff>=0.5", "mypy>=1.8", "mcap-ros2-support>=0.5",
+                 "ros-jazzy-test-msgs",
                  # the ensemble tests run a dask LocalCluster and read the Parquet table
                  "dask[distributed]>=2024.1", "pyarrow>=14"],
         "bench": ["openseespy>=3.5", "pyoma-2>=1.4"],

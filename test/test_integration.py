@@ -94,6 +94,7 @@ def check_stream(box, rate, count, rtf):
     assert achieved == pytest.approx(rate * rtf, rel=0.02), f"message rate {achieved:.1f} /s"
 
 
+@pytest.mark.timed
 @pytest.mark.parametrize("rtf, duration", [(1.0, 6.0), (5.0, 40.0)], ids=["real-time",
                                                                          "rtf5"])
 def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
@@ -139,6 +140,7 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rtf, duration):
         assert not clock_box
 
 
+@pytest.mark.timed
 def test_the_nodes_run_their_threads_under_sched_fifo_where_permitted(start, tmp_path):
     """fifo_priority: the pacer and the stepping under SCHED_FIFO, or the refusal, logged."""
     sim = start("simulator", [("rate", 200.0), ("fifo_priority", 10)])
@@ -167,6 +169,7 @@ def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
         assert list(m.effort) == [0.0] * 6
 
 
+@pytest.mark.timed
 @pytest.mark.parametrize("batch", [1, 10], ids=["per-sample link", "batched link"])
 def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, batch):
     # batch 10: the internal excitation/batch link (building_vibration.link); every
@@ -226,6 +229,7 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     np.testing.assert_array_equal(load, u[:, 4:6])
 
 
+@pytest.mark.timed
 def test_monitor_identifies_the_eigenfrequencies(probe, start, tmp_path):
     rate, duration, rtf = 50.0, 1200.0, 40.0
     modal_box = probe.collect(String, "modal", STATIC_QOS)
@@ -315,6 +319,7 @@ def _sender(pub, dt_ns):
     return send
 
 
+@pytest.mark.timed
 def test_bad_samples_are_rejected_counted_and_not_absorbed(probe, start, tmp_path, rng):
     rate = 200.0
     dt_ns = round(1e9 / rate)
@@ -392,6 +397,7 @@ def test_a_far_stamp_and_an_absurd_sample_neither_block_nor_poison_the_simulator
     assert warned and warned[-1].level == DiagnosticStatus.WARN
 
 
+@pytest.mark.timed
 def test_live_parameters_and_earthquake_trigger(probe, start):
     exc_box = probe.collect(JointState, "excitation")
     sim = start("simulator", [])
@@ -541,6 +547,7 @@ def test_a_shutdown_that_hangs_ends_with_every_threads_stack_and_status_1(tmp_pa
     assert "in destroy_node" in proc.stderr  # the stuck thread's stack
 
 
+@pytest.mark.timed
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_the_events_executor_streams_every_sample_and_stops_on_signals(probe, start, sig):
     """The simulator and the excitation spun by rclpy's EventsExecutor (spin_once loop)."""
@@ -558,6 +565,7 @@ def test_the_events_executor_streams_every_sample_and_stops_on_signals(probe, st
         assert "Traceback" not in node.log(), node.log()
 
 
+@pytest.mark.timed
 def test_a_default_qos_subscriber_receives_every_topic(probe, start, tmp_path):
     from rclpy.qos import QoSProfile
     default = QoSProfile(depth=10)  # what create_subscription(T, name, cb, 10) gets
@@ -579,6 +587,7 @@ def test_a_default_qos_subscriber_receives_every_topic(probe, start, tmp_path):
     assert len(boxes["state"]) >= 360 and len(boxes["roof/imu"]) >= 360
 
 
+@pytest.mark.timed
 def test_a_slow_reliable_reader_costs_the_simulator_no_sample_and_no_rate(start, tmp_path):
     from rclpy.qos import QoSProfile
     slow, fast = Probe("slow"), Probe("fast")
@@ -614,6 +623,7 @@ def test_publisher_qos_is_overridable_by_parameter(probe, start):
     stop_all(sim)
 
 
+@pytest.mark.timed
 def test_free_vibration_and_reset(probe, start):
     rate = 200.0
     x0 = [0.0] * 12
@@ -648,6 +658,7 @@ def test_free_vibration_and_reset(probe, start):
                                atol=1e-9)
 
 
+@pytest.mark.timed
 def test_runner_brings_up_the_pipeline_and_summarises(tmp_path):
     import os
     import subprocess
@@ -710,13 +721,15 @@ def test_a_signal_to_the_runner_stops_every_node_reports_and_leaves_nothing(tmp_
     assert list((tmp_path / "tmp").iterdir()) == []
 
 
+@pytest.mark.timed
 def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     proc = _runner(tmp_path, "--duration", "1e-3", "--no-record")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "nothing was streamed" in err, out + err
     # 20,000 samples/s one message per sample overloads two cores (the batched link the
     # runner uses by default kept up with it here: 40,000 of 40,000, none filled)
-    proc = _runner(tmp_path, "--duration", "20", "--rate", "2000", "--real-time-factor",
+    # (5 s: 16-26 % of 10,000 samples were filled here; 20 s took 42 s to run)
+    proc = _runner(tmp_path, "--duration", "5", "--rate", "2000", "--real-time-factor",
                    "10", "--link-batch", "1", "--no-record")
     out, err = proc.communicate(timeout=180)
     assert proc.returncode == 1, out + err
@@ -727,6 +740,7 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     assert list((tmp_path / "tmp").iterdir()) == []
 
 
+@pytest.mark.timed
 def test_a_killed_simulator_is_reported_stale_by_the_monitor(probe, start, tmp_path):
     diag_box = probe.collect(DiagnosticArray, "/diagnostics", 50)
     state_box = probe.collect(JointState, "state")

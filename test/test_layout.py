@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from building_vibration.nodes.testing import node_environment
+
 REPO = Path(__file__).resolve().parents[1]
 EXECUTABLES = ("excitation", "simulator", "monitor")  # the launch file's nodes
 INSTALLED = (*EXECUTABLES, "replay")
@@ -71,8 +73,8 @@ def test_executables_resolve_as_ros2_run_does(colcon_prefix):
 def test_an_installed_executable_runs(colcon_prefix, tmp_path):
     _needs_rclpy()
     site = next(colcon_prefix.glob("lib/python3*/site-packages"))
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_prefix), PYTHONPATH=str(site),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="87")
+    env = dict(node_environment(), AMENT_PREFIX_PATH=str(colcon_prefix),
+               PYTHONPATH=str(site))
     exe = colcon_prefix / "lib" / "building_vibration" / "simulator"
     # A bad parameter makes the real node start, load its config from the install's share
     # directory, refuse the value and exit 2: proof that the installed executable runs.
@@ -95,8 +97,8 @@ def test_an_installed_node_runs_and_stops_cleanly(colcon_prefix, tmp_path):
     import signal
     import time
     site = next(colcon_prefix.glob("lib/python3*/site-packages"))
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_prefix), PYTHONPATH=str(site),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="88")
+    env = dict(node_environment(), AMENT_PREFIX_PATH=str(colcon_prefix),
+               PYTHONPATH=str(site))
     exe = colcon_prefix / "lib" / "building_vibration" / "simulator"
     summary = tmp_path / "sim.json"
     proc = subprocess.Popen([str(exe), "--ros-args", "-p", "free_vibration:=true",

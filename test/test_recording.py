@@ -60,6 +60,9 @@ from building_vibration.topics import STATE_NAMES
 
 from helpers import ROSBAG2_FILES, channel_scale
 
+# every test here streams through nodes and counts what was recorded: run one at a time
+pytestmark = pytest.mark.timed
+
 RATE = 200.0
 
 

@@ -16,7 +16,6 @@
 
 import importlib
 import inspect
-import os
 import pkgutil
 import subprocess
 import sys
@@ -27,6 +26,7 @@ import pytest
 
 import building_vibration
 from building_vibration.errors import BuildingVibrationError
+from building_vibration.nodes.testing import node_environment
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -105,7 +105,7 @@ def test_a_node_reads_its_configuration_once_and_builds_the_clis_model(tmp_path,
             "-p", f"building_config:={building}",
             "-p", "overrides:=[" + ",".join(f"'{o}'" for o in overrides) + "]",
             "-p", "rate:=100", "-p", "record:=false", "-p", "wait_for_subscribers:=0"]
-    env = dict(os.environ, ROS_DOMAIN_ID="93", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = node_environment()
     name = module.split("_")[0]
     proc = subprocess.run([sys.executable, "-c", NODE_PROBE.format(module=module, cls=cls,
                                                                    name=name),

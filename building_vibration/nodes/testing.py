@@ -26,7 +26,8 @@ lives with the nodes because it drives ROS; the numerical core stays ROS-free)::
 
 Each call starts the chosen node executables (any of excitation, simulator, monitor,
 replay) as processes on a private ROS_DOMAIN_ID (one per test session, 1-100 at
-random unless ``BUILDING_VIBRATION_TEST_DOMAIN`` is set) with discovery on loopback,
+random unless ``BUILDING_VIBRATION_TEST_DOMAIN`` is set; one per pytest-xdist worker, see
+:func:`session_domain_id`) with discovery on loopback,
 waits until they stream, and returns a :class:`Pipeline` with the topic names, a test
 node subscribed to them and helpers.  At the end of the test - passed, failed or
 interrupted - every process it started is stopped by its pid (SIGINT, then SIGKILL
@@ -56,11 +57,24 @@ _DOMAIN: int | None = None
 
 
 def session_domain_id() -> int:
-    """The private ROS_DOMAIN_ID of this test session."""
+    """
+    The private ROS_DOMAIN_ID of this test session.
+
+    ``BUILDING_VIBRATION_TEST_DOMAIN`` if set, else 1-100 at random.  Under pytest-xdist
+    every worker gets its own: worker k of n (``gw<k>``) takes base + k, the base drawn
+    from the run's id (the same in every worker) in 1..101 - n, or the given one.
+    """
     global _DOMAIN
     if _DOMAIN is None:
         given = os.environ.get("BUILDING_VIBRATION_TEST_DOMAIN")
-        _DOMAIN = int(given) if given else random.Random(os.getpid()).randint(1, 100)
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+        if worker.startswith("gw") and worker[2:].isdigit():
+            count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+            run = os.environ.get("PYTEST_XDIST_TESTRUNUID", "")
+            base = int(given) if given else random.Random(run).randint(1, max(1, 101 - count))
+            _DOMAIN = base + int(worker[2:])
+        else:
+            _DOMAIN = int(given) if given else random.Random(os.getpid()).randint(1, 100)
     return _DOMAIN
 
 
