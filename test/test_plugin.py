@@ -71,3 +71,34 @@ def test_the_fixture_works_outside_the_tree_and_leaves_nothing_behind(tmp_path):
                 os.kill(pid, 0)  # stopped, also after the failing test
         assert not os.path.exists(s["dir"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["started.jsonl", "test_user.py"]
+
+
+@pytest.mark.parametrize("given", [None, "40"])
+def test_every_xdist_worker_gets_its_own_domain_and_a_plain_session_one(monkeypatch, given):
+    from building_vibration.nodes import testing
+    if given is None:
+        monkeypatch.delenv("BUILDING_VIBRATION_TEST_DOMAIN", raising=False)
+    else:
+        monkeypatch.setenv("BUILDING_VIBRATION_TEST_DOMAIN", given)
+    monkeypatch.setenv("PYTEST_XDIST_WORKER_COUNT", "3")
+    monkeypatch.setenv("PYTEST_XDIST_TESTRUNUID", "0123abcd")
+    domains = []
+    for k in range(3):
+        monkeypatch.setenv("PYTEST_XDIST_WORKER", f"gw{k}")
+        monkeypatch.setattr(testing, "_DOMAIN", None)
+        domains.append(testing.session_domain_id())
+        assert testing.node_environment()["ROS_DOMAIN_ID"] == str(domains[-1])
+    # consecutive from one base, the same in every worker of the run, within 1-100
+    assert domains == [domains[0], domains[0] + 1, domains[0] + 2]
+    assert domains[0] == (40 if given else domains[0]) and 1 <= domains[0] <= 98
+    if given is None:  # another run draws its own base
+        bases = set()
+        for run in ("a", "b", "c", "d", "e"):
+            monkeypatch.setenv("PYTEST_XDIST_TESTRUNUID", run)
+            monkeypatch.setattr(testing, "_DOMAIN", None)
+            bases.add(testing.session_domain_id() - 2)
+        assert len(bases) > 1
+    monkeypatch.delenv("PYTEST_XDIST_WORKER")
+    monkeypatch.setattr(testing, "_DOMAIN", None)
+    plain = testing.session_domain_id()
+    assert plain == 40 if given else 1 <= plain <= 100
