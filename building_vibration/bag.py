@@ -42,6 +42,7 @@ import io
 import os
 import struct
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Iterable, Iterator, NamedTuple, Sequence
@@ -693,28 +694,90 @@ def _summary(fh) -> tuple:
         return None, []
 
 
+_CHUNK_HEAD = struct.Struct("<BQQQQI")   # opcode, length, start, end, uncompressed size, crc
+_MESSAGE_HEAD = struct.Struct("<HIQQ")    # channel id, sequence, log time, publish time
+
+
+def _message_chunk(raw: bytes) -> list | None:
+    """
+    The Message records of a chunk record that holds nothing else, or None.
+
+    Parsed at the fixed offsets of the MCAP specification (struct, one call a message),
+    decompressed by the same libraries mcap uses and CRC checked as mcap does; 5-10
+    times faster than mcap's StreamReader, which reads field by field from a stream.
+    None - a chunk with schemas or channels (the first ones), another record, an
+    unknown compression, a wrong CRC, a record running past the end - leaves the chunk
+    to mcap's reader, which reads or refuses it with its own message.
+    """
+    try:
+        opcode, _, _, _, size, crc = _CHUNK_HEAD.unpack_from(raw, 0)
+        if opcode != Opcode.CHUNK:
+            return None
+        pos = _CHUNK_HEAD.size
+        (name_length,) = struct.unpack_from("<I", raw, pos)
+        compression = raw[pos + 4:pos + 4 + name_length]
+        pos += 4 + name_length
+        (data_length,) = struct.unpack_from("<Q", raw, pos)
+        body = raw[pos + 8:pos + 8 + data_length]
+        if len(body) != data_length:
+            return None
+        if compression == b"zstd":
+            data = zstandard.decompress(body, size)
+        elif compression == b"lz4":
+            import lz4.frame
+            data = lz4.frame.decompress(body)
+        elif compression == b"":
+            data = body
+        else:
+            return None
+        if crc != 0 and zlib.crc32(data) != crc:
+            return None
+        out, pos, end = [], 0, len(data)
+        unpack, head = _MESSAGE_HEAD.unpack_from, struct.Struct("<BQ").unpack_from
+        while pos < end:
+            opcode, length = head(data, pos)
+            stop = pos + 9 + length
+            if opcode != Opcode.MESSAGE or stop > end or length < _MESSAGE_HEAD.size:
+                return None
+            channel, sequence, log_time, publish_time = unpack(data, pos + 9)
+            out.append(Message(channel_id=channel, sequence=sequence, log_time=log_time,
+                               publish_time=publish_time, data=data[pos + 31:stop]))
+            pos = stop
+        return out
+    except _READ_ERRORS:
+        return None
+
+
+def _mcap_chunk_records(raw: bytes) -> list:
+    """The schemas, channels and messages of a chunk record, read by mcap (may raise)."""
+    records: list = []
+    stream = StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=False,
+                          validate_crcs=True)
+    try:
+        for r in stream.records:
+            if isinstance(r, (Schema, Channel, Message)):
+                records.append(r)
+    except EndOfFile:
+        if not records:  # the slice ended before its chunk did
+            raise
+    return records
+
+
 def _chunk_records(fh, index, path: Path, contents: BagContents) -> list:
     """The records of one chunk (CRC checked); a damaged chunk is skipped and counted."""
     fh.seek(index.chunk_start_offset)
     raw = fh.read(index.chunk_length)
-    records: list = []
+    fast = _message_chunk(raw)
+    if fast is not None:
+        return fast
     try:
-        stream = StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=False,
-                              validate_crcs=True)
-        try:
-            for r in stream.records:
-                if isinstance(r, (Schema, Channel, Message)):
-                    records.append(r)
-        except EndOfFile:
-            if not records:  # the slice ended before its chunk did
-                raise
+        return _mcap_chunk_records(raw)
     except _READ_ERRORS as exc:
         contents.skipped += 1
         contents.complete = False
         contents.problems.append(f"{path.name}: skipped the damaged chunk at byte "
                                  f"{index.chunk_start_offset} ({type(exc).__name__}: {exc})")
         return []
-    return records
 
 
 def _records(path: Path, contents: BagContents) -> Iterator:

@@ -20,6 +20,7 @@ Every file written here is read back by independent readers (rosbags, mcap_ros2)
 
 import hashlib
 import shutil
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -472,3 +473,55 @@ def test_interleaved_offline_writes_are_the_file_of_message_by_message_writes(tm
     assert run("b", "interleaved") == one
     monkeypatch.setattr(bag, "_fast_writer_parts", lambda writer: None)
     assert run("c", "interleaved") == one
+
+
+def _chunks(file):
+    with open(file, "rb") as fh:
+        for index in make_reader(fh).get_summary().chunk_indexes:
+            fh.seek(index.chunk_start_offset)
+            yield fh.read(index.chunk_length)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_chunks_of_messages_are_read_at_fixed_offsets_as_mcap_reads_them(tmp_path,
+                                                                         compression,
+                                                                         monkeypatch):
+    from mcap.records import Message
+
+    from building_vibration import bag
+    writer, _, _ = write_example(tmp_path / "run", n=3000, chunk_size=8192,
+                                 compression=compression)
+    writer.close()
+    ours = tmp_path / "run" / "run_0.mcap"
+    files = [ours] + ([ROSBAG2_FILES / "talker" / "talker.mcap",
+                       ROSBAG2_FILES / "cdr_test" / "cdr_test_0.mcap"]
+                      if ROSBAG2_FILES.is_dir() else [])
+    for file in files:
+        counts = {"fast": 0, "mcap": 0}
+        for raw in _chunks(file):
+            by_mcap = bag._mcap_chunk_records(raw)
+            fast = bag._message_chunk(raw)
+            if fast is None:
+                counts["mcap"] += 1  # only a chunk that holds more than messages
+                assert not all(isinstance(r, Message) for r in by_mcap), file
+            else:
+                counts["fast"] += 1
+                assert fast == by_mcap and fast, file
+        if file == ours:  # the schemas and channels are in the first chunk only
+            assert counts["mcap"] == 1 and counts["fast"] > 10, counts
+    # cut chunks are left to mcap's reader (which refuses them); garbled ones too, or they
+    # read as mcap reads them (a chunk without a CRC: mcap cannot tell either)
+    raw = list(_chunks(ours))[3]
+    for bad in (raw[:-1], raw[:40], b"\x05" + raw[1:]):
+        assert bag._message_chunk(bad) is None
+    crc = struct.unpack_from("<I", raw, 33)[0]
+    assert crc != 0  # mcap's writer stores the CRC of the uncompressed records
+    for at in (len(raw) - 3, 60, 200):
+        bad = raw[:at] + bytes([raw[at] ^ 0xFF]) + raw[at + 1:]
+        assert bag._message_chunk(bad) is None, at
+        with pytest.raises(bag._READ_ERRORS):
+            bag._mcap_chunk_records(bad)
+    # the whole file reads the same without the fast path
+    fast = read_bag(tmp_path / "run")
+    monkeypatch.setattr(bag, "_message_chunk", lambda raw: None)
+    assert read_bag(tmp_path / "run").messages == fast.messages and len(fast.messages) == 6000
