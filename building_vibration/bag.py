@@ -695,7 +695,6 @@ def _summary(fh) -> tuple:
 
 
 _CHUNK_HEAD = struct.Struct("<BQQQQI")   # opcode, length, start, end, uncompressed size, crc
-_MESSAGE_HEAD = struct.Struct("<HIQQ")    # channel id, sequence, log time, publish time
 
 
 def _message_chunk(raw: bytes) -> list | None:
@@ -733,15 +732,14 @@ def _message_chunk(raw: bytes) -> list | None:
         if crc != 0 and zlib.crc32(data) != crc:
             return None
         out, pos, end = [], 0, len(data)
-        unpack, head = _MESSAGE_HEAD.unpack_from, struct.Struct("<BQ").unpack_from
+        unpack, fixed = _MESSAGE_HEAD.unpack_from, _MESSAGE_HEAD.size
         while pos < end:
-            opcode, length = head(data, pos)
+            opcode, length, channel, sequence, log_time, publish_time = unpack(data, pos)
             stop = pos + 9 + length
-            if opcode != Opcode.MESSAGE or stop > end or length < _MESSAGE_HEAD.size:
+            if opcode != Opcode.MESSAGE or stop > end or length < _MESSAGE_FIXED:
                 return None
-            channel, sequence, log_time, publish_time = unpack(data, pos + 9)
             out.append(Message(channel_id=channel, sequence=sequence, log_time=log_time,
-                               publish_time=publish_time, data=data[pos + 31:stop]))
+                               publish_time=publish_time, data=data[pos + fixed:stop]))
             pos = stop
         return out
     except _READ_ERRORS:
