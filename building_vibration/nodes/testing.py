@@ -175,7 +175,11 @@ class Probe:
         rclpy.init(context=self.context,
                    domain_id=session_domain_id() if domain_id is None else domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        try:  # a third of the single-threaded executor's cost per message (docs/)
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor(context=self.context)
+        except ImportError:
+            self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
