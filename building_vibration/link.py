@@ -133,12 +133,13 @@ def encode_batch(stamps_ns: ArrayLike, names: Sequence[str], rows: ArrayLike) ->
     """
     stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
     values = np.asarray(rows, dtype=float).reshape(len(stamps), len(names))
-    offsets = stamps - stamps[0] if len(stamps) else stamps
-    if not 0 < len(stamps) <= MAX_BATCH or offsets.max() >= _EXACT_NS or \
-            np.any(np.diff(stamps) <= 0):
+    listed = stamps.tolist()  # (checked as a list: see decode_batch)
+    if not 0 < len(listed) <= MAX_BATCH or listed[-1] - listed[0] >= _EXACT_NS or \
+            not all(a < b for a, b in zip(listed, listed[1:])):
         raise CdrError(f"a batch carries 1 to {MAX_BATCH} samples with increasing stamps "
                        f"within {_EXACT_NS} ns of the first; got {len(stamps)}")
-    return encode_joint_state(int(stamps[0]), names, values, (), offsets.astype(float))
+    return encode_joint_state(listed[0], names, values, (),
+                              (stamps - listed[0]).astype(float))
 
 
 def decode_batch(payload: bytes, decode: Callable[[bytes], JointStateData] = decode_joint_state
@@ -160,13 +161,15 @@ def decode_batch(payload: bytes, decode: Callable[[bytes], JointStateData] = dec
         raise CdrError(f"not a batch: {width} names, {len(msg.position)} positions, "
                        f"{len(msg.velocity)} velocities and {k} stamp offsets (expected "
                        f"1 to {MAX_BATCH} offsets, positions = offsets x names, no velocity)")
-    offsets = msg.effort
-    if not (np.all(np.isfinite(offsets)) and offsets[0] == 0.0
-            and np.all(offsets == np.round(offsets)) and np.all(np.diff(offsets) > 0)
-            and offsets[-1] < _EXACT_NS):
+    # (checked on a list: numpy's calls cost 8-22 us each on ten offsets here, the
+    # whole check 2 us; is_integer() is False for nan and inf)
+    offsets = msg.effort.tolist()
+    if not (offsets[0] == 0.0 and offsets[-1] < _EXACT_NS
+            and all(x.is_integer() for x in offsets)
+            and all(a < b for a, b in zip(offsets, offsets[1:]))):
         raise CdrError("not a batch: the stamp offsets are not whole, increasing "
                        "nanoseconds from 0")
-    stamps = msg.stamp_ns + offsets.astype(np.int64)
+    stamps = msg.stamp_ns + msg.effort.astype(np.int64)
     return stamps, msg.names, msg.position.reshape(k, width)
 
 

@@ -446,3 +446,26 @@ def test_the_link_parameters_batch_the_monitor_and_off_real_time_the_simulator(r
         assert k == (requested or OFF_REAL_TIME_BATCH)
         assert link["simulator"] == {"input_batches": True, "output_batch": 0}
         assert link["monitor"] == {"input_batches": True}
+
+
+@pytest.mark.parametrize("offsets", [[0.0, 1.5], [0.0, np.nan], [0.0, np.inf], [0.0, 2.0, 1.0],
+                                     [0.0, 2.0, 2.0], [1.0, 2.0], [-1.0, 0.0],
+                                     [0.0, 2.0 ** 53], [0.0, -np.inf]])
+def test_a_batch_with_bad_stamp_offsets_is_refused(offsets):
+    rows = excitation_rows(len(offsets), seed=8)
+    payload = encode_joint_state(10 ** 9, EXCITATION_CHANNELS, rows, (), offsets)
+    with pytest.raises(CdrError, match="stamp offsets are not whole, increasing"):
+        decode_batch(payload)
+    good = [0.0, 1.0, 2.0 ** 53 - 1.0][:len(offsets)]
+    stamps, _, got = decode_batch(encode_joint_state(10 ** 9, EXCITATION_CHANNELS, rows, (),
+                                                     good))
+    assert stamps.tolist() == [10 ** 9 + int(g) for g in good] and np.array_equal(got, rows)
+
+
+@pytest.mark.parametrize("stamps", [[], [5, 5], [5, 4], [0, 2 ** 53], list(range(0, 1001))])
+def test_encode_batch_refuses_what_one_batch_cannot_carry(stamps):
+    rows = np.zeros((len(stamps), len(EXCITATION_CHANNELS)))
+    if len(stamps) > 1000:
+        assert MAX_BATCH < len(stamps)
+    with pytest.raises(CdrError, match="a batch carries 1 to"):
+        encode_batch(np.array(stamps, dtype=np.int64), EXCITATION_CHANNELS, rows)
