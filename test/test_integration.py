@@ -397,7 +397,6 @@ def test_a_far_stamp_and_an_absurd_sample_neither_block_nor_poison_the_simulator
     assert warned and warned[-1].level == DiagnosticStatus.WARN
 
 
-@pytest.mark.timed
 def test_live_parameters_and_earthquake_trigger(probe, start):
     exc_box = probe.collect(JointState, "excitation")
     sim = start("simulator", [])
@@ -740,7 +739,6 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     assert list((tmp_path / "tmp").iterdir()) == []
 
 
-@pytest.mark.timed
 def test_a_killed_simulator_is_reported_stale_by_the_monitor(probe, start, tmp_path):
     diag_box = probe.collect(DiagnosticArray, "/diagnostics", 50)
     state_box = probe.collect(JointState, "state")

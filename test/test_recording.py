@@ -241,7 +241,7 @@ def test_replay_drives_a_fresh_simulator_to_the_recorded_states(live_run, tmp_pa
 def record_with_runner(tmp_path, name, *args):
     out = tmp_path / name
     proc = subprocess.run([sys.executable, "-m", "building_vibration", "run", "--duration",
-                           "20", "--real-time-factor", "4", "--seed", "5", "--record-dir",
+                           "20", "--real-time-factor", "8", "--seed", "5", "--record-dir",
                            str(out), "--no-report", *args], env=node_environment(),
                           capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
