@@ -702,8 +702,9 @@ def _message_chunk(raw: bytes) -> list | None:
     The Message records of a chunk record that holds nothing else, or None.
 
     Parsed at the fixed offsets of the MCAP specification (struct, one call a message),
-    decompressed by the same libraries mcap uses and CRC checked as mcap does; 5-10
-    times faster than mcap's StreamReader, which reads field by field from a stream.
+    decompressed by the same libraries mcap uses and CRC checked as mcap does; 2.7 times
+    faster than mcap's StreamReader, which reads field by field from a stream (a chunk
+    of 4,363 messages, lz4: 21 against 58 ms here).
     None - a chunk with schemas or channels (the first ones), another record, an
     unknown compression, a wrong CRC, a record running past the end - leaves the chunk
     to mcap's reader, which reads or refuses it with its own message.

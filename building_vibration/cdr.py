@@ -41,6 +41,7 @@ payload that does not fit its type.  No ROS import.
 
 from __future__ import annotations
 
+import functools
 import struct
 from typing import Any, NamedTuple, Sequence
 
@@ -193,6 +194,17 @@ class _Reader:
 
 
 # -- single messages ------------------------------------------------------------------------
+@functools.lru_cache(maxsize=64)
+def _names_block(frame_id: str, names: tuple[str, ...]) -> bytes:
+    """A JointState's bytes from its frame_id to the end of its names (stamp-free)."""
+    w = _Writer()
+    w.header(0, frame_id)
+    w.u32(len(names))
+    for name in names:
+        w.string(name)
+    return bytes(w.buf[_HEADER + 8:])
+
+
 def encode_joint_state(stamp_ns: int, names: Sequence[str], position: ArrayLike,
                        velocity: ArrayLike = (), effort: ArrayLike = (),
                        frame_id: str = "") -> bytes:
@@ -208,11 +220,9 @@ def encode_joint_state(stamp_ns: int, names: Sequence[str], position: ArrayLike,
         In the units of each joint (this package: SI).
     frame_id : str
     """
+    sec, nsec = _split_stamp(stamp_ns)
     w = _Writer()
-    w.header(stamp_ns, frame_id)
-    w.u32(len(names))
-    for name in names:
-        w.string(name)
+    w.buf += struct.pack("<iI", sec, nsec) + _names_block(frame_id, tuple(names))
     for values in (position, velocity, effort):
         w.doubles(np.asarray(values, dtype=float).ravel(), sequence=True)
     return w.payload()

@@ -726,7 +726,7 @@ def test_an_overloaded_or_empty_run_fails_with_an_honest_summary(tmp_path):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "nothing was streamed" in err, out + err
     # 20,000 samples/s one message per sample overloads two cores (the batched link the
-    # runner uses by default kept up with it here: 40,000 of 40,000, none filled)
+    # runner uses by default kept up with it here: 40,000 of 40,000 in 20 s, none filled)
     # (5 s: 16-26 % of 10,000 samples were filled here; 20 s took 42 s to run)
     proc = _runner(tmp_path, "--duration", "5", "--rate", "2000", "--real-time-factor",
                    "10", "--link-batch", "1", "--no-record")

@@ -175,7 +175,7 @@ class Probe:
         rclpy.init(context=self.context,
                    domain_id=session_domain_id() if domain_id is None else domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        try:  # a third of the single-threaded executor's cost per message (docs/)
+        try:  # less CPU per message than the single-threaded executor (docs/realtime.md)
             from rclpy.experimental import EventsExecutor
             self.executor = EventsExecutor(context=self.context)
         except ImportError:
