@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Iterable, Iterator, NamedTuple, Sequence
 
+import lz4.frame
 import yaml
 import zstandard
 from mcap.data_stream import RecordBuilder
@@ -724,7 +725,6 @@ def _message_chunk(raw: bytes) -> list | None:
         if compression == b"zstd":
             data = zstandard.decompress(body, size)
         elif compression == b"lz4":
-            import lz4.frame
             data = lz4.frame.decompress(body)
         elif compression == b"":
             data = body

@@ -352,9 +352,11 @@ def _split(records: NDArray, size: int) -> list[bytes]:
 def _stamps(stamps_ns: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     s = np.asarray(stamps_ns, dtype=np.int64)
     sec = s // 1_000_000_000
-    # (a few stamps: Python's min and max of a list, a fifth of numpy's cost here)
-    low, high = (min(v := sec.tolist()), max(v)) if 0 < len(s) <= 64 else \
-        (sec.min(), sec.max()) if len(s) else (0, 0)
+    if len(s) <= 64:  # a few stamps: Python's min and max of a list, a fifth of numpy's cost
+        values = sec.tolist() or [0]
+        low, high = min(values), max(values)
+    else:
+        low, high = sec.min(), sec.max()
     if low < _SEC_MIN or high > _SEC_MAX:
         raise CdrError(f"a stamp is outside builtin_interfaces/Time (int32 seconds, "
                        f"{_SEC_MIN} to {_SEC_MAX} s)")

@@ -90,7 +90,9 @@ def test_every_xdist_worker_gets_its_own_domain_and_a_plain_session_one(monkeypa
         assert testing.node_environment()["ROS_DOMAIN_ID"] == str(domains[-1])
     # consecutive from one base, the same in every worker of the run, within 1-100
     assert domains == [domains[0], domains[0] + 1, domains[0] + 2]
-    assert domains[0] == (40 if given else domains[0]) and 1 <= domains[0] <= 98
+    assert 1 <= domains[0] <= 98
+    if given:
+        assert domains[0] == 40
     if given is None:  # another run draws its own base
         bases = set()
         for run in ("a", "b", "c", "d", "e"):
@@ -101,4 +103,4 @@ def test_every_xdist_worker_gets_its_own_domain_and_a_plain_session_one(monkeypa
     monkeypatch.delenv("PYTEST_XDIST_WORKER")
     monkeypatch.setattr(testing, "_DOMAIN", None)
     plain = testing.session_domain_id()
-    assert plain == 40 if given else 1 <= plain <= 100
+    assert (plain == 40) if given else (1 <= plain <= 100)
