@@ -220,7 +220,8 @@ def main() -> None:
                         "through the executor; batches always go through the executor)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every case with the "
                         "nodes of this source tree (e.g. a checkout of an older commit: "
-                        "git worktree add /tmp/old <commit>), on each of the --links")
+                        "git worktree add /tmp/old <commit>), on each of the --links and "
+                        "--processes")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -233,9 +234,9 @@ def main() -> None:
                         for n in args.processes
                         for t in [{"auto": None, "true": True, "false": False}[v]
                                   for v in args.input_thread]]
-            if args.baseline:  # the older nodes on the same links
-                variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, 3, None)
-                             for k in links]
+            if args.baseline:  # the older nodes on the same links and process layouts
+                variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, n, None)
+                             for k in links for n in args.processes]
             for executor, depth, batch, code, fifo, n, thread in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),

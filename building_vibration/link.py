@@ -46,6 +46,7 @@ See docs/realtime.md.
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Callable, Sequence
 
 import numpy as np
@@ -66,7 +67,7 @@ from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIN
 __all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S", "EXECUTORS",
            "OFF_REAL_TIME_BATCH", "link_batch", "link_parameters", "encode_batch", "decode_batch",
            "ExcitationPayloads", "StepPayloads", "InputReader", "encode_batches",
-           "BatchCollector"]
+           "BatchCollector", "InProcessLink", "QueuedReader"]
 
 #: the internal topic of the batched link (relative to the nodes' namespace)
 BATCH_TOPIC = "excitation/batch"
@@ -334,3 +335,87 @@ class StepPayloads:
                 quat[:, 0], quat[:, 3] = rows[:, col + 4], rows[:, col + 5]
                 out[f"{name}/imu"] = imu.encode(stamps_ns, quat, gyro, rows[:, col:col + 3])
         return out
+
+
+#: what an in-process reader is handed with each message: the receive and source
+#: stamps [ns, system time], as rclpy's raw subscriptions give them (``info``)
+MessageInfo = dict
+
+
+class InProcessLink:
+    """
+    Topics between nodes of one process, without the middleware.
+
+    The one-process pipeline (``ros2 run building_vibration pipeline``) builds one of
+    these and hands it to its three nodes: a node that would publish a message on a topic
+    some node of the process reads calls :meth:`deliver` with the CDR bytes it would
+    publish, and every reader's ``callback(data, info)`` runs at once, on the publisher's
+    thread, in the order of :meth:`subscribe` (a reader on another thread takes them
+    through a :class:`QueuedReader`).  rclpy spends 100-200 us of CPU on each message
+    it delivers (docs/realtime.md); this is a function call.  Readers in other processes
+    are served by the middleware as before: the nodes publish there too whenever the
+    topic has a subscriber.  Topics are keyed by their resolved (absolute) names, so a
+    remapping connects or separates nodes as the middleware would.
+    """
+
+    def __init__(self) -> None:
+        self._readers: dict[str, list[Callable[[bytes, MessageInfo], None]]] = {}
+
+    def subscribe(self, topic: str, callback: Callable[[bytes, MessageInfo], None]) -> None:
+        """Hand every message delivered on ``topic`` (a resolved name) to ``callback``."""
+        self._readers.setdefault(topic, []).append(callback)
+
+    def readers(self, topic: str) -> int:
+        """How many in-process readers ``topic`` has."""
+        return len(self._readers.get(topic, ()))
+
+    def deliver(self, topic: str, data: bytes) -> None:
+        """Give ``data`` (the message's CDR bytes) to the topic's readers, in order."""
+        readers = self._readers.get(topic)
+        if readers:
+            now = time.time_ns()
+            info = {"received_timestamp": now, "source_timestamp": now}
+            for callback in readers:
+                callback(data, info)
+
+
+class QueuedReader:
+    """
+    An in-process reader whose callback runs on its own thread, not the publisher's.
+
+    :meth:`put` (the publisher's thread) queues the message and calls ``wake()``; the
+    reader's thread calls :meth:`drain`, which hands every queued message to
+    ``callback(data, info)`` in order.  At most ``depth`` messages wait: a message put
+    onto a full queue pushes out the oldest, counted in ``dropped`` (the keep-last
+    history of a subscription of that depth).
+    """
+
+    def __init__(self, callback: Callable[[bytes, MessageInfo], None], depth: int,
+                 wake: Callable[[], None] = lambda: None) -> None:
+        if int(depth) < 1:
+            raise ValueError(f"depth: a queue holds at least 1 message, got {depth}")
+        self.callback, self.depth, self.wake = callback, int(depth), wake
+        self.dropped = 0
+        self._queue: deque[tuple[bytes, MessageInfo]] = deque()
+
+    def put(self, data: bytes, info: MessageInfo) -> None:
+        """Queue one message (any thread) and wake the reader."""
+        self._queue.append((data, info))
+        while len(self._queue) > self.depth:
+            try:
+                self._queue.popleft()
+            except IndexError:  # the reader took it meanwhile
+                break
+            self.dropped += 1
+        self.wake()
+
+    def drain(self) -> int:
+        """Hand every queued message to the callback (the reader's thread); how many."""
+        done = 0
+        while True:
+            try:
+                item = self._queue.popleft()
+            except IndexError:
+                return done
+            self.callback(*item)
+            done += 1

@@ -50,12 +50,13 @@ from building_vibration import cdr
 from building_vibration.bag import read_bag
 from building_vibration.config import load_config
 from building_vibration.integrate import discretise, simulate
-from building_vibration.link import link_batch
+from building_vibration.link import link_batch, link_parameters
 from building_vibration.nodes.common import STATIC_QOS, STREAM_QOS, stamp_ns
 from building_vibration.nodes.testing import NodeProcess, Probe, node_environment
 from building_vibration.nodes.testing import wait_until as wait_for
 from building_vibration.oma import SENSOR_CHANNELS
 from building_vibration.parameters import resolve
+from building_vibration.runner import pipeline_parameters
 from building_vibration.structure import INPUT_NAMES, assemble, reaction_model
 
 from helpers import REPO, channel_scale, wait_until_idle
@@ -170,10 +171,14 @@ def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
 
 
 @pytest.mark.timed
-@pytest.mark.parametrize("batch", [1, 10], ids=["per-sample link", "batched link"])
+@pytest.mark.parametrize("batch", [1, 10, "one process"],
+                         ids=["per-sample link", "batched link", "one process"])
 def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, batch):
     # batch 10: the internal excitation/batch link (building_vibration.link); every
-    # output topic must still carry one message per sample, equal to the offline values
+    # output topic must still carry one message per sample, equal to the offline values.
+    # "one process": the pipeline executable, its nodes linked in process (the simulator
+    # stepped by the excitation's pacer, the monitor fed batches) with the links run sets
+    # in real time; the probe, in another process, must get every message all the same
     rate, n = 200.0, 1000
     t = np.arange(n) / rate
     u = np.zeros((n, 6))
@@ -191,19 +196,34 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     accel_box = {body: probe.collect(AccelStamped, f"{body}/accel", qos)
                  for body in ("foundation", "tower")}
     load_box = probe.collect(WrenchStamped, "wind/load", qos)
-    sim = start("simulator", [("rate", rate), ("input_batches", batch > 1)])
-    assert probe.wait_for_publisher("state"), sim.log()
     # the stream starts once the probe is matched too (its excitation subscription: it is
     # discovered with the probe's wind/load one), or the first loads go to nobody - 258
     # of 1,000 did on a slow machine when only the simulator was waited for
     probe.collect_raw(JointState, "excitation", qos)
-    exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch),
-                               ("wait_for_subscribers", 2)])
+    if batch == "one process":
+        summary = tmp_path / "monitor.json"
+        params = tmp_path / "pipeline.yaml"
+        params.write_text(pipeline_parameters({
+            "excitation": {"rate": rate, "input_csv": str(path), "wait_for_subscribers": 3,
+                           **link_parameters(1.0)["excitation"]},
+            "simulator": {"rate": rate, **link_parameters(1.0)["simulator"]},
+            "monitor": {"rate": rate, "record": False, "summary_file": str(summary),
+                        **link_parameters(1.0)["monitor"]}}))
+        exc = sim = start("pipeline", ros_args=["--params-file", str(params)])
+    else:
+        sim = start("simulator", [("rate", rate), ("input_batches", batch > 1)])
+        assert probe.wait_for_publisher("state"), sim.log()
+        exc = start("excitation", [("rate", rate), ("input_csv", path), ("batch", batch),
+                                   ("wait_for_subscribers", 2)])
     assert wait_for(lambda: len(state_box) >= n and len(load_box) >= n
                     and all(len(b) >= n for b in accel_box.values()), timeout=60), (
         f"{len(state_box)} states, {len(load_box)} loads of {n}\n{exc.log()}\n{sim.log()}")
-    stop_all(exc, sim)
+    stop_all(*dict.fromkeys([exc, sim]))
     assert len(state_box) == len(load_box) == n
+    if batch == "one process":  # the monitor took every step through the link
+        done = json.loads(summary.read_text())
+        assert (done["samples_received"], done["samples_missing"]) == (n, 0), done
+        assert "(3 subscribers)" in exc.log()  # two of them in process
     assert [stamp_ns(m) for _, m in state_box] == [stamp_ns(m) for _, m in load_box]
     streamed = np.array([list(m.position) + list(m.velocity) for _, m in state_box])
     params = resolve(load_config())

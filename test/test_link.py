@@ -19,6 +19,7 @@ No ROS, but for the comparisons with rclpy's own serialisation (skipped without 
 """
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -31,7 +32,9 @@ from building_vibration.link import (
     STEP_COLUMNS,
     BatchCollector,
     ExcitationPayloads,
+    InProcessLink,
     InputReader,
+    QueuedReader,
     StepPayloads,
     decode_batch,
     encode_batch,
@@ -469,3 +472,63 @@ def test_encode_batch_refuses_what_one_batch_cannot_carry(stamps):
         assert MAX_BATCH < len(stamps)
     with pytest.raises(CdrError, match="a batch carries 1 to"):
         encode_batch(np.array(stamps, dtype=np.int64), EXCITATION_CHANNELS, rows)
+
+
+# -- the one-process pipeline's in-process link ----------------------------------------------
+
+
+def test_in_process_link_hands_each_message_to_every_reader_of_its_topic_in_order():
+    link = InProcessLink()
+    got = []
+    link.subscribe("/ns/excitation", lambda data, info: got.append(("a", data, info)))
+    link.subscribe("/ns/excitation", lambda data, info: got.append(("b", data, info)))
+    link.subscribe("/other/excitation", lambda data, info: got.append(("c", data, info)))
+    assert link.readers("/ns/excitation") == 2 and link.readers("/ns/state") == 0
+    before = time.time_ns()
+    link.deliver("/ns/excitation", b"1")
+    link.deliver("/ns/excitation", b"2")
+    link.deliver("/ns/state", b"nobody")  # a topic without readers: nothing happens
+    assert [(who, data) for who, data, _ in got] == [("a", b"1"), ("b", b"1"), ("a", b"2"),
+                                                   ("b", b"2")]
+    for _, _, info in got:  # the stamps a recorder logs the message with [ns]
+        assert before <= info["received_timestamp"] == info["source_timestamp"] \
+            <= time.time_ns()
+
+
+def test_queued_reader_keeps_order_wakes_and_keeps_only_the_newest_depth_messages():
+    taken, wakes = [], []
+    queue = QueuedReader(lambda data, info: taken.append((data, info)), depth=3,
+                         wake=lambda: wakes.append(1))
+    for k in range(2):
+        queue.put(bytes([k]), {"k": k})
+    assert taken == [] and len(wakes) == 2  # nothing runs on the publisher's thread
+    assert queue.drain() == 2 and taken == [(b"\x00", {"k": 0}), (b"\x01", {"k": 1})]
+    assert queue.drain() == 0 and queue.dropped == 0
+    taken.clear()
+    for k in range(5):  # two more than it holds: the two oldest go, counted
+        queue.put(bytes([k]), {})
+    assert queue.drain() == 3 and [d for d, _ in taken] == [b"\x02", b"\x03", b"\x04"]
+    assert queue.dropped == 2
+
+
+def test_queued_reader_from_another_thread_loses_nothing_it_has_room_for():
+    n = 20_000
+    taken = []
+    queue = QueuedReader(lambda data, info: taken.append(data), depth=n)
+
+    def publish():
+        for k in range(n):
+            queue.put(k.to_bytes(4, "little"), {})
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    while thread.is_alive():
+        queue.drain()
+    queue.drain()
+    assert [int.from_bytes(d, "little") for d in taken] == list(range(n))
+    assert queue.dropped == 0
+
+
+def test_queued_reader_refuses_a_depth_below_one():
+    with pytest.raises(ValueError, match="at least 1 message, got 0"):
+        QueuedReader(lambda data, info: None, depth=0)

@@ -525,6 +525,26 @@ class InputThread:
         self.node._subscriptions.append(self.sub)
 
 
+def in_process_reader(callback: Callable[[bytes, Any], None]
+                      ) -> Callable[[bytes, Any], None]:
+    """
+    ``callback`` as a reader of an :class:`~building_vibration.link.InProcessLink`.
+
+    It runs on the publishing node's thread; what it raises is a bug of the reader, so,
+    as with :class:`InputThread`, it is kept in ``InputThread.failures`` and the main
+    thread is interrupted: :func:`run_nodes` prints it and exits 1 (the publisher's
+    thread ends with it).
+    """
+    def read(data: bytes, info: Any) -> None:
+        try:
+            callback(data, info)
+        except BaseException as exc:
+            InputThread.failures.append(exc)
+            _thread.interrupt_main()
+            raise
+    return read
+
+
 def _executor(node: Node):
     """
     The executor the node's ``executor`` parameter names (single when it has none).

@@ -42,7 +42,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from building_vibration.link import BATCH_TOPIC, BatchCollector, ExcitationPayloads
+from building_vibration.link import (
+    BATCH_TOPIC,
+    BatchCollector,
+    ExcitationPayloads,
+    InProcessLink,
+)
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
     LEVELS,
@@ -80,8 +85,12 @@ from building_vibration.topics import OUTPUT
 class ExcitationNode(Node):
     """Publishes ``excitation`` (sensor_msgs/JointState), /clock and /diagnostics."""
 
-    def __init__(self) -> None:
+    def __init__(self, link: InProcessLink | None = None) -> None:
         super().__init__("excitation")
+        # the one-process pipeline's readers in this process (building_vibration.link)
+        self.link = link
+        self._local = {name: self.resolve_topic_name(name) for name in ("excitation",
+                                                                        BATCH_TOPIC)}
         config = load_model_config(self)
         p = self.p = declare_all(self, EXCITATION, config)  # as declared, read-only after
         self.rate, self.rtf, self.batch = p["rate"], p["real_time_factor"], p["batch"]
@@ -151,7 +160,12 @@ class ExcitationNode(Node):
     # -- threads --------------------------------------------------------------------------
     def _subscribers(self) -> int:
         batched = self.batch_pub.get_subscription_count() if self.batch_pub else 0
-        return self.pub.get_subscription_count() + batched
+        return self.pub.get_subscription_count() + batched + sum(
+            self._local_readers(name) for name in self._local)
+
+    def _local_readers(self, name: str) -> int:
+        """The readers of topic ``name`` in this process (the one-process pipeline)."""
+        return self.link.readers(self._local[name]) if self.link is not None else 0
 
     def _stream(self) -> None:
         if self.p["fifo_priority"]:  # this thread only: not the wind producer
@@ -198,11 +212,22 @@ class ExcitationNode(Node):
         ticks, clock, channels = ClockTicks(self.rate, self.rtf), Clock(), self.source.channels
         payloads, held = ExcitationPayloads(channels), BatchCollector(self.batch, channels)
         readers = [(pub, ReaderCount(pub)) for pub in (self.pub, self.load_pub)]
+        # in one process: the samples handed to the nodes here, the middleware serving
+        # only readers elsewhere (the batches too, then)
+        local = self._local
+        deliver = self.link.deliver if self.link is not None else (lambda _t, _d: None)
+        local_samples = self._local_readers("excitation") > 0
+        local_batches = self._local_readers(BATCH_TOPIC) > 0
+        batch_readers = ReaderCount(self.batch_pub) if local_batches else (lambda: True)
 
         def publish_batches(batches: list[bytes]) -> None:
-            if self.batch_pub is not None:
+            if batches and self.batch_pub is not None:
+                dds = batch_readers()
                 for payload in batches:
-                    self.batch_pub.publish(payload)
+                    if dds:
+                        self.batch_pub.publish(payload)
+                    if local_batches:
+                        deliver(local[BATCH_TOPIC], payload)
 
         def emit(k: int, rows: np.ndarray) -> None:
             rows = np.atleast_2d(rows)
@@ -211,11 +236,13 @@ class ExcitationNode(Node):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)
             read = [pub for pub, count in readers if count()]
-            if read:
+            if read or local_samples:
                 for messages in zip(*payloads.encode(stamps, rows)):
                     for pub, payload in zip((self.pub, self.load_pub), messages):
                         if pub in read:
                             pub.publish(payload)
+                    if local_samples:  # after the middleware's readers have theirs
+                        deliver(local["excitation"], messages[0])
             publish_batches(held.add(stamps, rows))
             self.meter.tick(len(rows))
 

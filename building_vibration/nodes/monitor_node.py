@@ -51,7 +51,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
 from building_vibration.cdr import JointStateDecoder, decode_imu
-from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC
+from building_vibration.link import BATCH_TOPIC, STATE_BATCH_TOPIC, InProcessLink, QueuedReader
 from building_vibration.monitor import BackgroundIdentification, array_payload, build_monitor
 from building_vibration.node_parameters import MONITOR, RECORDING
 from building_vibration.nodes.common import (
@@ -80,8 +80,9 @@ from building_vibration.summaries import MonitorSummary
 class MonitorNode(Node):
     """Publishes ``psd``, ``psd_exact``, ``statistics``, ``modes/identified``, /diagnostics."""
 
-    def __init__(self) -> None:
+    def __init__(self, link: InProcessLink | None = None) -> None:
         super().__init__("monitor")
+        self.link, self._queues = link, list[QueuedReader]()
         config = load_model_config(self)
         p = declare_all(self, MONITOR + RECORDING, config)
         self.rate, self._depth, self.summary_file = p["rate"], p["subscription_depth"], \
@@ -148,9 +149,10 @@ class MonitorNode(Node):
                 self.state_watch.seen()
                 mon.add_step_rows(stamps, rows)
 
-            subscribe_batches(self, {BATCH_TOPIC: lambda _, rows: mon.add_excitation_rows(rows),
-                                     STATE_BATCH_TOPIC: steps},
-                              rec, recorded, self._count_undecodable, self._depth)
+            self._queues = subscribe_batches(
+                self, {BATCH_TOPIC: lambda _, rows: mon.add_excitation_rows(rows),
+                       STATE_BATCH_TOPIC: steps},
+                rec, recorded, self._count_undecodable, self._depth, self.link)
             covered = {t for topics in BATCH_COVERS.values() for t in topics}
             names = [t for t in names if t not in covered]
         subscribe_raw(self, names, analysed, rec, recorded, self._count_undecodable,
@@ -203,6 +205,8 @@ class MonitorNode(Node):
 
     def destroy_node(self) -> None:
         """Finish the identification and the recording, write the summary, destroy."""
+        for queue in self._queues:  # the last batches of the nodes in this process
+            queue.drain()
         if self.background is not None:
             self.background.close()
         self.recording.close(self.get_logger().info)

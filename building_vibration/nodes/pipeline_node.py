@@ -18,13 +18,19 @@ The simulator, the monitor and the excitation node in one process.
 ``ros2 run building_vibration pipeline --ros-args --params-file pipeline.yaml``: the
 same three nodes, with the same names, topics and parameters as when each is its own
 process, built in the order of :data:`NODES` and each spun by its own executor and
-thread (:func:`building_vibration.nodes.common.run_nodes`).  Their messages still go
-through the middleware (rclpy has no intra-process path) and the three share one
-interpreter lock.  Measured on a 2-core machine (README, Benchmarks): at 200 Hz in real
-time it takes a little less CPU than three processes (0.52 against 0.59 cores) with a
-longer latency tail; at 1 kHz and far above real time the interpreter lock makes it
-fall behind where three processes keep up better.  One process to start, watch and
-stop is its use.
+thread (:func:`building_vibration.nodes.common.run_nodes`).
+
+Between themselves the three hand their messages over directly
+(:class:`building_vibration.link.InProcessLink`), not through the middleware, which
+costs rclpy 100-200 us of CPU for every message it delivers: the excitation node calls
+the simulator's input callback on its pacing thread (so a sample's state is published
+a step's computation after the sample), and the simulator's ``state/batch`` and the
+excitation's ``excitation/batch`` are queued for the monitor, which takes them on its
+own executor thread.  Every topic is still published for readers in other processes
+whenever it has one (a probe, ``ros2 topic echo``, a recorder).  The monitor takes the
+batches in process when it reads them (``input_batches``, what ``building-vibration
+run`` sets); reading the per-sample topics it subscribes through the middleware as
+before.  Measured on a 2-core machine: README, Benchmarks.
 
 Parameters: a params file whose sections are named after the nodes (``/**/excitation:``,
 ``/**/simulator:``, ``/**/monitor:`` - any namespace - each with ``ros__parameters:``)
@@ -35,8 +41,10 @@ its options.
 
 from __future__ import annotations
 
+import functools
 import sys
 
+from building_vibration.link import InProcessLink
 from building_vibration.nodes.common import run_nodes
 from building_vibration.nodes.excitation_node import ExcitationNode
 from building_vibration.nodes.monitor_node import MonitorNode
@@ -51,7 +59,8 @@ def main(args=None) -> None:
     """Entry point of ``ros2 run building_vibration pipeline``."""
     # As in the excitation node: the pacing thread gets the interpreter lock promptly.
     sys.setswitchinterval(2e-4)
-    raise SystemExit(run_nodes(NODES, args))
+    link = InProcessLink()
+    raise SystemExit(run_nodes([functools.partial(node, link=link) for node in NODES], args))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Callable, Iterable, Mapping
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from building_vibration import topics
@@ -34,6 +35,8 @@ from building_vibration.link import (
     BATCH_TOPIC,
     STATE_BATCH_TOPIC,
     ExcitationPayloads,
+    InProcessLink,
+    QueuedReader,
     StepPayloads,
     decode_batch,
 )
@@ -50,6 +53,8 @@ from building_vibration.topics import TOPICS, absolute
 __all__ = ["offered_qos", "subscribe_raw", "subscription_qos", "subscribe_batches",
            "BATCH_COVERS"]
 
+#: how often a monitor in the one-process pipeline takes the batches queued for it [s]
+DRAIN_PERIOD_S = 0.05
 #: the per-sample topics each batched topic carries (building_vibration.link)
 BATCH_COVERS = {BATCH_TOPIC: ("excitation", "wind/load"),
                 STATE_BATCH_TOPIC: StepPayloads().topics}
@@ -135,7 +140,8 @@ def _callback(topic: str, type_name: str, handler: Callable[[bytes], None] | Non
 
 def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], None]],
                       recorder: Recorder | None, recorded: Iterable[str],
-                      undecodable: Callable[[], None], depth: int | None = None) -> None:
+                      undecodable: Callable[[], None], depth: int | None = None,
+                      link: InProcessLink | None = None) -> list[QueuedReader]:
     """
     Raw subscriptions of ``excitation/batch`` and ``state/batch``, for a monitor.
 
@@ -145,6 +151,14 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
     topics among ``recorded`` are recorded as the messages rebuilt from the batch by
     :mod:`building_vibration.link` (the bytes their publishers send), each logged at the
     batch's receive time.  An undecodable batch is counted through ``undecodable()``.
+
+    With ``link`` (the one-process pipeline) the batches come from the nodes of this
+    process instead: each topic's are queued (as deep as the subscription would be) and
+    taken on the node's executor thread every :data:`DRAIN_PERIOD_S` - the recorder and
+    the analysis stay on that one thread, and the executor wakes 20 times a second, not
+    once a batch (each wake costs rclpy about 1 ms of CPU here: woken by a guard
+    condition for each batch, the monitor's executor took 0.3 cores at 1 kHz).  Returns
+    those queues (:meth:`QueuedReader.drain` takes what is left when the node stops).
     """
     recorded = set(recorded) if recorder is not None else set()
     steps = StepPayloads()
@@ -184,7 +198,17 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
             handler(stamps, rows)
         return on_message
 
+    queues = []
     for topic in BATCH_COVERS:
-        node.create_subscription(message_class(TOPICS[topic].type), topic, callback(topic),
-                                 rclpy_qos(subscription_qos(TOPICS[topic].qos, depth)),
-                                 raw=True)
+        qos = subscription_qos(TOPICS[topic].qos, depth)
+        if link is None:
+            node.create_subscription(message_class(TOPICS[topic].type), topic,
+                                     callback(topic), rclpy_qos(qos), raw=True)
+            continue
+        queue = QueuedReader(callback(topic), qos.depth)
+        link.subscribe(node.resolve_topic_name(topic), queue.put)
+        queues.append(queue)
+    if queues:
+        node.create_timer(DRAIN_PERIOD_S, lambda: [queue.drain() for queue in queues],
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+    return queues

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -46,6 +47,7 @@ from building_vibration.link import (
     STEP_COLUMNS,
     TAIL_S,
     BatchCollector,
+    InProcessLink,
     InputReader,
     StepPayloads,
     encode_batches,
@@ -62,6 +64,7 @@ from building_vibration.nodes.common import (
     build_model,
     declare_all,
     diagnostic_array,
+    in_process_reader,
     load_model_config,
     run_node,
     write_summary,
@@ -69,7 +72,13 @@ from building_vibration.nodes.common import (
 from building_vibration.nodes.step_messages import StepPublishers
 from building_vibration.runlog import modal_json
 from building_vibration.simulation import LiveSimulation
-from building_vibration.streaming import InputWatch, duplicate_publishers, paced, use_fifo
+from building_vibration.streaming import (
+    InputWatch,
+    ReaderCount,
+    duplicate_publishers,
+    paced,
+    use_fifo,
+)
 from building_vibration.summaries import SimulatorSummary
 
 HOLD_S = 0.05  # the longest a step waits for its state/batch message while steps come [s]
@@ -78,7 +87,7 @@ HOLD_S = 0.05  # the longest a step waits for its state/batch message while step
 class SimulatorNode(Node):
     """Publishes ``state``, ``roof/imu``, ``foundation/imu``, ``modal``, /diagnostics."""
 
-    def __init__(self) -> None:
+    def __init__(self, link: InProcessLink | None = None) -> None:
         super().__init__("simulator")
         config, params, _ = build_model(load_model_config(self))
         p = declare_all(self, SIMULATOR, config)
@@ -116,14 +125,25 @@ class SimulatorNode(Node):
         self.payloads, self._read = StepPayloads(), InputReader(p["input_batches"])
         # state/batch: one per input batch, or collected (output_batch steps, <= 50 ms)
         self.batch_pub, self._held = None, BatchCollector(p["output_batch"], STEP_COLUMNS)
+        self.link, self._batch_topic = link, self.resolve_topic_name(STATE_BATCH_TOPIC)
+        self._batch_readers: Callable[[], object] = lambda: True
         if p["input_batches"] or p["output_batch"]:
             self.batch_pub = self.create_publisher(JointState, STATE_BATCH_TOPIC, STREAM_QOS)
+            # a monitor in this process takes state/batch from the link; the middleware
+            # then serves only readers elsewhere
+            self._batch_readers = (ReaderCount(self.batch_pub)
+                                   if link is not None and link.readers(self._batch_topic)
+                                   else lambda: True)
             if not p["input_batches"]:
                 self.create_timer(TAIL_S, self._flush_held,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
+        elif link is not None:  # one process: the excitation node calls _on_input itself
+            link.subscribe(self.resolve_topic_name(BATCH_TOPIC if p["input_batches"]
+                                                   else "excitation"),
+                           in_process_reader(self._on_input))
         else:  # raw: read by InputReader, on the input thread or drained by run_node
             sub = self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"]
                                            else "excitation", self._on_input, STREAM_QOS,
@@ -177,16 +197,23 @@ class SimulatorNode(Node):
                 batches = self._held.add(stamps, rows)
                 if self._held.age() >= HOLD_S:
                     batches += self._held.flush()
+            self._send_batches(batches)
+        self.meter.tick(len(stamps))
+
+    def _send_batches(self, batches: list[bytes]) -> None:
+        """state/batch: to the middleware's readers, and to a monitor in this process."""
+        if batches and self.batch_pub is not None and self._batch_readers():
             for payload in batches:
                 self.batch_pub.publish(payload)
-        self.meter.tick(len(stamps))
+        if batches and self.link is not None:
+            for payload in batches:
+                self.link.deliver(self._batch_topic, payload)
 
     def _flush_held(self, everything: bool = False) -> None:
         """Publish the collected steps of state/batch (the stream's tail: no step came)."""
         with self._lock:
             if self.batch_pub is not None and (everything or self._held.age() >= HOLD_S):
-                for payload in self._held.flush():
-                    self.batch_pub.publish(payload)
+                self._send_batches(self._held.flush())
 
     def _free_vibration(self) -> None:
         total = int(round(self.duration * self.rate)) if self.duration > 0 else None
