@@ -69,13 +69,17 @@ def cpu_seconds(pid: int) -> float:
 
 
 def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
-    """Wait until the nodes use under 5 % of a core; the time [monotonic s] they last worked."""
+    """
+    Wait until the nodes use under 10 % of a core; the time [monotonic s] they last worked.
+
+    (The one-process pipeline idles at about 6 % of a core: its three executors' timers.)
+    """
     end = time.monotonic() + timeout
     last = {n.name: cpu_seconds(n.proc.pid) for n in nodes}
     while time.monotonic() < end:
         time.sleep(step)
         now = {n.name: cpu_seconds(n.proc.pid) for n in nodes}
-        if sum(now.values()) - sum(last.values()) < 0.05 * step:
+        if sum(now.values()) - sum(last.values()) < 0.1 * step:
             return time.monotonic() - step
         last = now
     return time.monotonic()

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -348,20 +348,25 @@ class InProcessLink:
 
     The one-process pipeline (``ros2 run building_vibration pipeline``) builds one of
     these and hands it to its three nodes: a node that would publish a message on a topic
-    some node of the process reads calls :meth:`deliver` with the CDR bytes it would
-    publish, and every reader's ``callback(data, info)`` runs at once, on the publisher's
-    thread, in the order of :meth:`subscribe` (a reader on another thread takes them
-    through a :class:`QueuedReader`).  rclpy spends 100-200 us of CPU on each message
-    it delivers (docs/realtime.md); this is a function call.  Readers in other processes
-    are served by the middleware as before: the nodes publish there too whenever the
-    topic has a subscriber.  Topics are keyed by their resolved (absolute) names, so a
-    remapping connects or separates nodes as the middleware would.
+    some node of the process reads calls :meth:`deliver` with it, and every reader's
+    ``callback(data, info)`` runs at once, on the publisher's thread, in the order of
+    :meth:`subscribe` (a reader on another thread takes them through a
+    :class:`QueuedReader`).  ``data`` is what the topic's messages carry: the CDR bytes
+    the node would publish (``state/batch``, ``excitation/batch``), and on
+    ``excitation`` the samples themselves, (stamps [ns] (k,), channel names, rows
+    (k, channels)) as the excitation node's pacer emits them - serialising a sample only
+    for the simulator to decode it again took a quarter of the process's time at 1 kHz.
+    rclpy spends 100-200 us of CPU on each message it delivers (docs/realtime.md); this is
+    a function call.  Readers in other processes are served by the middleware as before:
+    the nodes publish there too whenever the topic has a subscriber.  Topics are keyed by
+    their resolved (absolute) names, so a remapping connects or separates nodes as the
+    middleware would.
     """
 
     def __init__(self) -> None:
-        self._readers: dict[str, list[Callable[[bytes, MessageInfo], None]]] = {}
+        self._readers: dict[str, list[Callable[[Any, MessageInfo], None]]] = {}
 
-    def subscribe(self, topic: str, callback: Callable[[bytes, MessageInfo], None]) -> None:
+    def subscribe(self, topic: str, callback: Callable[[Any, MessageInfo], None]) -> None:
         """Hand every message delivered on ``topic`` (a resolved name) to ``callback``."""
         self._readers.setdefault(topic, []).append(callback)
 
@@ -369,8 +374,8 @@ class InProcessLink:
         """How many in-process readers ``topic`` has."""
         return len(self._readers.get(topic, ()))
 
-    def deliver(self, topic: str, data: bytes) -> None:
-        """Give ``data`` (the message's CDR bytes) to the topic's readers, in order."""
+    def deliver(self, topic: str, data: Any) -> None:
+        """Give ``data`` (the message: CDR bytes, or samples) to the topic's readers."""
         readers = self._readers.get(topic)
         if readers:
             now = time.time_ns()

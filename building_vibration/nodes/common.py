@@ -525,8 +525,7 @@ class InputThread:
         self.node._subscriptions.append(self.sub)
 
 
-def in_process_reader(callback: Callable[[bytes, Any], None]
-                      ) -> Callable[[bytes, Any], None]:
+def in_process_reader(callback: Callable[[Any, Any], None]) -> Callable[[Any, Any], None]:
     """
     ``callback`` as a reader of an :class:`~building_vibration.link.InProcessLink`.
 
@@ -535,7 +534,7 @@ def in_process_reader(callback: Callable[[bytes, Any], None]
     thread is interrupted: :func:`run_nodes` prints it and exits 1 (the publisher's
     thread ends with it).
     """
-    def read(data: bytes, info: Any) -> None:
+    def read(data: Any, info: Any) -> None:
         try:
             callback(data, info)
         except BaseException as exc:

@@ -236,13 +236,13 @@ class ExcitationNode(Node):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)
             read = [pub for pub, count in readers if count()]
-            if read or local_samples:
+            if read:
                 for messages in zip(*payloads.encode(stamps, rows)):
                     for pub, payload in zip((self.pub, self.load_pub), messages):
                         if pub in read:
                             pub.publish(payload)
-                    if local_samples:  # after the middleware's readers have theirs
-                        deliver(local["excitation"], messages[0])
+            if local_samples:  # the arrays, after the middleware's readers have theirs
+                deliver(local["excitation"], (stamps, channels, rows))
             publish_batches(held.add(stamps, rows))
             self.meter.tick(len(rows))
 

@@ -54,7 +54,7 @@ __all__ = ["offered_qos", "subscribe_raw", "subscription_qos", "subscribe_batche
            "BATCH_COVERS"]
 
 #: how often a monitor in the one-process pipeline takes the batches queued for it [s]
-DRAIN_PERIOD_S = 0.05
+DRAIN_PERIOD_S = 0.1
 #: the per-sample topics each batched topic carries (building_vibration.link)
 BATCH_COVERS = {BATCH_TOPIC: ("excitation", "wind/load"),
                 STATE_BATCH_TOPIC: StepPayloads().topics}
@@ -155,9 +155,9 @@ def subscribe_batches(node: Node, handlers: Mapping[str, Callable[[Any, Any], No
     With ``link`` (the one-process pipeline) the batches come from the nodes of this
     process instead: each topic's are queued (as deep as the subscription would be) and
     taken on the node's executor thread every :data:`DRAIN_PERIOD_S` - the recorder and
-    the analysis stay on that one thread, and the executor wakes 20 times a second, not
-    once a batch (each wake costs rclpy about 1 ms of CPU here: woken by a guard
-    condition for each batch, the monitor's executor took 0.3 cores at 1 kHz).  Returns
+    the analysis stay on that one thread, and the executor wakes 10 times a second, not
+    once a batch (woken by a guard condition for each batch, the monitor's executor took
+    0.3 cores at 1 kHz; at 20 wakes a second the idle process took 2 % of a core more).  Returns
     those queues (:meth:`QueuedReader.drain` takes what is left when the node stops).
     """
     recorded = set(recorded) if recorder is not None else set()

@@ -140,10 +140,9 @@ class SimulatorNode(Node):
         if self.free:
             self._thread = threading.Thread(target=self._free_vibration, daemon=True)
             self._thread.start()
-        elif link is not None:  # one process: the excitation node calls _on_input itself
-            link.subscribe(self.resolve_topic_name(BATCH_TOPIC if p["input_batches"]
-                                                   else "excitation"),
-                           in_process_reader(self._on_input))
+        elif link is not None:  # one process: the excitation's pacer hands the samples
+            link.subscribe(self.resolve_topic_name("excitation"),
+                           in_process_reader(self._on_samples))
         else:  # raw: read by InputReader, on the input thread or drained by run_node
             sub = self.create_subscription(JointState, BATCH_TOPIC if p["input_batches"]
                                            else "excitation", self._on_input, STREAM_QOS,
@@ -166,12 +165,19 @@ class SimulatorNode(Node):
     # -- stepping -------------------------------------------------------------------------
     def _on_input(self, data: bytes, info=None) -> None:
         """Integrate one excitation message; publish each step's messages (those read)."""
+        self._integrate(data, self._read)
+
+    def _on_samples(self, samples: tuple, info=None) -> None:
+        """Integrate samples (stamps [ns], names, rows) handed over in this process."""
+        self._integrate(samples, tuple)
+
+    def _integrate(self, data, read: Callable) -> None:
         received = time.perf_counter()
         self.input_watch.seen()
         last = None
         with self._lock:
             try:
-                stamps, names, rows = self._read(data)
+                stamps, names, rows = read(data)
             except CdrError as exc:
                 refused = [self.sim.refuse_message(str(exc))]
             else:
