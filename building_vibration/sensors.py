@@ -102,14 +102,17 @@ def imu_point(y, c: float, sensor: str):
     """
     (a_y, g + a_z, phi) of a sensor point from y = [q, q', q''] (18,) or (N, 18).
 
+    ``y`` may also be a list of 18 floats (then floats are returned).
+
     The sensor point's world acceleration along y, its vertical acceleration plus
     gravity, and its body's rocking angle: what :func:`specific_force` rotates.
     """
     body, lever = SENSORS[sensor]
     z, ydof, phi = 3 * body, 3 * body + 1, 3 * body + 2
-    y = np.asarray(y)
-    return (y[..., 12 + ydof] + lever * c * y[..., 12 + phi],
-            STANDARD_GRAVITY + y[..., 12 + z], y[..., phi])
+    # a list: one sample as floats, without numpy's per-element cost (LiveSimulation)
+    at = y.__getitem__ if isinstance(y, list) else (lambda k, a=np.asarray(y): a[..., k])
+    return (at(12 + ydof) + lever * c * at(12 + phi), STANDARD_GRAVITY + at(12 + z),
+            at(phi))
 
 
 def specific_force(a_y, up, angle, cos=math.cos, sin=math.sin):

@@ -119,15 +119,25 @@ class LiveSimulation:
         """The current [q, q'] (12,)."""
         return self.stepper.state
 
-    def _todo(self, stamp_ns: int, names: Sequence[str], values: Sequence[float]
-              ) -> list[tuple[int, NDArray[np.float64]]]:
-        """Check one stamped sample; the (stamp, input) steps it completes (Rejected: not)."""
-        if list(names[:6]) != list(INPUT_NAMES) or len(values) != len(names):
-            self.sync.refuse(f"layout: {len(names)} names {list(names)[:6]}... with "
-                             f"{len(values)} values; expected names starting "
-                             f"{list(INPUT_NAMES)}, one value each")
-        u = np.asarray(values[:6], dtype=float)
-        if u.shape == (6,) and np.isfinite(u).all() and (np.abs(u) > INPUT_BOUNDS).any():
+    def _todo(self, stamp_ns: int, names: Sequence[str], values: Sequence[float],
+              beyond: bool | None = None) -> list[tuple[int, NDArray[np.float64]]]:
+        """
+        Check one stamped sample; the (stamp, input) steps it completes (Rejected: not).
+
+        ``beyond``: whether the sample is finite and beyond :data:`INPUT_BOUNDS`, when the
+        caller has checked the layout and that for a whole batch (None: checked here).
+        """
+        if beyond is None:
+            if list(names[:6]) != list(INPUT_NAMES) or len(values) != len(names):
+                self.sync.refuse(f"layout: {len(names)} names {list(names)[:6]}... with "
+                                 f"{len(values)} values; expected names starting "
+                                 f"{list(INPUT_NAMES)}, one value each")
+            u = np.asarray(values[:6], dtype=float)
+            beyond = bool(u.shape == (6,) and np.isfinite(u).all() and
+                          (np.abs(u) > INPUT_BOUNDS).any())
+        else:
+            u = np.asarray(values[:6], dtype=float)
+        if beyond:
             k = int(np.argmax(np.abs(u) > INPUT_BOUNDS))
             self.sync.refuse(f"{INPUT_NAMES[k]} = {u[k]:g} is beyond the physical bound "
                              f"{INPUT_BOUNDS[k]:g}", "range")
@@ -173,10 +183,18 @@ class LiveSimulation:
         stamps: list[int] = []
         ys: list[NDArray[np.float64]] = []
         us: list[NDArray[np.float64]] = []
-        for stamp, row in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(),
-                              np.asarray(rows, dtype=float)):
+        values = np.asarray(rows, dtype=float)
+        # the layout and the bounds checked for the whole batch at once when it can be
+        checked: list[bool | None] = [None] * len(values)
+        if values.ndim == 2 and values.shape[1] == len(names) >= 6 and \
+                list(names[:6]) == list(INPUT_NAMES):
+            u = values[:, :6]
+            checked = (np.isfinite(u).all(axis=1) &
+                       (np.abs(u) > INPUT_BOUNDS).any(axis=1)).tolist()
+        for stamp, row, beyond in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(),
+                                      values, checked):
             try:
-                todo = self._todo(stamp, names, row)
+                todo = self._todo(stamp, names, row, beyond)
             except Rejected as exc:
                 refused.append(exc)
                 continue
@@ -192,7 +210,7 @@ class LiveSimulation:
         if not ys:
             return np.zeros(0, np.int64), np.zeros((0, len(STEP_COLUMNS))), refused
         table = (self._one_step(ys[0], us[0])[None, :] if len(ys) == 1 else
-                 self.step_table(np.array(ys), np.array(us)))
+                 self._many_steps(np.array(ys), np.array(us)))
         return np.array(stamps, dtype=np.int64), table, refused
 
     def step_table(self, y: NDArray[np.float64], u: NDArray[np.float64]
@@ -224,17 +242,40 @@ class LiveSimulation:
         formulas of :mod:`building_vibration.sensors` in ``math``.  Equal to step_table to
         rounding (tested).
         """
+        matrix, offset = self._linear_map()
+        row = matrix @ np.concatenate([y, u]) + offset
+        floats = y.tolist()
+        for name, first in self._imu_columns:
+            a_y, up, angle = imu_point(floats, self.c, name)
+            row[first], row[first + 1] = specific_force(a_y, up, angle)
+            row[first + 3], row[first + 4] = quaternion_xw(angle)
+        return row
+
+    def _linear_map(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(matrix (36, 24), offset (36,)): step_table's response to each unit input."""
         if self._linear is None:
             zero = self.step_table(np.zeros((1, 18)), np.zeros((1, 6)))[0]
             unit = np.eye(24)
             self._linear = ((self.step_table(unit[:, :18], unit[:, 18:]) - zero).T, zero)
-        matrix, offset = self._linear
-        row = matrix @ np.concatenate([y, u]) + offset
+        return self._linear
+
+    def _many_steps(self, y: NDArray[np.float64], u: NDArray[np.float64]
+                    ) -> NDArray[np.float64]:
+        """
+        :meth:`step_table` of several steps, as :meth:`_one_step` computes one.
+
+        One matrix product for the linear columns and the IMUs' rotation on whole
+        columns: a batch of ten cost about a third of step_table's dozens of calls on
+        ten-row arrays.  Equal to step_table to rounding (tested).
+        """
+        matrix, offset = self._linear_map()
+        table = np.hstack([y, u]) @ matrix.T + offset
         for name, first in self._imu_columns:
             a_y, up, angle = imu_point(y, self.c, name)
-            row[first], row[first + 1] = specific_force(a_y, up, angle)
-            row[first + 3], row[first + 4] = quaternion_xw(angle)
-        return row
+            table[:, first], table[:, first + 1] = specific_force(a_y, up, angle, np.cos,
+                                                                  np.sin)
+            table[:, first + 3], table[:, first + 4] = quaternion_xw(angle, np.cos, np.sin)
+        return table
 
     def refuse_message(self, reason: str) -> Rejected:
         """Count a message that carried no readable sample (layout); the refusal."""

@@ -137,6 +137,7 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly(size):
     keep = np.ones(n, dtype=bool)
     keep[[23, 24]] = False
     rows[57, 4] = np.nan
+    rows[131, 5] = 2e15  # beyond the physical bound of M_W (checked for a batch at once)
     stamps, rows = stamps[keep], rows[keep]
     stamps[98] = stamps[97]  # the first of a batch (a batch itself must increase)
     single, batched = simulation(), simulation()
@@ -153,9 +154,10 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly(size):
         got += steps.tolist()
         tables.append(table)
         reasons += no
-    # 23, 24 missing, 57 refused (NaN), 100 refused (its stamp repeats 99's): all four
-    # filled by interpolation, so every slot of the timeline is integrated once
-    assert refused == len(reasons) == 2 and single.sync.filled == batched.sync.filled == 4
+    # 23, 24 missing, 57 refused (NaN), 100 refused (its stamp repeats 99's), 131 refused
+    # (range): all five filled by interpolation, so every slot is integrated once
+    assert refused == len(reasons) == 3 and single.sync.filled == batched.sync.filled == 5
+    assert [r.kind for r in reasons] == ["non_finite", "stamp", "range"]
     assert got == [s.stamp_ns for s in expected]
     assert got == (10 ** 9 + np.arange(n) * DT_NS).tolist()
     table, (_, reference) = np.vstack(tables), step_rows(expected)
@@ -168,7 +170,7 @@ def test_batches_give_the_states_of_the_per_sample_link_exactly(size):
 
 
 def test_the_one_step_outputs_equal_the_table_of_many_steps_at_large_angles_too():
-    # _one_step takes the linear columns from a matrix and rotates the IMUs by math:
+    # _one_step (and _many_steps) take the linear columns from a matrix and rotate the IMUs:
     # against step_table at random states with rocking angles up to 1 rad, where the
     # rotation's nonlinearity is large, and at rest (+g on z, quaternion w = 1).
     sim, rng = simulation(), np.random.default_rng(12)
@@ -180,6 +182,8 @@ def test_the_one_step_outputs_equal_the_table_of_many_steps_at_large_angles_too(
     one = np.array([sim._one_step(y[i], u[i]) for i in range(len(y))])
     scale = np.maximum(np.max(np.abs(table), axis=0), 1e-300)
     assert np.max(np.abs(one - table) / scale) <= 1e-13
+    # and the same for many steps at once (a batch: LiveSimulation._many_steps)
+    assert np.max(np.abs(sim._many_steps(y, u) - table) / scale) <= 1e-13
     rest = dict(zip(STEP_COLUMNS, one[0]))
     assert rest["roof_force_z"] == pytest.approx(9.80665) and rest["roof_quat_w"] == 1.0
     assert not np.allclose(table[1:, STEP_COLUMNS.index("roof_force_z")], 9.80665,
