@@ -172,6 +172,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     recorded = (mon_summary.get("recording") or {}).get("topics", {})
     out = {"rate": rate, "factor": factor, "executor": executor, "depth": depth,
            "batch": batch, "expected": expected, "drain_s": max(0.0, done - streamed),
+           # the real-time factor the pacer reached (a pipeline that keeps up: ``factor``)
+           "achieved_factor": seconds / max(streamed - start, 1e-9),
            "monitor_received": mon_summary["samples_received"],
            "monitor_missing": mon_summary["samples_missing"],
            "recorded_states": recorded.get("/state"),
@@ -255,7 +257,8 @@ def main() -> None:
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "
                           f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "
-                          f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; CPU {cpu}")
+                          f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; "
+                          f"real-time factor reached {r['achieved_factor']:.1f}; CPU {cpu}")
                 if factor == 1.0:
                     print(f"{head} probe latency p50 {r['latency_p50_ms']:.3f} / p99 "
                           f"{r['latency_p99_ms']:.3f} / max {r['latency_max_ms']:.1f} ms; "
