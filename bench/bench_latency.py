@@ -96,7 +96,7 @@ def summary_of(path: Path) -> dict:
 
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
-        code: str | None = None, fifo: int = 0, one_process: bool = False,
+        code: str | None = None, fifo: int = 0, one_process: bool | str = False,
         input_thread: bool | None = None) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
@@ -137,14 +137,21 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
                        ("wait_for_subscribers", 3 if real_time else 2),
                        ("executor", executor), *link["excitation"].items(),
                        ("fifo_priority", fifo), ("summary_file", tmp / f"exc{tag}.json")]}
-    if one_process:
+    if one_process:  # True: the three nodes; "two": the monitor in its own process
+        inside = ["excitation", "simulator"] if one_process == "two" else list(per_node)
         params = tmp / f"pipeline{tag}.yaml"
         params.write_text(pipeline_parameters(
             {name: {k: (str(v) if isinstance(v, Path) else v) for k, v in values}
-             for name, values in per_node.items()}))
+             for name, values in per_node.items() if name in inside}))
+        processes = []
+        if one_process == "two":
+            processes.append(NodeProcess("monitor", [("rate", rate)] + per_node["monitor"],
+                                         tmp, env=env))
+            probe.wait_for_publisher("psd")
         exc = NodeProcess(PIPELINE, [("rate", rate)], tmp, env=env,
-                          ros_args=["--params-file", str(params)])
-        processes = [exc]
+                          ros_args=["--params-file", str(params)],
+                          before=["--nodes", ",".join(inside)])
+        processes.insert(0, exc)
     else:
         sim = NodeProcess("simulator", [("rate", rate)] + per_node["simulator"], tmp, env=env)
         mon = NodeProcess("monitor", [("rate", rate)] + per_node["monitor"], tmp, env=env)
@@ -216,8 +223,9 @@ def main() -> None:
     parser.add_argument("--fifo", nargs="+", type=int, default=[0], metavar="P",
                         help="SCHED_FIFO priorities of the pacer and the stepping compared "
                         "(default: 0, off; e.g. 0 10)")
-    parser.add_argument("--processes", nargs="+", type=int, default=[3], choices=[1, 3],
-                        help="the nodes as 3 processes (run's default) and/or 1 process "
+    parser.add_argument("--processes", nargs="+", type=int, default=[3], choices=[1, 2, 3],
+                        help="the nodes as 3 processes (run's default), 2 (the excitation "
+                        "and the simulator in one, run --processes 2) and/or 1 process "
                         "(run --one-process); default: 3")
     parser.add_argument("--input-thread", nargs="+", default=["auto"],
                         choices=["auto", "true", "false"], help="the simulator's "
@@ -247,11 +255,11 @@ def main() -> None:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
                         executor, factor, depth, batch, not args.no_record, code, fifo,
-                        n == 1, thread)
+                        {1: True, 2: "two", 3: False}[n], thread)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
                         f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
-                        f"{' one process' if n == 1 else ''}"
+                        f"{' one process' if n == 1 else ' two processes' if n == 2 else ''}"
                         f"{'' if thread is None else ' input_thread ' + str(thread)}"
                         f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "

@@ -327,9 +327,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "'ulimit -r'), else a warning from the node and the normal scheduler; "
                      "default 0: off")
     run.add_argument("--one-process", action="store_true", help="run the three nodes in "
-                     "one process (the pipeline executable: same nodes, names and topics, one "
-                     "process to start and stop; measured on 2 cores: a little less CPU at "
-                     "200 Hz, behind at 1 kHz and far above real time; docs/realtime.md)")
+                     "one process (the pipeline executable: same nodes, names and topics, "
+                     "messages handed over in process; measured on 2 cores: the least CPU "
+                     "in real time, but one interpreter lock, so behind with recording at "
+                     "1 kHz and limited to about 2,600 samples/s off real time; "
+                     "docs/realtime.md)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")

@@ -496,3 +496,33 @@ def test_the_rate_meter_counts_bursts_and_never_divides_by_a_zero_span(monkeypat
         now[0] += 0.01
         meter.tick(10)
     assert meter.rate == pytest.approx(1000.0, rel=0.01)
+
+
+def test_the_pipeline_runs_the_nodes_named_by_its_nodes_option():
+    pytest.importorskip("rclpy", reason="rclpy is not importable")
+    from building_vibration.nodes.excitation_node import ExcitationNode
+    from building_vibration.nodes.pipeline_node import NODES, chosen_nodes
+    from building_vibration.nodes.simulator_node import SimulatorNode
+    ros = ["--ros-args", "--params-file", "p.yaml"]
+    assert chosen_nodes(["pipeline", *ros]) == (list(NODES), ["pipeline", *ros])
+    # the build order stays the pipeline's (the pacer last), whatever the order given
+    assert chosen_nodes(["pipeline", "--nodes", "excitation,simulator", *ros]) == (
+        [SimulatorNode, ExcitationNode], ["pipeline", *ros])
+    # an option after --ros-args belongs to ROS, not to the pipeline
+    assert chosen_nodes(["pipeline", *ros, "--nodes"])[0] == list(NODES)
+    for bad, why in ((["--nodes", "simulator,plotter"], "distinct names among monitor"),
+                     (["--nodes", "simulator,simulator"], "distinct names"),
+                     (["--nodes"], "expected a comma-separated list")):
+        with pytest.raises(ValueError, match=why):
+            chosen_nodes(["pipeline", *bad, *ros])
+
+
+def test_the_pipeline_refuses_a_bad_nodes_option_in_one_line_with_status_2():
+    pytest.importorskip("rclpy", reason="rclpy is not importable")
+    from building_vibration.runner import node_command
+    proc = subprocess.run(node_command("pipeline") + ["--nodes", "plotter", "--ros-args"],
+                          env=node_environment(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "building_vibration pipeline: --nodes 'plotter': expected distinct names among "
+        "monitor, simulator, excitation, comma-separated"]

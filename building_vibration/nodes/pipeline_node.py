@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from typing import Sequence
 
 from building_vibration.link import InProcessLink
 from building_vibration.nodes.common import run_nodes
@@ -53,14 +54,46 @@ from building_vibration.nodes.simulator_node import SimulatorNode
 #: the nodes of the process, in the order they are built (the pacer last) and, reversed,
 #: stopped: the excitation first, the monitor last (it then has every state to record)
 NODES = (MonitorNode, SimulatorNode, ExcitationNode)
+#: the names ``--nodes`` takes, of :data:`NODES`
+NODE_NAMES = {"monitor": MonitorNode, "simulator": SimulatorNode, "excitation": ExcitationNode}
+
+
+def chosen_nodes(argv: Sequence[str]) -> tuple[list[type], list[str]]:
+    """
+    (the node classes, the remaining arguments) of a command line with ``--nodes a,b``.
+
+    ``--nodes`` (before ``--ros-args``) names the nodes this process runs, any of
+    :data:`NODE_NAMES` (default all three), e.g. ``--nodes excitation,simulator`` with
+    the monitor in a process of its own.  Raises ValueError with one line for a bad list.
+    """
+    args = list(argv)
+    end = args.index("--ros-args") if "--ros-args" in args else len(args)
+    if "--nodes" not in args[:end]:
+        return list(NODES), args
+    at = args.index("--nodes")
+    if at + 1 >= end:
+        raise ValueError("--nodes: expected a comma-separated list of "
+                         f"{', '.join(NODE_NAMES)}")
+    names = [n.strip() for n in args[at + 1].split(",")]
+    unknown = [n for n in names if n not in NODE_NAMES]
+    if unknown or not names or len(set(names)) != len(names):
+        raise ValueError(f"--nodes {args[at + 1]!r}: expected distinct names among "
+                         f"{', '.join(NODE_NAMES)}, comma-separated")
+    return [c for c in NODES if any(NODE_NAMES[n] is c for n in names)], \
+        args[:at] + args[at + 2:]
 
 
 def main(args=None) -> None:
-    """Entry point of ``ros2 run building_vibration pipeline``."""
+    """Entry point of ``ros2 run building_vibration pipeline [--nodes a,b]``."""
+    try:
+        nodes, rest = chosen_nodes(sys.argv if args is None else args)
+    except ValueError as exc:
+        print(f"building_vibration pipeline: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     # As in the excitation node: the pacing thread gets the interpreter lock promptly.
     sys.setswitchinterval(2e-4)
     link = InProcessLink()
-    raise SystemExit(run_nodes([functools.partial(node, link=link) for node in NODES], args))
+    raise SystemExit(run_nodes([functools.partial(node, link=link) for node in nodes], rest))
 
 
 if __name__ == "__main__":

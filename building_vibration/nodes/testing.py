@@ -101,7 +101,8 @@ class NodeProcess:
     One node executable started as a process on a private domain, output in a log file.
 
     ``params`` is a mapping or (name, value) pairs, given as ``-p name:=value`` (booleans
-    as ``true``/``false``); ``ros_args`` go before them; ``env`` adds or replaces
+    as ``true``/``false``); ``ros_args`` go before them, ``before`` before ``--ros-args``
+    (the executable's own options, e.g. the pipeline's ``--nodes``); ``env`` adds or replaces
     environment variables (e.g. PYTHONPATH to run another checkout's nodes).
     :meth:`stop` sends SIGINT by pid and returns the exit status (SIGKILL and ``None``
     after the timeout).
@@ -110,11 +111,11 @@ class NodeProcess:
     def __init__(self, name: str, params=(), log_dir: str | Path | None = None, *,
                  domain_id: int | None = None, ros_args: Sequence[str] = (),
                  preexec_fn: Callable[[], None] | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, before: Sequence[str] = ()) -> None:
         from building_vibration.runner import node_command
         self.name = name
         items = params.items() if isinstance(params, dict) else params
-        args = ["--ros-args", *ros_args]
+        args = [*before, "--ros-args", *ros_args]
         for key, value in items:
             text = str(value).lower() if isinstance(value, bool) else str(value)
             args += ["-p", f"{key}:={text}"]
