@@ -62,7 +62,7 @@ setup(
         # pytest fixtures for users' topic-level tests (building_vibration/nodes/testing.py)
         "pytest11": ["building_vibration = building_vibration.nodes.testing"],
         "console_scripts": [
-            "building-vibration = building_vibration.cli:main",
+            "building-vibration = building_vibration.quick:main",
             "excitation = building_vibration.nodes.excitation_node:main",
             "simulator = building_vibration.nodes.simulator_node:main",
             "monitor = building_vibration.nodes.monitor_node:main",

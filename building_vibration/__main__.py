@@ -16,6 +16,6 @@
 
 import sys
 
-from building_vibration.cli import main
+from building_vibration.quick import main
 
 sys.exit(main())

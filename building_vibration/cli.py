@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import json
 import math
 import os
@@ -31,7 +32,7 @@ import shutil
 import signal
 import sys
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from building_vibration.config import (
     Config,
     ConfigError,
     config_yaml,
+    default_config_path,
     load_config,
     with_values,
 )
@@ -48,6 +50,7 @@ from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.link import EXECUTORS, MAX_BATCH, OFF_REAL_TIME_BATCH, link_batch
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
+from building_vibration.quick import keep_output
 from building_vibration.records import (
     ACCELERATION_COLUMNS,
     INPUT_COLUMNS,
@@ -421,10 +424,30 @@ def _cmd_config(args: argparse.Namespace) -> None:
 def _cmd_model(args: argparse.Namespace) -> None:
     report = _model_report(args)
     if args.json:
-        json.dump(report, sys.stdout)
-        sys.stdout.write("\n")
+        text = json.dumps(report) + "\n"
     else:
-        _print_model_table(report)
+        table = io.StringIO()
+        with contextlib.redirect_stdout(table):
+            _print_model_table(report)
+        text = table.getvalue()
+    sys.stdout.write(text)
+    # for the next identical call (building_vibration.quick), with the files it read
+    keep_output(args.argv, text, _files_read(args))
+
+
+def _files_read(args: argparse.Namespace) -> list[str]:
+    """The configuration file and every file its values name (a record)."""
+    config = load_config(args.config, args.overrides)
+    files = [str(args.config) if args.config else str(default_config_path())]
+
+    def walk(value) -> None:
+        if isinstance(value, Mapping):
+            for item in value.values():
+                walk(item)
+        elif isinstance(value, str) and os.path.isfile(value):
+            files.append(value)
+    walk(config)
+    return files
 
 
 def _is_mcap(path: str) -> bool:
@@ -927,6 +950,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         code = COMMANDS[args.command](args)
     except BuildingVibrationError as exc:

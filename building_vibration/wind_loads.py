@@ -64,6 +64,7 @@ from building_vibration.fir import (
     take_rows,
 )
 from building_vibration.linalg import CubicSpline
+from building_vibration.quick import CACHE_VARIABLE, cache_dir
 from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
@@ -254,25 +255,6 @@ class LoadSpectra:
         if (~inside).any():
             out[~inside] = integrate_load_spectra(self.params, n[~inside])[0]
         return out
-
-
-#: the environment variable naming the cache directory ("off" or empty: no cache)
-CACHE_VARIABLE = "BUILDING_VIBRATION_CACHE"
-
-
-def cache_dir() -> Path | None:
-    """
-    Where computed load spectra are kept (None: nowhere).
-
-    ``$BUILDING_VIBRATION_CACHE``, else ``$XDG_CACHE_HOME/building_vibration`` or
-    ``~/.cache/building_vibration``; None when the variable is ``off`` or empty.
-    """
-    value = os.environ.get(CACHE_VARIABLE)
-    if value is not None:
-        return None if value.strip().lower() in ("", "off", "0", "no") else Path(value)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
-                                                            ".cache")
-    return Path(base) / "building_vibration"
 
 
 @functools.cache

@@ -15,6 +15,7 @@
 """The offline command line: model report, simulate, and refusal of bad input."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -202,3 +203,66 @@ def test_a_reader_that_closes_the_pipe_early_ends_the_command_quietly():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 1
     assert err == ""  # no "error: [Errno 32] Broken pipe", no traceback
+
+
+def _model_call(tmp_path, *args, cache=None):
+    """`model` in a fresh interpreter with its own cache; (stdout, imported numpy)."""
+    env = dict(os.environ, BUILDING_VIBRATION_CACHE=str(cache or tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "building_vibration",
+                           "model", *map(str, args)], capture_output=True, text=True,
+                          timeout=120, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout, "| numpy\n" in proc.stderr or "numpy._core" in proc.stderr
+
+
+def test_a_repeated_model_call_prints_the_kept_output_without_importing_numpy(tmp_path):
+    first, computed = _model_call(tmp_path, "--json")
+    again, imported = _model_call(tmp_path, "--json")
+    assert computed and not imported  # the second answer came from the kept output
+    assert again == first and json.loads(again)["dof"][0] == "z1"
+    table, _ = _model_call(tmp_path)  # another command line: computed, its own entry
+    assert table.startswith("building_vibration model (SI units)")
+    assert len(list((tmp_path / "cache" / "outputs").glob("*.json"))) == 2
+
+
+def test_a_kept_model_output_is_not_used_once_its_configuration_changes(tmp_path):
+    config = tmp_path / "building.yaml"
+    config.write_text(subprocess.run([sys.executable, "-m", "building_vibration", "config"],
+                                     capture_output=True, text=True, check=True).stdout)
+    first, _ = _model_call(tmp_path, "--json", "--config", config)
+    text = config.read_text()
+    assert "  c: 150.0\n" in text
+    config.write_text(text.replace("  c: 150.0\n", "  c: 160.0\n"))  # same length
+    os.utime(config, ns=(1, 1))  # and even an older time stamp: the size/time pair differs
+    changed, imported = _model_call(tmp_path, "--json", "--config", config)
+    assert imported and json.loads(changed)["parameters"]["c"] == 160.0
+    assert json.loads(first)["parameters"]["c"] == 150.0
+    # another override is another command line
+    other, imported = _model_call(tmp_path, "--json", "--config", config, "--set",
+                                  "building.c=140")
+    assert imported and json.loads(other)["parameters"]["c"] == 140.0
+
+
+@pytest.mark.parametrize("garbage", [b"", b"{not json", b'{"files": 3, "output": 4}',
+                                     b'{"files": [["/nonexistent", 1, 2]], "output": "x"}'])
+def test_a_garbled_kept_output_is_computed_afresh(tmp_path, garbage):
+    first, _ = _model_call(tmp_path, "--json")
+    (entry,) = (tmp_path / "cache" / "outputs").glob("*.json")
+    entry.write_bytes(garbage)
+    again, imported = _model_call(tmp_path, "--json")
+    assert imported and again == first
+
+
+def test_nothing_is_kept_with_the_cache_off_or_for_a_refused_command(tmp_path):
+    env = dict(os.environ, BUILDING_VIBRATION_CACHE="off")
+    proc = subprocess.run([sys.executable, "-m", "building_vibration", "model", "--json"],
+                          capture_output=True, text=True, timeout=120, env=env,
+                          cwd=tmp_path)
+    assert proc.returncode == 0 and not (tmp_path / "off").exists()
+    env["BUILDING_VIBRATION_CACHE"] = str(tmp_path / "cache")
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-m", "building_vibration", "model",
+                               "--set", "building.c=-1"], capture_output=True, text=True,
+                              timeout=120, env=env)
+        assert proc.returncode == 2 and "building.c" in proc.stderr
+    assert not list((tmp_path / "cache").glob("outputs/*"))
