@@ -192,13 +192,20 @@ def test_a_record_with_contradicting_settings_is_refused(overrides, message, tmp
     assert not (tmp_path / "never.csv").exists()
 
 
-def test_a_reader_that_closes_the_pipe_early_ends_the_command_quietly():
+@pytest.mark.parametrize("module", ["building_vibration.cli", "building_vibration"],
+                         ids=["computed", "kept output"])
+def test_a_reader_that_closes_the_pipe_early_ends_the_command_quietly(module, tmp_path):
     # as `model --json | head -c 100`: the reader is gone before the report is written
-    # (closed at once here; the command takes a third of a second to import)
+    # (closed at once here; the command takes a third of a second to import); "kept
+    # output": the entry point's answer from the output of an identical earlier call
     repo = Path(__file__).resolve().parents[1]
-    proc = subprocess.Popen([sys.executable, "-m", "building_vibration.cli", "model",
+    env = dict(os.environ, BUILDING_VIBRATION_CACHE=str(tmp_path))
+    subprocess.run([sys.executable, "-m", module, "model", "--json"], cwd=repo, env=env,
+                   capture_output=True, check=True)
+    assert module == "building_vibration.cli" or list(tmp_path.glob("outputs/*.json"))
+    proc = subprocess.Popen([sys.executable, "-m", module, "model",
                              "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            cwd=repo)
+                            cwd=repo, env=env)
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 1
