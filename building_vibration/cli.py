@@ -444,8 +444,8 @@ def _files_read(args: argparse.Namespace) -> list[str]:
         if isinstance(value, Mapping):
             for item in value.values():
                 walk(item)
-        elif isinstance(value, str) and os.path.isfile(value):
-            files.append(value)
+        elif isinstance(value, str) and os.path.isfile(os.path.expanduser(value)):
+            files.append(os.path.expanduser(value))  # as the scenario opens it
     walk(config)
     return files
 

@@ -273,3 +273,23 @@ def test_nothing_is_kept_with_the_cache_off_or_for_a_refused_command(tmp_path):
                               timeout=120, env=env)
         assert proc.returncode == 2 and "building.c" in proc.stderr
     assert not list((tmp_path / "cache").glob("outputs/*"))
+
+
+def test_a_kept_model_output_follows_the_record_its_configuration_names(tmp_path):
+    # a record (accelerogram) the configuration names is a file the answer depends on:
+    # gone, the next call is computed, and refused as the configuration then is
+    record = tmp_path / "quake.csv"
+    t = np.arange(400) / 100.0
+    np.savetxt(record, np.column_stack([t, 0.1 * np.sin(2 * np.pi * t)]), delimiter=",",
+               header="t,a", comments="")
+    args = ["--json", "--set", "excitation.earthquake=true", "--set",
+            f"ground_motion.record={record}"]
+    first, _ = _model_call(tmp_path, *args)
+    again, imported = _model_call(tmp_path, *args)
+    assert again == first and not imported
+    record.unlink()
+    env = dict(os.environ, BUILDING_VIBRATION_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-m", "building_vibration", "model", *args],
+                          capture_output=True, text=True, timeout=120, env=env,
+                          cwd=tmp_path)
+    assert proc.returncode == 2 and "quake.csv" in proc.stderr, proc.stderr
