@@ -355,7 +355,8 @@ class InProcessLink:
     the node would publish (``state/batch``, ``excitation/batch``), and on
     ``excitation`` the samples themselves, (stamps [ns] (k,), channel names, rows
     (k, channels)) as the excitation node's pacer emits them - serialising a sample only
-    for the simulator to decode it again took a quarter of the process's time at 1 kHz.
+    for the simulator to decode it again took 23 % of the process's interpreter time at
+    1 kHz (py-spy --gil).
     rclpy spends 100-200 us of CPU on each message it delivers (docs/realtime.md); this is
     a function call.  Readers in other processes are served by the middleware as before:
     the nodes publish there too whenever the topic has a subscriber.  Topics are keyed by
