@@ -333,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "one process (the pipeline executable: same nodes, names and topics, "
                      "messages handed over in process; measured on 2 cores: the least CPU "
                      "in real time, but one interpreter lock, so behind with recording at "
-                     "1 kHz and limited to about 2,600 samples/s off real time; "
+                     "1 kHz and limited to about 2,200-2,800 samples/s off real time; "
                      "docs/realtime.md)")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
