@@ -364,11 +364,12 @@ def _load(args: argparse.Namespace):
     return config, params, build_scenario(config, params)
 
 
-def _model_report(args: argparse.Namespace) -> dict:
-    _, params, scenario = _load(args)
+def _model_report(args: argparse.Namespace) -> tuple[Config, dict]:
+    """(the configuration, the report of ``model``)."""
+    config, params, scenario = _load(args)
     model = assemble(params)
     modal = modal_analysis(model)
-    return {
+    return config, {
         **modal.summary(),  # the same keys as the modal topic
         "dof_units": list(DOF_UNITS),
         "inputs": list(INPUT_NAMES),
@@ -422,7 +423,7 @@ def _cmd_config(args: argparse.Namespace) -> None:
 
 
 def _cmd_model(args: argparse.Namespace) -> None:
-    report = _model_report(args)
+    config, report = _model_report(args)
     if args.json:
         text = json.dumps(report) + "\n"
     else:
@@ -432,12 +433,11 @@ def _cmd_model(args: argparse.Namespace) -> None:
         text = table.getvalue()
     sys.stdout.write(text)
     # for the next identical call (building_vibration.quick), with the files it read
-    keep_output(args.argv, text, _files_read(args))
+    keep_output(args.argv, text, _files_read(args, config))
 
 
-def _files_read(args: argparse.Namespace) -> list[str]:
+def _files_read(args: argparse.Namespace, config: Config) -> list[str]:
     """The configuration file and every file its values name (a record)."""
-    config = load_config(args.config, args.overrides)
     files = [str(args.config) if args.config else str(default_config_path())]
 
     def walk(value) -> None:

@@ -30,6 +30,7 @@ else - another argument, an edited file, an unreadable or garbled entry, the cac
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -62,8 +63,14 @@ def cache_dir() -> Path | None:
     return Path(base) / "building_vibration"
 
 
-def _digest(argv: Sequence[str]) -> str:
-    """The digest of a command line and everything its output depends on but files."""
+@functools.lru_cache(maxsize=4)
+def _digest(argv: tuple[str, ...]) -> str:
+    """
+    The digest of a command line and everything its output depends on but files.
+
+    Kept for the process: a call that finds nothing kept needs it for the lookup and
+    again to keep its output, and the package's sources are hashed once.
+    """
     h = hashlib.sha256()
     numpy = find_spec("numpy")
     numpy_dir = Path(numpy.origin).parent if numpy and numpy.origin else None
@@ -82,7 +89,7 @@ def _entry(argv: Sequence[str]) -> Path | None:
     folder = cache_dir()
     if folder is None or not argv or argv[0] not in KEPT_COMMANDS:
         return None
-    return folder / "outputs" / f"{_digest(argv)}.json"
+    return folder / "outputs" / f"{_digest(tuple(argv))}.json"
 
 
 def _stamp(path: str) -> list:
