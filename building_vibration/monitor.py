@@ -332,9 +332,10 @@ class ResponseMonitor:
 
         ``s`` is the current :meth:`statistics`.
         """
-        level = 0 if self.lost == 0 and self.repeated == 0 else 1
-        return level, {"samples_received": self.received, "samples_missing": self.lost,
-                       "messages_rejected": self.repeated, "segments": self.welch.segments,
+        lost, repeated = self.lost, self.repeated  # read once: the level matches them
+        level = 0 if lost == 0 and repeated == 0 else 1
+        return level, {"samples_received": self.received, "samples_missing": lost,
+                       "messages_rejected": repeated, "segments": self.welch.segments,
                        "dof": s["dof"], **{f"fidelity_{d}": float(v)
                                            for d, v in zip(DOF_NAMES, s["fidelity"])}}
 

@@ -348,16 +348,20 @@ class LiveSimulation:
         (diverged); the latencies are of the last 1,000 steps.
         """
         sync, lat = self.sync, self.latency
-        level = 1 if sync.filled or sync.rejected or sync.restarts else 0
-        if self.diverged or not np.all(np.isfinite(self.state)):
+        # one reading of each counter: another thread may be stepping, and the level
+        # must agree with the values it is published with
+        filled, rejected, restarts, diverged = (sync.filled, sync.rejected, sync.restarts,
+                                                self.diverged)
+        level = 1 if filled or rejected or restarts else 0
+        if diverged or not np.all(np.isfinite(self.state)):
             level = 2
         rate_in = self.stream_rate()
         return level, {
             "steps": self.steps, "step_latency_p50_ms": lat.percentile_ms(50, last=1000),
             "step_latency_p99_ms": lat.percentile_ms(99, last=1000),
-            "step_latency_max_ms": 1e3 * lat.max, "samples_missing": sync.filled,
-            "gaps": sync.gaps, "messages_rejected": sync.rejected,
-            "stream_restarts": sync.restarts, "diverged": self.diverged,
+            "step_latency_max_ms": 1e3 * lat.max, "samples_missing": filled,
+            "gaps": sync.gaps, "messages_rejected": rejected,
+            "stream_restarts": restarts, "diverged": diverged,
             "overruns": lat.count_above(1.0 / self.rate, last=1000),
             "excitation_rate_hz": rate_in if rate_in is not None else math.nan}
 

@@ -320,12 +320,13 @@ def stream_health(pacer: Pacer, source: SampleSource, finished: bool,
 
     WARN for overruns, and when every subscriber has gone before the stream finished.
     """
-    level = 0 if pacer.overruns == 0 else 1
+    overruns = pacer.overruns  # read once: the pacer's thread may be counting
+    level = 0 if overruns == 0 else 1
     message = "streaming" if not finished else "finished"
     if had_readers and readers == 0 and not finished:
         level, message = 1, "excitation: no subscriber left (stale output)"
     return level, message, {
-        "samples_published": pacer.published, "overruns": pacer.overruns,
+        "samples_published": pacer.published, "overruns": overruns,
         "max_lateness_ms": 1e3 * pacer.max_lateness, "prefetched_s": source.prefetched_s,
         "finished": finished, "subscribers": readers}
 

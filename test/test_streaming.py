@@ -321,6 +321,29 @@ def test_the_simulator_core_reports_its_health_and_summary(params):
     assert clean.health()[0] == 2
 
 
+def test_the_simulator_health_level_agrees_with_the_counts_it_is_sent_with(params):
+    """A restart counted by the input thread between two reads cannot publish OK + 1."""
+    from building_vibration.simulation import LiveSimulation
+
+    class Racing:  # the synchroniser as another thread changes it: each read counts one
+        filled = rejected = gaps = 0
+
+        def __init__(self):
+            self.reads = 0
+
+        @property
+        def restarts(self):
+            self.reads += 1
+            return self.reads - 1
+
+    sim = LiveSimulation(params, 100.0, np.zeros(12))
+    sim.sync = Racing()
+    for _ in range(3):
+        level, values = sim.health()
+        assert level == (1 if values["stream_restarts"] else 0), (level, values)
+    assert sim.sync.reads == 3  # one reading per report
+
+
 def test_the_excitation_core_reports_a_lost_reader_and_duplicates_are_named():
     from building_vibration.streaming import duplicate_publishers, stream_health
     pacer = Pacer(0.01, chunk=1)
