@@ -47,7 +47,13 @@ from building_vibration.config import (
 from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
-from building_vibration.link import EXECUTORS, MAX_BATCH, OFF_REAL_TIME_BATCH, link_batch
+from building_vibration.link import (
+    EXECUTORS,
+    MAX_BATCH,
+    OFF_REAL_TIME_BATCH,
+    OFF_REAL_TIME_BATCH_S,
+    link_batch,
+)
 from building_vibration.modal import modal_analysis
 from building_vibration.parameters import resolve
 from building_vibration.quick import keep_output
@@ -322,8 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
                      "see the README's latency table)")
     run.add_argument("--link-batch", type=int, metavar="K", help="excitation samples per "
                      "message on the internal excitation -> simulator link (1 to "
-                     f"{MAX_BATCH}; default {OFF_REAL_TIME_BATCH} when the real-time factor "
-                     "is not 1, else 1; every other topic stays one message per sample)")
+                     f"{MAX_BATCH}; default 1 in real time, else the samples of "
+                     f"{1e3 * OFF_REAL_TIME_BATCH_S:g} ms of wall time at rate x real-time "
+                     f"factor, at least {OFF_REAL_TIME_BATCH}: 100 at 200 Hz x50; every other "
+                     "topic stays one message per sample)")
     run.add_argument("--fifo-priority", type=int, default=0, metavar="P", help="run the "
                      "excitation's pacer and the simulator's stepping under SCHED_FIFO at "
                      "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "
@@ -881,7 +889,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         DirectWindLoad.check(scenario.wind, scenario.rate)  # before any node starts
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor
-    limit = sustained_samples_per_s(link_batch(args.real_time_factor, args.link_batch),
+    limit = sustained_samples_per_s(link_batch(config["excitation"]["rate"],
+                                               args.real_time_factor, args.link_batch),
                                     not args.no_record)
     if throughput > limit:
         print(f"building-vibration: warning: {throughput:g} samples/s (rate x real-time "

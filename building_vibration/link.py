@@ -19,7 +19,8 @@ Faster than real time one message per sample is what limits the pipeline: rclpy 
 about 150-200 us of CPU on every message it delivers to a callback.  The excitation node
 can therefore hand the simulator ``k`` samples per message on the internal topic
 ``excitation/batch`` (excitation parameter ``batch``, simulator parameter
-``input_batches``; the runner uses k = 10 whenever the real-time factor is not 1).  It
+``input_batches``; whenever the real-time factor is not 1 the runner uses the samples of
+10 ms of wall time, at least 10: :func:`link_batch`).  It
 is a sensor_msgs/JointState whose
 
 - ``header.stamp`` is the first sample's stamp,
@@ -45,6 +46,7 @@ See docs/realtime.md.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from typing import Any, Callable, Sequence
@@ -65,9 +67,10 @@ from building_vibration.cdr import (
 from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
 
 __all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S", "EXECUTORS",
-           "OFF_REAL_TIME_BATCH", "link_batch", "link_parameters", "encode_batch", "decode_batch",
-           "ExcitationPayloads", "StepPayloads", "InputReader", "encode_batches",
-           "BatchCollector", "InProcessLink", "QueuedReader"]
+           "OFF_REAL_TIME_BATCH", "OFF_REAL_TIME_BATCH_S", "link_batch", "excitation_batch",
+           "link_parameters", "encode_batch", "decode_batch", "ExcitationPayloads",
+           "StepPayloads", "InputReader", "encode_batches", "BatchCollector", "InProcessLink",
+           "QueuedReader"]
 
 #: the internal topic of the batched link (relative to the nodes' namespace)
 BATCH_TOPIC = "excitation/batch"
@@ -75,18 +78,33 @@ BATCH_TOPIC = "excitation/batch"
 STATE_BATCH_TOPIC = "state/batch"
 #: the most samples one batch message may carry
 MAX_BATCH = 1000
-#: samples per batch the runner uses when the real-time factor is not 1: at 4,000
-#: samples/s one message per sample lost most samples here, ten per message none
-#: (README, Benchmarks)
+#: the fewest samples per batch the runner uses when the real-time factor is not 1 (and
+#: the monitor's batch in real time): at 4,000 samples/s one message per sample lost
+#: most samples here, ten per message none (README, Benchmarks)
 OFF_REAL_TIME_BATCH = 10
+#: off real time a batch holds the samples of this much wall time [s] (at least
+#: OFF_REAL_TIME_BATCH): each message costs the middleware and the executors about the
+#: same whatever it carries, so at 200 Hz x50 (10,000 samples/s, recording) batches of
+#: 10 held the excitation and simulator process to 31x; of 100 (10 ms), none lost at
+#: 50x (README, Benchmarks)
+OFF_REAL_TIME_BATCH_S = 0.01
 _EXACT_NS = 2 ** 53  # offsets up to this are exact in float64
 
 
-def link_batch(real_time_factor: float, requested: int | None = None) -> int:
-    """Samples per message on the link: ``requested``, else 10 off real time, 1 in it."""
+def link_batch(rate: float, real_time_factor: float, requested: int | None = None) -> int:
+    """
+    Samples per message on the link: ``requested``, else 1 in real time.
+
+    Off real time: the samples of :data:`OFF_REAL_TIME_BATCH_S` of wall time at ``rate``
+    [Hz] x ``real_time_factor``, at least :data:`OFF_REAL_TIME_BATCH` and at most
+    :data:`MAX_BATCH` (200 Hz x20: 40; x50: 100).
+    """
     if requested is not None:
         return int(requested)
-    return 1 if real_time_factor == 1.0 else OFF_REAL_TIME_BATCH
+    if real_time_factor == 1.0:
+        return 1
+    wall = math.ceil(rate * real_time_factor * OFF_REAL_TIME_BATCH_S - 1e-9)
+    return min(MAX_BATCH, max(OFF_REAL_TIME_BATCH, wall))
 
 
 #: the longest a simulator collecting steps for state/batch (``output_batch``) holds the
@@ -98,22 +116,36 @@ TAIL_S = 1.0
 EXECUTORS = ("single", "events")
 
 
+def excitation_batch(rate: float, real_time_factor: float) -> int:
+    """
+    The excitation node's ``batch`` 0 (automatic): :func:`link_batch`, at least 10.
+
+    In real time the monitor reads the batches (10 samples a message), off real time the
+    simulator too (10 ms of wall time a message).
+    """
+    return max(OFF_REAL_TIME_BATCH, link_batch(rate, real_time_factor))
+
+
 def link_parameters(real_time_factor: float, requested: int | None = None
                     ) -> dict[str, dict[str, int | bool]]:
     """
     The link's ROS parameters of each node ({node: {parameter: value}}).
 
     Off real time, or with ``requested`` k > 1: excitation -> simulator -> monitor all in
-    batches of k (10 by default).  In real time by default the simulator reads one sample
-    a message (its latency) while the monitor reads the batches (``state/batch`` collected
-    by the simulator, ``excitation/batch``): a monitor reading every per-sample topic is
-    what costs most CPU at 1 kHz.  ``requested`` 1: one message per sample everywhere.
+    batches (of k; by default the excitation node's ``batch`` 0, which it resolves by
+    :func:`excitation_batch` from its rate: 10 ms of wall time, at least 10).  In real
+    time by default the simulator reads one sample a message (its latency) while the
+    monitor reads the batches (``state/batch`` collected by the simulator,
+    ``excitation/batch``): a monitor reading every per-sample topic is what costs most
+    CPU at 1 kHz.  ``requested`` 1: one message per sample everywhere.
     """
-    batch = link_batch(real_time_factor, requested)
-    if batch == 1 and requested is None:  # real time
-        return {"excitation": {"batch": OFF_REAL_TIME_BATCH},
-                "simulator": {"input_batches": False, "output_batch": OFF_REAL_TIME_BATCH},
+    if requested is None:
+        batched = real_time_factor != 1.0
+        return {"excitation": {"batch": 0},  # automatic: excitation_batch
+                "simulator": {"input_batches": batched,
+                              "output_batch": 0 if batched else OFF_REAL_TIME_BATCH},
                 "monitor": {"input_batches": True}}
+    batch = int(requested)
     return {"excitation": {"batch": batch},
             "simulator": {"input_batches": batch > 1, "output_batch": 0},
             "monitor": {"input_batches": batch > 1}}

@@ -115,9 +115,11 @@ EXCITATION = (
               "are matched before streaming", 0, 100),
     _WAIT_TIMEOUT,
     Parameter("batch", 1, "samples per message on the internal topic excitation/batch, "
-              "read by a simulator or a monitor with input_batches (1: not published); "
-              "excitation and wind/load stay one message per sample, paced one by one in "
-              "real time and a batch at a time otherwise", 1, MAX_BATCH),
+              "read by a simulator or a monitor with input_batches (1: not published; 0: "
+              "automatic, 10 in real time, off it the samples of 10 ms of wall time at "
+              "rate x real_time_factor, at least 10); excitation and wind/load stay one "
+              "message per sample, paced one by one in real time and a batch at a time "
+              "otherwise", 0, MAX_BATCH),
     Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
               "generators' block bursts at any real_time_factor; at most 600 s of "
               "simulated wind)", 1.0, 600.0),

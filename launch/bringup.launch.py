@@ -54,8 +54,9 @@ def generate_launch_description():
         "' == 'auto' else ('", LaunchConfiguration("use_sim_time"),
         "'.lower() in ('true', '1'))"])
     # The internal links as building-vibration run sets them (building_vibration.link.
-    # link_parameters, docs/realtime.md): the monitor always reads ten samples a message;
-    # the simulator too off real time, one sample a message in real time (its latency),
+    # link_parameters, docs/realtime.md): the monitor always reads batches (ten samples a
+    # message in real time, 10 ms of wall time off it: the excitation's batch 0); the
+    # simulator too off real time, one sample a message in real time (its latency),
     # collecting its steps for the monitor.
     batched = PythonExpression(["float('", rtf, "') != 1.0"])
     collected = PythonExpression(["0 if float('", rtf, "') != 1.0 else 10"])
@@ -85,6 +86,6 @@ def generate_launch_description():
              namespace=namespace,
              parameters=[os.path.join(config, "excitation.yaml"), common,
                          {"real_time_factor": ParameterValue(rtf, value_type=float),
-                          "batch": 10,
+                          "batch": 0,  # automatic (10 ms of wall time, at least 10)
                           "wait_for_subscribers": 2}]),
     ])

@@ -113,7 +113,7 @@ def test_rates_no_loss_and_finite_states(probe, start, tmp_path, rate, rtf, dura
     clock_box = probe.collect(Clock, "/clock")
     # Off real time through the batched link, as the runner does (building_vibration.link):
     # excitation and state must still come one message per sample.
-    batch = link_batch(rtf)
+    batch = link_batch(rate, rtf)
     # (Not under SCHED_FIFO: its threads starve this normal-priority probe of the two
     # cores - states missed at 5x, arrivals bunched to 205.6 /s in real time, seen here;
     # test_the_nodes_run_their_threads_under_sched_fifo_where_permitted checks it.)

@@ -39,6 +39,7 @@ from building_vibration.link import (
     decode_batch,
     encode_batch,
     encode_batches,
+    excitation_batch,
     link_batch,
     link_parameters,
 )
@@ -74,8 +75,13 @@ def test_a_batch_round_trips_exactly_and_the_defaults_follow_the_real_time_facto
     assert got_stamps.tolist() == stamps.tolist()  # wall-clock stamps to the nanosecond
     assert names == list(EXCITATION_CHANNELS)
     assert np.array_equal(got, rows)
-    assert (link_batch(1.0), link_batch(20.0), link_batch(0.5), link_batch(20.0, 1)) == \
-        (1, 10, 10, 1)
+    # off real time a batch is 10 ms of wall time (rate x factor / 100), 10 to 1000
+    assert [link_batch(200.0, rtf) for rtf in (1.0, 0.5, 5.0, 5.5, 20.0, 50.0, 75.0)] == \
+        [1, 10, 10, 11, 40, 100, 150]
+    assert (link_batch(1000.0, 1000.0), link_batch(200.0, 20.0, 1), link_batch(1e3, 1.0, 7)) \
+        == (MAX_BATCH, 1, 7)
+    # the excitation node's batch 0: the monitor's 10 in real time, else the link's
+    assert [excitation_batch(200.0, rtf) for rtf in (1.0, 0.5, 50.0)] == [10, 10, 100]
 
 
 @pytest.mark.parametrize("payload, words", [
@@ -447,10 +453,11 @@ def test_the_link_parameters_batch_the_monitor_and_off_real_time_the_simulator(r
                         "simulator": {"input_batches": False, "output_batch": 0},
                         "monitor": {"input_batches": False}}
     elif rtf == 1.0 and requested is None:  # real time: the simulator's input per sample
-        assert k == OFF_REAL_TIME_BATCH and link["monitor"]["input_batches"]
-        assert link["simulator"] == {"input_batches": False, "output_batch": k}
+        assert k == 0 and link["monitor"]["input_batches"]  # automatic: 10 in real time
+        assert link["simulator"] == {"input_batches": False,
+                                     "output_batch": OFF_REAL_TIME_BATCH}
     else:
-        assert k == (requested or OFF_REAL_TIME_BATCH)
+        assert k == (requested or 0)  # 0: the node's excitation_batch
         assert link["simulator"] == {"input_batches": True, "output_batch": 0}
         assert link["monitor"] == {"input_batches": True}
 

@@ -47,6 +47,7 @@ from building_vibration.link import (
     BatchCollector,
     ExcitationPayloads,
     InProcessLink,
+    excitation_batch,
 )
 from building_vibration.node_parameters import EXCITATION
 from building_vibration.nodes.common import (
@@ -93,7 +94,8 @@ class ExcitationNode(Node):
                                                                         BATCH_TOPIC)}
         config = load_model_config(self)
         p = self.p = declare_all(self, EXCITATION, config)  # as declared, read-only after
-        self.rate, self.rtf, self.batch = p["rate"], p["real_time_factor"], p["batch"]
+        self.rate, self.rtf = p["rate"], p["real_time_factor"]
+        self.batch = p["batch"] or excitation_batch(self.rate, self.rtf)
         # The ground filters are always built, so the earthquake can be switched on live.
         _, _, scenario = build_model(config, {"excitation.rate": self.rate,
                                               "excitation.wind": p["wind"],
@@ -131,7 +133,9 @@ class ExcitationNode(Node):
         self.source.start()
         self._thread.start()
         self.get_logger().info(f"streaming {', '.join(self.source.channels)} at "
-                               f"{self.rate:g} Hz, real-time factor {self.rtf:g}")
+                               f"{self.rate:g} Hz, real-time factor {self.rtf:g}"
+                               + (f"; {self.batch} samples a message on {BATCH_TOPIC}"
+                                  if self.batch > 1 else ""))
 
     # -- live changes ---------------------------------------------------------------------
     def _on_parameters(self, params) -> SetParametersResult:
