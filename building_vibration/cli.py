@@ -85,11 +85,12 @@ def sustained_samples_per_s(batch: int, recording: bool) -> int:
     Samples/s the three nodes kept up with on a 2-core machine (bench_latency.py, README).
 
     One message per sample: 2,000 without recording (200 Hz x 10; x 20 lost samples),
-    1,000 recorded (1 kHz; 2,000 lost).  The batched link (``batch`` > 1): 10,000 with the
-    recording (200 Hz x 50: none filled, missed or unrecorded).
+    1,000 recorded (1 kHz; 2,000 lost).  The batched link (``batch`` > 1, 10 ms of wall
+    time a message): 15,000 with the recording (200 Hz x75: none filled, missed or
+    unrecorded, the monitor done 0.5 s after the stream; at x100 it was 4 s behind).
     """
     if batch > 1:
-        return 10_000
+        return 15_000
     return 1_000 if recording else 2_000
 
 
@@ -337,12 +338,15 @@ def build_parser() -> argparse.ArgumentParser:
                      "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "
                      "'ulimit -r'), else a warning from the node and the normal scheduler; "
                      "default 0: off")
-    run.add_argument("--one-process", action="store_true", help="run the three nodes in "
-                     "one process (the pipeline executable: same nodes, names and topics, "
-                     "messages handed over in process; measured on 2 cores: the least CPU "
-                     "in real time, but one interpreter lock, so behind with recording at "
-                     "1 kHz and limited to about 2,200-2,800 samples/s off real time; "
-                     "docs/realtime.md)")
+    run.add_argument("--processes", type=int, choices=(1, 2, 3), default=None, metavar="N",
+                     help="how many processes the three nodes run in: 3 (default) one each; "
+                     "2 the excitation and the simulator in one (the pipeline executable "
+                     "with --nodes excitation,simulator: samples handed over in process) "
+                     "and the monitor in its own; 1 all three in one (same nodes, names "
+                     "and topics).  Measured on 2 cores (docs/realtime.md): at 1 kHz with "
+                     "recording 2 kept every sample with the shortest latency; 1 uses the "
+                     "least CPU in real time, but one interpreter lock")
+    run.add_argument("--one-process", action="store_true", help="the same as --processes 1")
     run.add_argument("--earthquake", action="store_true", help="add the stationary "
                      "earthquake ground motion to the wind")
     run.add_argument("--log-dir", metavar="DIR", help="keep the node logs and summaries here")
@@ -879,6 +883,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--fifo-priority {args.fifo_priority}: allowed 0 (off) to 99")
     if args.link_batch is not None and not 1 <= args.link_batch <= MAX_BATCH:
         raise CliError(f"--link-batch {args.link_batch}: allowed 1 to {MAX_BATCH} samples")
+    if args.one_process and args.processes not in (None, 1):
+        raise CliError(f"--one-process with --processes {args.processes}: give one of them")
+    processes = 1 if args.one_process else (args.processes or 3)
     # The configuration is loaded once, here, and handed to every node as one resolved
     # file: a bad one is refused before any process starts.
     config = load_config(args.config, [*args.overrides, *(
@@ -909,7 +916,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       seed=args.seed, config=config, log_dir=args.log_dir,
                       record_dir=record_dir, record_name=record_name,
                       executor=args.executor, link_batch=args.link_batch,
-                      fifo_priority=args.fifo_priority, one_process=args.one_process)
+                      fifo_priority=args.fifo_priority, processes=processes)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

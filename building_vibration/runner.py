@@ -15,8 +15,10 @@
 """
 Bring-up without ``ros2 launch``: start the three node executables as processes.
 
-(With ``RunOptions.one_process``: the ``pipeline`` executable, the three nodes in one
-process, their parameters in one params file with a section per node.)
+(With ``RunOptions.processes`` 1: the ``pipeline`` executable, the three nodes in one
+process, their parameters in one params file with a section per node; with 2: the
+excitation and the simulator in one ``pipeline --nodes excitation,simulator`` process,
+the monitor in its own.)
 
 The same bring-up as ``launch/bringup.launch.py``: each node with its config file
 (config/<node>.yaml) and the building YAML, DDS kept on loopback
@@ -48,13 +50,20 @@ from building_vibration.oma import Identification
 from building_vibration.streaming import STREAM_STARTED
 from building_vibration.summaries import RunSummaries
 
-__all__ = ["NODES", "node_command", "RunOptions", "run_pipeline", "format_summary",
+__all__ = ["NODES", "LAYOUTS", "node_command", "RunOptions", "run_pipeline", "format_summary",
            "identification_lines",
            "run_problems", "LOSS_LIMIT"]
 
 NODES = ("simulator", "monitor", "excitation")  # start order: the pacer last
-#: the executable that runs the three nodes in one process (RunOptions.one_process)
+#: the executable that runs several of the nodes in one process (RunOptions.processes)
 PIPELINE = "pipeline"
+#: the layouts of RunOptions.processes: {processes: {process: its nodes}}, in start order
+#: (the readers first, the pacer last)
+LAYOUTS: dict[int, dict[str, tuple[str, ...]]] = {
+    3: {name: (name,) for name in NODES},
+    2: {"monitor": ("monitor",), PIPELINE: ("simulator", "excitation")},
+    1: {PIPELINE: NODES},
+}
 #: the longest the nodes may take to start streaming [s]
 SETUP_LIMIT = 180.0
 
@@ -105,7 +114,7 @@ class RunOptions:
     executor: str = EXECUTORS[0]  # of the simulator and the excitation node
     link_batch: int | None = None  # samples per link message; None: link.link_batch
     fifo_priority: int = 0  # SCHED_FIFO of the pacer and the stepping (0: off)
-    one_process: bool = False  # the three nodes in one process (the pipeline executable)
+    processes: int = 3  # 3: one per node; 2: excitation + simulator, monitor; 1: all
 
 
 def _ros(value) -> str:
@@ -187,17 +196,22 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     interrupted: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _: interrupted.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    if opts.one_process:
+    if opts.processes not in LAYOUTS:
+        raise ValueError(f"processes {opts.processes!r}: allowed {sorted(LAYOUTS)}")
+    commands: dict[str, list[str]] = {}
+    for process, inside in LAYOUTS[opts.processes].items():
+        if process != PIPELINE:
+            commands[process] = node_command(process) + _arguments(
+                process, opts, summaries[process], building)
+            continue
         params = workdir / "pipeline.yaml"
         params.write_text(pipeline_parameters(
-            {name: _parameters(name, opts, summaries[name], building) for name in NODES}),
+            {name: _parameters(name, opts, summaries[name], building) for name in inside}),
             encoding="utf-8")
-        commands = {PIPELINE: node_command(PIPELINE) + ["--ros-args", "--params-file",
-                                                        str(params)]}
-    else:
-        commands = {name: node_command(name) + _arguments(name, opts, summaries[name],
-                                                          building) for name in NODES}
-    stream_log = logs / f"{PIPELINE if opts.one_process else 'excitation'}.log"
+        chosen = ["--nodes", ",".join(inside)] if len(inside) < len(NODES) else []
+        commands[process] = node_command(PIPELINE) + chosen + ["--ros-args",
+                                                               "--params-file", str(params)]
+    stream_log = logs / f"{'excitation' if opts.processes == 3 else PIPELINE}.log"
     try:
         for name, cmd in commands.items():
             if interrupted:

@@ -240,6 +240,8 @@ def test_every_run_option_with_an_extreme_value_is_refused_before_any_node_start
 @pytest.mark.parametrize("argv, words", [
     (["--link-batch", "1001"], "--link-batch 1001: allowed 1 to 1000 samples"),
     (["--fifo-priority", "100"], "--fifo-priority 100: allowed 0 (off) to 99"),
+    (["--one-process", "--processes", "2"], "--one-process with --processes 2: give one "
+                                            "of them"),
 ])
 def test_run_refuses_a_link_batch_or_fifo_priority_above_its_range(argv, words):
     code, _, err = run("run", "--no-record", *argv)
@@ -253,13 +255,13 @@ def test_run_warns_in_one_line_naming_the_measured_rate(monkeypatch, tmp_path, c
         raise _Started
 
     monkeypatch.setattr(runner, "run_pipeline", pipeline)
-    for argv, words in ((["--real-time-factor", "60", "--no-record"], "10,000 /s"),
+    for argv, words in ((["--real-time-factor", "80", "--no-record"], "15,000 /s"),
                         (["--real-time-factor", "20", "--link-batch", "1", "--no-record"],
                          "2,000 /s"),
                         (["--real-time-factor", "10", "--link-batch", "1", "--record-dir",
                           str(tmp_path)], "1,000 /s the three nodes kept up with on a "
                                           "2-core machine on this link with recording"),
-                        (["--real-time-factor", "40", "--no-record"], None)):
+                        (["--real-time-factor", "75", "--no-record"], None)):
         with pytest.raises(_Started):
             main(["run", *argv])
         err = capsys.readouterr().err.strip().splitlines()

@@ -723,10 +723,12 @@ def _runner(tmp_path, *args):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_to_the_runner_stops_every_node_reports_and_leaves_nothing(tmp_path, sig):
-    # SIGTERM with the three nodes in one process (run --one-process): one process to stop
+    # SIGINT with the nodes in two processes (run --processes 2: the excitation and the
+    # simulator in one), SIGTERM with the three in one process (run --one-process)
     import re
     one = sig == signal.SIGTERM
-    proc = _runner(tmp_path, "--duration", "60", "--no-record", *(["--one-process"] * one))
+    proc = _runner(tmp_path, "--duration", "60", "--no-record",
+                   *(["--one-process"] if one else ["--processes", "2"]))
     time.sleep(12.0)  # the nodes are up and streaming
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=90)
@@ -734,8 +736,8 @@ def test_a_signal_to_the_runner_stops_every_node_reports_and_leaves_nothing(tmp_
     assert "Traceback" not in err and f"interrupted by {sig.name}" in err
     assert "samples streamed:" in out  # the summary of the run so far
     pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", out)]
-    assert len(pids) == (1 if one else 3)
-    for name in (["pipeline"] if one else ["excitation", "simulator", "monitor"]):
+    assert len(pids) == (1 if one else 2)
+    for name in (["pipeline"] if one else ["monitor", "pipeline"]):
         assert f"{name} exited with status 0" in out, out + err
     for pid in pids:  # every node it started has exited
         assert not Path(f"/proc/{pid}").exists() or \
