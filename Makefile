@@ -27,8 +27,8 @@ run: $(STAMP)
 # others, which share the cores (pytest-xdist); both parts run, either failing fails.
 TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m 'not timed' test; \
-	shared=$$?; $(BIN)/python -m pytest -q -m timed test; timed=$$?; \
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m 'not timed' --durations=10 test; \
+	shared=$$?; $(BIN)/python -m pytest -q -m timed --durations=10 test; timed=$$?; \
 	echo "make test: shared part exit $$shared, timed part exit $$timed"; \
 	test $$shared -eq 0 -a $$timed -eq 0
 

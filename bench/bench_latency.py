@@ -28,7 +28,8 @@ side by side in the same run:
   sample's time stamp (its scheduled publication) to its state being published;
 - period jitter p99: |interval between excitation arrivals - 1/rate|;
 - lost samples (state stamps missing) and the excitation node's overruns;
-- CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat;
+- CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat,
+  with its child processes (the monitor's identification worker; since 2026-12-17);
 - each link in turn (``--links``): one message per sample everywhere, and the batched
   links of building_vibration.link as ``building-vibration run`` sets them.
 
@@ -63,9 +64,26 @@ from building_vibration.streaming import STREAM_STARTED
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
 
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+def cpu_seconds(pid: int, children: bool = False) -> float:
+    """
+    CPU time [s] of a process (0 once it is gone).
+
+    With ``children`` also that of its live child processes (the monitor's
+    identification worker, a niced process of its own) and of those it has waited for.
+    """
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    total = sum(int(v) for v in fields[11:15 if children else 13]) / CLOCK_TICKS
+    if children:
+        for task in Path(f"/proc/{pid}/task").glob("*"):
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            total += sum(cpu_seconds(int(kid), True) for kid in kids)
+    return total
 
 
 def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
@@ -161,12 +179,12 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         processes = [exc, sim, mon]
     wait_for(lambda: STREAM_STARTED in exc.log(), 120)
     start = time.monotonic()
-    cpu0 = {n.name: cpu_seconds(n.proc.pid) for n in processes}
+    cpu0 = {n.name: cpu_seconds(n.proc.pid, True) for n in processes}
     wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
     streamed = time.monotonic()
     done = wait_idle(processes[-2:], 600)  # the simulator and the monitor
     wall = done - start
-    cpu = {n.name: (cpu_seconds(n.proc.pid) - cpu0[n.name]) / wall for n in processes}
+    cpu = {n.name: (cpu_seconds(n.proc.pid, True) - cpu0[n.name]) / wall for n in processes}
     codes = {n.name: n.stop() for n in processes}
     for n in processes:
         if codes[n.name] != 0:

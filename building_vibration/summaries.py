@@ -99,6 +99,8 @@ class MonitorSummary(ResponseSummary, _Recording):
 
     node: str
     messages_undecodable: int
+    #: batches the in-process link's full queues dropped (the one-process pipeline)
+    batches_dropped: int
 
 
 class RunSummaries(TypedDict, total=False):

@@ -226,6 +226,7 @@ def test_streamed_states_equal_offline_simulation(probe, start, tmp_path, rng, b
     if batch == "one process":  # the monitor took every step through the link
         done = json.loads(summary.read_text())
         assert (done["samples_received"], done["samples_missing"]) == (n, 0), done
+        assert done["batches_dropped"] == 0, done
         assert "(3 subscribers)" in exc.log()  # two of them in process
     assert [stamp_ns(m) for _, m in state_box] == [stamp_ns(m) for _, m in load_box]
     streamed = np.array([list(m.position) + list(m.velocity) for _, m in state_box])

@@ -189,6 +189,8 @@ class MonitorNode(Node):
         found = "; ".join(p for p in problems if p)
         level, message = LEVELS[max(severity, 1 if found else 0)], found or "monitoring"
         values["messages_undecodable"] = self.undecodable
+        if self._queues:  # the in-process link's queues (a drop is also a missed sample)
+            values["batches_dropped"] = sum(q.dropped for q in self._queues)
         error, recording = self.recording.status()
         values.update(recording)
         if error is not None:
@@ -197,7 +199,8 @@ class MonitorNode(Node):
 
     def summary(self) -> MonitorSummary:
         out: MonitorSummary = {"node": "monitor", **self.monitor.summary(),
-                               "messages_undecodable": self.undecodable}
+                               "messages_undecodable": self.undecodable,
+                               "batches_dropped": sum(q.dropped for q in self._queues)}
         recording = self.recording.summary()
         if recording is not None:
             out["recording"] = recording
