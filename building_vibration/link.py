@@ -64,10 +64,17 @@ from building_vibration.cdr import (
     decode_joint_state,
     encode_joint_state,
 )
-from building_vibration.topics import ACCEL_FRAMES, IMU_FRAMES, STATE_NAMES, WIND_LOAD_FRAME
+from building_vibration.topics import (
+    ACCEL_FRAMES,
+    IMU_FRAMES,
+    OUTPUT,
+    STATE_NAMES,
+    WIND_LOAD_FRAME,
+)
 
 __all__ = ["BATCH_TOPIC", "STATE_BATCH_TOPIC", "STEP_COLUMNS", "MAX_BATCH", "TAIL_S", "EXECUTORS",
-           "OFF_REAL_TIME_BATCH", "OFF_REAL_TIME_BATCH_S", "link_batch", "excitation_batch",
+           "OFF_REAL_TIME_BATCH", "OFF_REAL_TIME_BATCH_S", "REAL_TIME_BATCH_S", "AUTO_BATCH_MAX",
+           "link_batch", "excitation_batch",
            "link_parameters", "encode_batch", "decode_batch", "ExcitationPayloads",
            "StepPayloads", "InputReader", "encode_batches", "BatchCollector", "InProcessLink",
            "QueuedReader"]
@@ -88,6 +95,14 @@ OFF_REAL_TIME_BATCH = 10
 #: 10 held the excitation and simulator process to 31x; of 100 (10 ms), none lost at
 #: 50x (README, Benchmarks)
 OFF_REAL_TIME_BATCH_S = 0.01
+#: in real time the monitor's batches (excitation/batch, and state/batch, which the
+#: simulator sends 50 ms after its first step) hold this much time [s]: the monitor's
+#: executor wakes once a message, and rebuilding its wait set cost more than half of
+#: its CPU at 1 kHz with batches of 10 (py-spy; README, Benchmarks)
+REAL_TIME_BATCH_S = 0.05
+#: the most samples an automatic batch holds: the per-sample topics' publishers keep
+#: 200 messages (topics.OUTPUT), and a batch's steps are published at once
+AUTO_BATCH_MAX = OUTPUT.depth
 _EXACT_NS = 2 ** 53  # offsets up to this are exact in float64
 
 
@@ -97,14 +112,18 @@ def link_batch(rate: float, real_time_factor: float, requested: int | None = Non
 
     Off real time: the samples of :data:`OFF_REAL_TIME_BATCH_S` of wall time at ``rate``
     [Hz] x ``real_time_factor``, at least :data:`OFF_REAL_TIME_BATCH` and at most
-    :data:`MAX_BATCH` (200 Hz x20: 40; x50: 100).
+    :data:`AUTO_BATCH_MAX` (200 Hz x20: 40; x50: 100).
     """
     if requested is not None:
         return int(requested)
     if real_time_factor == 1.0:
         return 1
-    wall = math.ceil(rate * real_time_factor * OFF_REAL_TIME_BATCH_S - 1e-9)
-    return min(MAX_BATCH, max(OFF_REAL_TIME_BATCH, wall))
+    return _samples_in(rate * real_time_factor * OFF_REAL_TIME_BATCH_S)
+
+
+def _samples_in(samples: float) -> int:
+    """An automatic batch of about ``samples``: at least 10, at most AUTO_BATCH_MAX."""
+    return min(AUTO_BATCH_MAX, max(OFF_REAL_TIME_BATCH, math.ceil(samples - 1e-9)))
 
 
 #: the longest a simulator collecting steps for state/batch (``output_batch``) holds the
@@ -118,12 +137,15 @@ EXECUTORS = ("single", "events")
 
 def excitation_batch(rate: float, real_time_factor: float) -> int:
     """
-    The excitation node's ``batch`` 0 (automatic): :func:`link_batch`, at least 10.
+    The excitation node's ``batch`` 0 (automatic).
 
-    In real time the monitor reads the batches (10 samples a message), off real time the
-    simulator too (10 ms of wall time a message).
+    In real time only the monitor reads the batches: the samples of
+    :data:`REAL_TIME_BATCH_S` (10 at 200 Hz, 50 at 1 kHz); off real time the simulator
+    too, :func:`link_batch` (10 ms of wall time a message).
     """
-    return max(OFF_REAL_TIME_BATCH, link_batch(rate, real_time_factor))
+    if real_time_factor == 1.0:
+        return _samples_in(rate * REAL_TIME_BATCH_S)
+    return link_batch(rate, real_time_factor)
 
 
 def link_parameters(real_time_factor: float, requested: int | None = None
@@ -141,9 +163,11 @@ def link_parameters(real_time_factor: float, requested: int | None = None
     """
     if requested is None:
         batched = real_time_factor != 1.0
-        return {"excitation": {"batch": 0},  # automatic: excitation_batch
+        # automatic: excitation_batch; in real time the simulator sends state/batch
+        # 50 ms after its first step (below 4 kHz a batch is never full)
+        return {"excitation": {"batch": 0},
                 "simulator": {"input_batches": batched,
-                              "output_batch": 0 if batched else OFF_REAL_TIME_BATCH},
+                              "output_batch": 0 if batched else AUTO_BATCH_MAX},
                 "monitor": {"input_batches": True}}
     batch = int(requested)
     return {"excitation": {"batch": batch},

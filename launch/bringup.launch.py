@@ -54,12 +54,12 @@ def generate_launch_description():
         "' == 'auto' else ('", LaunchConfiguration("use_sim_time"),
         "'.lower() in ('true', '1'))"])
     # The internal links as building-vibration run sets them (building_vibration.link.
-    # link_parameters, docs/realtime.md): the monitor always reads batches (ten samples a
-    # message in real time, 10 ms of wall time off it: the excitation's batch 0); the
-    # simulator too off real time, one sample a message in real time (its latency),
-    # collecting its steps for the monitor.
+    # link_parameters, docs/realtime.md): the monitor always reads batches (50 ms of
+    # samples a message in real time, 10 ms of wall time off it: the excitation's batch
+    # 0); the simulator too off real time, one sample a message in real time (its
+    # latency), collecting its steps for the monitor (sent 50 ms after the first).
     batched = PythonExpression(["float('", rtf, "') != 1.0"])
-    collected = PythonExpression(["0 if float('", rtf, "') != 1.0 else 10"])
+    collected = PythonExpression(["0 if float('", rtf, "') != 1.0 else 200"])
     common = {"building_config": building}
     timed = {"use_sim_time": ParameterValue(sim_time, value_type=bool)}
     return LaunchDescription([

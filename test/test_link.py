@@ -27,8 +27,8 @@ import pytest
 from building_vibration.cdr import CdrError, encode_joint_state
 from building_vibration.config import load_config
 from building_vibration.link import (
+    AUTO_BATCH_MAX,
     MAX_BATCH,
-    OFF_REAL_TIME_BATCH,
     STEP_COLUMNS,
     BatchCollector,
     ExcitationPayloads,
@@ -52,6 +52,7 @@ from building_vibration.topics import (
     EXCITATION_CHANNELS,
     IMU_FRAMES,
     STATE_NAMES,
+    TOPICS,
 )
 
 RATE = 200.0
@@ -78,10 +79,14 @@ def test_a_batch_round_trips_exactly_and_the_defaults_follow_the_real_time_facto
     # off real time a batch is 10 ms of wall time (rate x factor / 100), 10 to 1000
     assert [link_batch(200.0, rtf) for rtf in (1.0, 0.5, 5.0, 5.5, 20.0, 50.0, 75.0)] == \
         [1, 10, 10, 11, 40, 100, 150]
-    assert (link_batch(1000.0, 1000.0), link_batch(200.0, 20.0, 1), link_batch(1e3, 1.0, 7)) \
-        == (MAX_BATCH, 1, 7)
-    # the excitation node's batch 0: the monitor's 10 in real time, else the link's
+    # at most the 200 messages the per-sample publishers keep; given, up to MAX_BATCH
+    assert (link_batch(1000.0, 1000.0), link_batch(200.0, 20.0, 1), link_batch(1e3, 1.0, 7),
+            link_batch(200.0, 50.0, MAX_BATCH)) == (AUTO_BATCH_MAX, 1, 7, MAX_BATCH)
+    assert AUTO_BATCH_MAX == TOPICS["state"].qos.depth
+    # the excitation node's batch 0: in real time the samples of 50 ms (for the monitor),
+    # else the link's
     assert [excitation_batch(200.0, rtf) for rtf in (1.0, 0.5, 50.0)] == [10, 10, 100]
+    assert [excitation_batch(rate, 1.0) for rate in (50.0, 1000.0, 5000.0)] == [10, 50, 200]
 
 
 @pytest.mark.parametrize("payload, words", [
@@ -453,9 +458,9 @@ def test_the_link_parameters_batch_the_monitor_and_off_real_time_the_simulator(r
                         "simulator": {"input_batches": False, "output_batch": 0},
                         "monitor": {"input_batches": False}}
     elif rtf == 1.0 and requested is None:  # real time: the simulator's input per sample
-        assert k == 0 and link["monitor"]["input_batches"]  # automatic: 10 in real time
-        assert link["simulator"] == {"input_batches": False,
-                                     "output_batch": OFF_REAL_TIME_BATCH}
+        assert k == 0 and link["monitor"]["input_batches"]  # automatic: 50 ms of samples
+        # the simulator's state/batch: sent 50 ms after its first step, up to 200 steps
+        assert link["simulator"] == {"input_batches": False, "output_batch": AUTO_BATCH_MAX}
     else:
         assert k == (requested or 0)  # 0: the node's excitation_batch
         assert link["simulator"] == {"input_batches": True, "output_batch": 0}

@@ -43,6 +43,7 @@ from std_srvs.srv import Trigger
 from building_vibration.cdr import CdrError
 from building_vibration.link import (
     BATCH_TOPIC,
+    REAL_TIME_BATCH_S,
     STATE_BATCH_TOPIC,
     STEP_COLUMNS,
     TAIL_S,
@@ -81,7 +82,8 @@ from building_vibration.streaming import (
 )
 from building_vibration.summaries import SimulatorSummary
 
-HOLD_S = 0.05  # the longest a step waits for its state/batch message while steps come [s]
+#: the longest a step waits for its state/batch message while steps come [s]
+HOLD_S = REAL_TIME_BATCH_S
 
 
 class SimulatorNode(Node):
