@@ -85,9 +85,9 @@ BATCH_TOPIC = "excitation/batch"
 STATE_BATCH_TOPIC = "state/batch"
 #: the most samples one batch message may carry
 MAX_BATCH = 1000
-#: the fewest samples per batch the runner uses when the real-time factor is not 1 (and
-#: the monitor's batch in real time): at 4,000 samples/s one message per sample lost
-#: most samples here, ten per message none (README, Benchmarks)
+#: the fewest samples of an automatic batch (off real time, and the monitor's in real
+#: time): at 4,000 samples/s one message per sample lost most samples here, ten per
+#: message none (README, Benchmarks)
 OFF_REAL_TIME_BATCH = 10
 #: off real time a batch holds the samples of this much wall time [s] (at least
 #: OFF_REAL_TIME_BATCH): each message costs the middleware and the executors about the

@@ -181,6 +181,8 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     logs are kept (and named) when a node failed.  ``interrupted`` in the returned codes
     names the signal that ended the run early, if any.
     """
+    if opts.processes not in LAYOUTS:  # before anything is made or changed
+        raise ValueError(f"processes {opts.processes!r}: allowed {sorted(LAYOUTS)}")
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -196,8 +198,6 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
     interrupted: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _: interrupted.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    if opts.processes not in LAYOUTS:
-        raise ValueError(f"processes {opts.processes!r}: allowed {sorted(LAYOUTS)}")
     commands: dict[str, list[str]] = {}
     for process, inside in LAYOUTS[opts.processes].items():
         if process != PIPELINE:

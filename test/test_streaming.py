@@ -408,6 +408,67 @@ def test_the_runner_passes_the_executor_to_the_simulator_and_the_excitation(tmp_
                                             tmp_path / "b.yaml")
 
 
+def test_the_runner_lays_the_nodes_out_in_one_two_or_three_processes(tmp_path, monkeypatch):
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    import yaml
+
+    from building_vibration import runner
+    started: list[list[str]] = []
+    real_popen = subprocess.Popen
+
+    class Started(Exception):
+        pass
+
+    def commands(n: int) -> list[list[str]]:
+        """The commands run_pipeline starts for ``processes`` n (none is run)."""
+        started.clear()
+
+        def popen(cmd, **_):
+            started.append(cmd)
+            if len(started) == len(runner.LAYOUTS[n]):
+                raise Started
+            return real_popen([sys.executable, "-c", "pass"])
+
+        monkeypatch.setattr(subprocess, "Popen", popen)
+        with pytest.raises(Started):
+            runner.run_pipeline(runner.RunOptions(processes=n))
+        monkeypatch.undo()
+        monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+        return list(started)
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
+    def sections(cmd):
+        params = yaml.safe_load(Path(cmd[cmd.index("--params-file") + 1]).read_text())
+        return sorted(params)
+
+    three = commands(3)  # each node its own executable, the pacer last
+    assert [c[0].split("/")[-1] for c in three] == ["simulator", "monitor", "excitation"] \
+        or [c[2] for c in three] == [f"building_vibration.nodes.{n}_node"
+                                     for n in ("simulator", "monitor", "excitation")]
+    two = commands(2)  # the monitor first, then the pipeline of the other two
+    assert "monitor" in " ".join(two[0][:3]) and "--nodes" not in two[0]
+    assert "pipeline" in " ".join(two[1][:3])
+    assert two[1][two[1].index("--nodes") + 1] == "simulator,excitation"
+    assert sections(two[1]) == ["/**/excitation", "/**/simulator"]
+    (one,) = commands(1)
+    assert "pipeline" in " ".join(one[:3]) and "--nodes" not in one
+    assert sections(one) == ["/**/excitation", "/**/monitor", "/**/simulator"]
+    # a layout that does not exist: refused before anything is made or changed
+    refused = tmp_path / "refused"
+    refused.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(refused))
+    handler = signal.getsignal(signal.SIGINT)
+    with pytest.raises(ValueError, match=r"processes 4: allowed \[1, 2, 3\]"):
+        runner.run_pipeline(runner.RunOptions(processes=4))
+    assert signal.getsignal(signal.SIGINT) is handler and list(refused.iterdir()) == []
+
+
 def test_the_monitor_pairs_the_imus_by_stamp_and_restarts_the_covariances_at_a_gap(params):
     from building_vibration.config import load_config
     from building_vibration.excitation import build_scenario
