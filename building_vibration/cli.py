@@ -48,6 +48,7 @@ from building_vibration.errors import BuildingVibrationError
 from building_vibration.excitation import SEED_MAX, Excitation, build_scenario, input_spectra
 from building_vibration.integrate import OUTPUT_NAMES, discretise, simulate
 from building_vibration.link import (
+    AUTO_BATCH_MAX,
     EXECUTORS,
     MAX_BATCH,
     OFF_REAL_TIME_BATCH,
@@ -304,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="highest frequency [Hz] (default: min(rate/2, 50))")
     run = sub.add_parser("run", help="run the three ROS 2 nodes and summarise (the demo)",
                          description="Start the excitation, simulator and monitor node "
-                         "executables as separate processes (DDS on loopback unless "
+                         "executables as separate processes (or in two or one: "
+                         "--processes; DDS on loopback unless "
                          "ROS_AUTOMATIC_DISCOVERY_RANGE is set; the environment's "
                          "ROS_DOMAIN_ID), stream for --duration simulated seconds, stop "
                          "them with SIGINT and print samples streamed and simulated, dropped "
@@ -331,8 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "message on the internal excitation -> simulator link (1 to "
                      f"{MAX_BATCH}; default 1 in real time, else the samples of "
                      f"{1e3 * OFF_REAL_TIME_BATCH_S:g} ms of wall time at rate x real-time "
-                     f"factor, at least {OFF_REAL_TIME_BATCH}: 100 at 200 Hz x50; every other "
-                     "topic stays one message per sample)")
+                     f"factor, {OFF_REAL_TIME_BATCH} to {AUTO_BATCH_MAX}: 100 at 200 Hz x50; "
+                     "every other topic stays one message per sample)")
     run.add_argument("--fifo-priority", type=int, default=0, metavar="P", help="run the "
                      "excitation's pacer and the simulator's stepping under SCHED_FIFO at "
                      "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "

@@ -116,8 +116,8 @@ EXCITATION = (
     _WAIT_TIMEOUT,
     Parameter("batch", 1, "samples per message on the internal topic excitation/batch, "
               "read by a simulator or a monitor with input_batches (1: not published; 0: "
-              "automatic, 10 in real time, off it the samples of 10 ms of wall time at "
-              "rate x real_time_factor, at least 10); excitation and wind/load stay one "
+              "automatic, 10 to 200 samples: in real time those of 50 ms, off it those of "
+              "10 ms of wall time at rate x real_time_factor); excitation and wind/load stay one "
               "message per sample, paced one by one in real time and a batch at a time "
               "otherwise", 0, MAX_BATCH),
     Parameter("prefetch", 10.0, "wind generated ahead, in wall time [s] (covers the wind "
