@@ -211,7 +211,8 @@ def run_pipeline(opts: RunOptions, out=sys.stdout) -> tuple[dict[str, int | None
         chosen = ["--nodes", ",".join(inside)] if len(inside) < len(NODES) else []
         commands[process] = node_command(PIPELINE) + chosen + ["--ros-args",
                                                                "--params-file", str(params)]
-    stream_log = logs / f"{'excitation' if opts.processes == 3 else PIPELINE}.log"
+    pacer = next(p for p, inside in LAYOUTS[opts.processes].items() if "excitation" in inside)
+    stream_log = logs / f"{pacer}.log"
     try:
         for name, cmd in commands.items():
             if interrupted:

@@ -76,7 +76,7 @@ def chosen_nodes(argv: Sequence[str]) -> tuple[list[type], list[str]]:
                          f"{', '.join(NODE_NAMES)}")
     names = [n.strip() for n in args[at + 1].split(",")]
     unknown = [n for n in names if n not in NODE_NAMES]
-    if unknown or not names or len(set(names)) != len(names):
+    if unknown or len(set(names)) != len(names):  # ("" is unknown: an empty list too)
         raise ValueError(f"--nodes {args[at + 1]!r}: expected distinct names among "
                          f"{', '.join(NODE_NAMES)}, comma-separated")
     return [c for c in NODES if any(NODE_NAMES[n] is c for n in names)], \
