@@ -223,7 +223,8 @@ def append_records(writer: Writer, records: Iterable[tuple[int, int, int, bytes]
     pack, head = _MESSAGE_HEAD.pack, _MESSAGE_HEAD.size
     chunk = None
     counts: dict[int, int] = {}
-    first = last = None
+    first: int | None = None
+    last: int | None = None
     for channel, log_time, publish_time, data in records:
         if chunk is None:  # at the start, and again after a chunk was closed
             chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
@@ -249,7 +250,7 @@ def append_records(writer: Writer, records: Iterable[tuple[int, int, int, bytes]
         if position > size:
             finalize()
             chunk = None
-    if first is None:
+    if first is None or last is None:
         return
     if statistics.message_count == 0:
         statistics.message_start_time = first

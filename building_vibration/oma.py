@@ -875,7 +875,7 @@ def identify_record(stamps_ns: NDArray[np.int64], channels: NDArray[np.float64],
     steps = np.diff(np.asarray(stamps_ns, dtype=np.int64))
     if len(steps) < 1:
         raise ValueError("fewer than 2 samples: nothing to identify")
-    dt_ns = float(np.median(steps))
+    dt_ns = float(np.median(steps.astype(np.float64)))  # exact below 2^53 ns
     rate = 1e9 / dt_ns if dt_ns > 0 else math.inf
     if not 1.0 <= rate <= 5000.0:
         raise ValueError(f"sample rate {rate:g} Hz: allowed 1 to 5000 Hz")
