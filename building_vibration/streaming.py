@@ -45,9 +45,9 @@ from building_vibration.summaries import ExcitationSummary
 from building_vibration.topics import EXCITATION_CHANNELS
 
 __all__ = ["SampleSource", "Pacer", "InputWatch", "use_fifo", "WIND_CHUNK_S", "STREAM_STARTED",
-           "duplicate_publishers", "stream_summary", "stream_health", "prefetch_horizon",
-           "PREFETCH_MAX_S", "paced", "build_source", "SourceError", "ClockTicks", "CLOCK_HZ",
-           "ReaderCount", "READER_RECHECK_S"]
+           "duplicate_publishers", "fine_timer_slack", "TIMER_SLACK_NS", "stream_summary",
+           "stream_health", "prefetch_horizon", "PREFETCH_MAX_S", "paced", "build_source",
+           "SourceError", "ClockTicks", "CLOCK_HZ", "ReaderCount", "READER_RECHECK_S"]
 
 WIND_CHUNK_S = 0.5  # s of wind generated per producer step
 #: the most wind generated ahead [simulated s] (memory: 48 MB at 5 kHz)
@@ -196,7 +196,9 @@ class Pacer:
     Hand samples to ``emit(k, row)`` at ``start + k * period`` of wall time.
 
     ``published``, ``overruns`` (samples later than one period) and ``max_lateness``
-    [s] are updated as it goes (read them from any thread).
+    [s] are updated as it goes (read them from any thread).  :meth:`origin` is the
+    schedule's start as a pair of clock readings (wall ns, monotonic s) taken together:
+    sample k is due at wall time ``origin_ns + k * period`` - what its stamp says.
     """
 
     def __init__(self, period: float, chunk: int) -> None:
@@ -205,17 +207,24 @@ class Pacer:
         self.overruns = 0
         self.max_lateness = 0.0
 
+    @staticmethod
+    def origin(wall_ns: Callable[[], int] = time.time_ns) -> tuple[int, float]:
+        """A schedule's start: (wall clock [ns], monotonic clock [s]) read together."""
+        return int(wall_ns()), time.monotonic()
+
     def run(self, source: SampleSource, emit: Callable[[int, NDArray[np.float64]], None],
-            stop: threading.Event, total: int | None = None, batch: int = 1) -> bool:
+            stop: threading.Event, total: int | None = None, batch: int = 1,
+            start: float | None = None) -> bool:
         """
         Pace ``total`` samples (None: until stopped or a replay ends).
 
-        ``emit(k, row)`` gets sample k when it is due; with ``batch`` > 1,
-        ``emit(k, rows)`` gets samples k, k+1, ... (up to ``batch`` rows, 2-D) when the
-        last of them is due (one sleep per group).  Returns True when every sample was
-        handed over, False when stopped first.
+        ``emit(k, row)`` gets sample k when it is due, at monotonic time ``start`` (the
+        second clock reading of :meth:`origin`; None: now) + k * period; with ``batch``
+        > 1, ``emit(k, rows)`` gets samples k, k+1, ... (up to ``batch`` rows, 2-D) when
+        the last of them is due (one sleep per group).  Returns True when every sample
+        was handed over, False when stopped first.
         """
-        start = time.monotonic()
+        start = time.monotonic() if start is None else float(start)
         k = 0
         size = max(self.chunk, batch) if batch > 1 else self.chunk
         size -= size % batch
@@ -239,6 +248,29 @@ class Pacer:
                 self.published += len(rows)
                 k += len(rows)
         return not stop.is_set()
+
+
+#: the timer slack [ns] :func:`fine_timer_slack` asks for (Linux's default is 50,000)
+TIMER_SLACK_NS = 1000
+
+
+def fine_timer_slack(slack_ns: int = TIMER_SLACK_NS) -> bool:
+    """
+    Let the calling thread's sleeps end within ``slack_ns`` of when they are due (Linux).
+
+    Linux may end a sleep up to the thread's timer slack late, 50 us by default, to
+    group wake-ups; a pacer at 1 kHz woke 79-81 us late at the median, 27-34 us with
+    1 us of slack (docs/realtime.md).  Returns whether it was set (False where
+    prctl(PR_SET_TIMERSLACK) is not available; the pacing then works as before).
+    """
+    import ctypes
+    import sys
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(29, int(slack_ns), 0, 0, 0) == 0
+    except (OSError, AttributeError):  # no libc symbol: not Linux after all
+        return False
 
 
 def use_fifo(priority: int) -> tuple[bool, str]:

@@ -77,6 +77,44 @@ def test_the_pacer_hands_each_sample_over_on_time_and_a_replay_ends_the_stream()
     assert pacer.overruns == 0
 
 
+def test_the_pacer_keeps_the_schedule_its_stamps_start_from():
+    # The stamps of a stream are origin + k dt: the pacer must hand sample k over at
+    # the same instant plus k dt, not from whenever run() began (they were 0.3 ms apart
+    # in the excitation node at 1 kHz, which every state's latency then carried).
+    wall_ns, mono = Pacer.origin()
+    assert abs((time.time_ns() - wall_ns) * 1e-9 - (time.monotonic() - mono)) < 1e-3
+    start = mono + 0.05  # a schedule that begins after run() is called
+    source = SampleSource(200.0, replay=np.zeros((8, 6)))
+    pacer, times = Pacer(0.01, chunk=4), []
+    done = pacer.run(source, lambda k, row: times.append(time.monotonic()),
+                     threading.Event(), None, start=start)
+    lateness = np.array(times) - (start + 0.01 * np.arange(8))
+    assert done and len(times) == 8
+    assert np.all(lateness >= 0.0) and np.all(lateness < 0.008), lateness
+
+
+def test_fine_timer_slack_is_set_for_the_calling_thread_only():
+    import ctypes
+    import sys
+
+    from building_vibration.streaming import TIMER_SLACK_NS, fine_timer_slack
+    if not sys.platform.startswith("linux"):
+        assert fine_timer_slack() is False
+        return
+    libc = ctypes.CDLL(None)
+    before, seen = libc.prctl(30, 0, 0, 0, 0), {}  # PR_GET_TIMERSLACK
+
+    def thread():
+        seen["done"] = fine_timer_slack()
+        seen["slack"] = libc.prctl(30, 0, 0, 0, 0)
+
+    worker = threading.Thread(target=thread)
+    worker.start()
+    worker.join()
+    assert seen == {"done": True, "slack": TIMER_SLACK_NS}
+    assert libc.prctl(30, 0, 0, 0, 0) == before  # this thread's is untouched
+
+
 def test_a_stop_ends_the_stream_early_and_says_so():
     source = SampleSource(100.0, replay=np.zeros((1000, 6)))
     stop = threading.Event()

@@ -28,6 +28,7 @@ change of the mean wind speed is cross-faded in after the prefetch horizon.
 
 from __future__ import annotations
 
+import gc
 import sys
 import threading
 import time
@@ -74,6 +75,7 @@ from building_vibration.streaming import (
     ReaderCount,
     SourceError,
     build_source,
+    fine_timer_slack,
     prefetch_horizon,
     stream_health,
     stream_summary,
@@ -125,6 +127,7 @@ class ExcitationNode(Node):
         self.create_timer(p["diagnostics_period"], self._publish_diagnostics)
 
         self.pacer = Pacer(1.0 / (self.rate * self.rtf), chunk=round(0.01 * self.rate))
+        self._t0_ns = 0  # the stamp of sample 0 [ns]: set when the stream starts
         self.meter = RateMeter()
         self.finished = False
         self._had_readers = False
@@ -187,9 +190,17 @@ class ExcitationNode(Node):
         total = (self.source.length if self.source.replay is not None else
                  (int(round(duration * self.rate)) if duration > 0 else None))
         emit, flush = self._emitter()
+        fine_timer_slack()  # this thread's sleeps end within 1 us of when they are due
+        # What start-up built is never garbage: a full collection walked it for 20-40 ms
+        # at 1 kHz, and the pacer waited (docs/realtime.md).
+        gc.collect()
+        gc.freeze()
+        # sample k is stamped origin + k dt and handed over at start + k dt: one instant
+        origin_ns, start = Pacer.origin(lambda: self.get_clock().now().nanoseconds)
+        self._t0_ns = 0 if self.rtf != 1.0 else origin_ns
         try:  # paced one by one in real time: a sample is published when it is due
             done = self.pacer.run(self.source, emit, self._stop, total,
-                                  self.batch if self.rtf != 1.0 else 1)
+                                  self.batch if self.rtf != 1.0 else 1, start=start)
             flush()
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
@@ -212,7 +223,6 @@ class ExcitationNode(Node):
         publishes what is left at the end).
         """
         dt_ns = round(1e9 / self.rate)
-        t0_ns = 0 if self.rtf != 1.0 else self.get_clock().now().nanoseconds
         ticks, clock, channels = ClockTicks(self.rate, self.rtf), Clock(), self.source.channels
         payloads, held = ExcitationPayloads(channels), BatchCollector(self.batch, channels)
         readers = [(pub, ReaderCount(pub)) for pub in (self.pub, self.load_pub)]
@@ -235,7 +245,7 @@ class ExcitationNode(Node):
 
         def emit(k: int, rows: np.ndarray) -> None:
             rows = np.atleast_2d(rows)
-            stamps = t0_ns + (k + np.arange(len(rows), dtype=np.int64)) * dt_ns
+            stamps = self._t0_ns + (k + np.arange(len(rows), dtype=np.int64)) * dt_ns
             if self.clock_pub is not None and ticks.due(k, len(rows)):
                 clock.clock = to_time(int(stamps[-1]))
                 self.clock_pub.publish(clock)

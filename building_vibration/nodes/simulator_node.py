@@ -176,7 +176,6 @@ class SimulatorNode(Node):
     def _integrate(self, data, read: Callable) -> None:
         received = time.perf_counter()
         self.input_watch.seen()
-        last = None
         with self._lock:
             try:
                 stamps, names, rows = read(data)
@@ -185,19 +184,20 @@ class SimulatorNode(Node):
             else:
                 steps, table, refused = self.sim.accept_batch(stamps, names, rows)
                 if len(steps):
-                    self._publish_steps(steps, table)
-                    last = int(steps[-1])
+                    self._publish_steps(steps, table, stamped_input=True)
         if refused:
             self.get_logger().warn(f"excitation sample rejected: {refused[0]}",
                                    throttle_duration_sec=1.0)
-        if self._wall_stamps and last is not None:
-            # Sample time (ROS time = system time here) to its state being published.
-            self.sim.stream_latency.add(1e-9 * (time.time_ns() - last))
         self.sim.latency.add(time.perf_counter() - received)
 
-    def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray) -> None:
+    def _publish_steps(self, stamps: np.ndarray, rows: np.ndarray,
+                       stamped_input: bool = False) -> None:
         """Each step's messages (those read) as CDR bytes, then state/batch."""
         self.outputs.publish_rows(stamps, rows, self.payloads)
+        if stamped_input and self._wall_stamps:
+            # the last sample's time (ROS time = system time here) to its state's
+            # publication - before the batches for the monitor, an internal link
+            self.sim.stream_latency.add(1e-9 * (time.time_ns() - int(stamps[-1])))
         if self.batch_pub is not None:
             if self._read.batched:
                 batches = encode_batches(stamps, STEP_COLUMNS, rows)
