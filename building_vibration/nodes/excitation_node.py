@@ -191,7 +191,7 @@ class ExcitationNode(Node):
                  (int(round(duration * self.rate)) if duration > 0 else None))
         emit, flush = self._emitter()
         fine_timer_slack()  # this thread's sleeps end within 1 us of when they are due
-        # What start-up built is never garbage: a full collection walked it for 20-40 ms
+        # What start-up built is never garbage: a full collection walked it for 23-40 ms
         # at 1 kHz, and the pacer waited (docs/realtime.md).
         gc.collect()
         gc.freeze()
