@@ -38,6 +38,7 @@ not).  The probe takes raw payloads (no Python message conversion), so it compet
 less with the nodes for the two cores.
 
     python bench/bench_latency.py [--seconds 30] [--executors single events] [--links 1 auto]
+        [--processes 3 2 1] [--no-record] [--no-probe] [--baseline DIR]
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def summary_of(path: Path) -> dict:
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
         code: str | None = None, fifo: int = 0, one_process: bool | str = False,
-        input_thread: bool | None = None) -> dict:
+        input_thread: bool | None = None, reader: bool = True) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -130,7 +131,9 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     default, building_vibration.link.link_parameters); ``one_process``: the three nodes
     in one process (the pipeline executable, as ``run --one-process``); ``input_thread``:
     the simulator's ``input_thread`` parameter (its one-sample input taken on a thread of
-    its own; None: the node's default).
+    its own; None: the node's default); ``reader``: in real time the probe takes the
+    per-sample topics (False: nothing reads them in another process, and the latency is
+    the simulator's stamp-to-state alone).
     """
     link = link_parameters(factor, batch)
     tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
@@ -139,7 +142,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
     probe = Probe("latency_probe")
-    if real_time:
+    reads = real_time and reader
+    if reads:
         exc_box = probe.collect_raw(JointState, "excitation")
         state_box = probe.collect_raw(JointState, "state")
     sim_time = [("use_sim_time", True)] if factor != 1.0 else []
@@ -152,7 +156,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
                     *link["monitor"].items(), ("subscription_depth", depth),
                     ("summary_file", tmp / f"mon{tag}.json")],
         "excitation": [("real_time_factor", factor), ("duration", seconds),
-                       ("wait_for_subscribers", 3 if real_time else 2),
+                       ("wait_for_subscribers", 3 if reads else 2),
                        ("executor", executor), *link["excitation"].items(),
                        ("fifo_priority", fifo), ("summary_file", tmp / f"exc{tag}.json")]}
     if one_process:  # True: the three nodes; "two": the monitor in its own process
@@ -207,7 +211,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
            "overruns": summary["overruns"], "cpu": cpu,
            "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
            "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
-    if real_time:
+    if reads:
         exc_t = {decode_stamp(m): t for t, m in exc_box}
         state_t = {decode_stamp(m): t for t, m in state_box}
         common_stamps = sorted(set(exc_t) & set(state_t))
@@ -238,6 +242,10 @@ def main() -> None:
                         "default: 1 auto")
     parser.add_argument("--no-record", action="store_true", help="the monitor does not "
                         "record")
+    parser.add_argument("--no-probe", action="store_true", help="in real time nothing in "
+                        "another process reads the per-sample topics (the latency is then "
+                        "the simulator's stamp-to-state alone; lost samples from the "
+                        "simulator's and the monitor's counts)")
     parser.add_argument("--fifo", nargs="+", type=int, default=[0], metavar="P",
                         help="SCHED_FIFO priorities of the pacer and the stepping compared "
                         "(default: 0, off; e.g. 0 10)")
@@ -273,7 +281,7 @@ def main() -> None:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
                         executor, factor, depth, batch, not args.no_record, code, fifo,
-                        {1: True, 2: "two", 3: False}[n], thread)
+                        {1: True, 2: "two", 3: False}[n], thread, not args.no_probe)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
                         f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
@@ -285,7 +293,11 @@ def main() -> None:
                           f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "
                           f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; "
                           f"real-time factor reached {r['achieved_factor']:.1f}; CPU {cpu}")
-                if factor == 1.0:
+                if factor == 1.0 and args.no_probe:
+                    print(f"{head} no probe; in the simulator, sample time to state "
+                          f"published: p50 {r['stream_p50_ms']:.3f} ms, p99 "
+                          f"{r['stream_p99_ms']:.3f} ms; {counts}", flush=True)
+                elif factor == 1.0:
                     print(f"{head} probe latency p50 {r['latency_p50_ms']:.3f} / p99 "
                           f"{r['latency_p99_ms']:.3f} / max {r['latency_max_ms']:.1f} ms; "
                           f"jitter p99 {r['jitter_p99_ms']:.3f} ms; probe lost {r['lost']}; "
