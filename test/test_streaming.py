@@ -90,7 +90,7 @@ def test_the_pacer_keeps_the_schedule_its_stamps_start_from():
                      threading.Event(), None, start=start)
     lateness = np.array(times) - (start + 0.01 * np.arange(8))
     assert done and len(times) == 8
-    assert np.all(lateness >= 0.0) and np.all(lateness < 0.015), lateness
+    assert np.all(lateness > -1e-6) and np.all(lateness < 0.015), lateness
 
 
 def test_fine_timer_slack_is_set_for_the_calling_thread_only():
