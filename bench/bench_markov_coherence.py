@@ -31,6 +31,7 @@ converged integrals), at frequencies from 0.001 Hz up.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 
 import numpy as np
@@ -38,7 +39,7 @@ import numpy as np
 from building_vibration.config import load_config
 from building_vibration.excitation import build_scenario
 from building_vibration.parameters import resolve
-from building_vibration.wind import psd_at
+from building_vibration.wind import coherence, force_weights, psd_at
 from building_vibration.wind_loads import integrate_load_spectra
 
 FREQUENCIES = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
@@ -56,13 +57,11 @@ def main() -> None:
     if p is None:
         raise SystemExit("bench_markov_coherence: this configuration has no wind")
     m = int(args.heights)
-    dz = p.height / m
-    z = (np.arange(m) + 0.5) * dz
+    fine = dataclasses.replace(p, heights=m)       # M strips: their centres and weights
+    z, dz = fine.z, fine.strip
     u = p.mean_profile(z)
-    weight = p.pressure_coefficient * p.air_density * p.width * u * dz
-    weights = np.stack([weight, weight * (z - 0.5 * p.height)])
+    weights = np.stack(force_weights(fine))
     s = np.cumsum(dz / u) - 0.5 * dz / u           # s(z) at the points (midpoint rule)
-    distance = np.abs(z[:, None] - z[None, :]) / (0.5 * (u[:, None] + u[None, :]))
     markov_distance = np.abs(s[:, None] - s[None, :])
     exact, _ = integrate_load_spectra(p, np.array(FREQUENCIES))
     print(f"machine: {platform.machine()}, Python {platform.python_version()}; "
@@ -73,7 +72,7 @@ def main() -> None:
     for k, n in enumerate(FREQUENCIES):
         root = np.sqrt(psd_at(p, z, n))
         a = weights * root[None, :]
-        paper = a @ np.exp(-p.coherence_decay * n * distance) @ a.T
+        paper = a @ coherence(p, z, n)[0] @ a.T
         markov = a @ np.exp(-p.coherence_decay * n * markov_distance) @ a.T
         print(f"  {n:6g} |        {markov[0, 0] / paper[0, 0] - 1:+8.4f} "
               f"{markov[1, 1] / paper[1, 1] - 1:+8.4f} |        "
