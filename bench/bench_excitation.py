@@ -19,14 +19,17 @@ Samples per second as multiples of real time at 200 Hz and 1 kHz, set-up time an
 memory, each case in its own process (so that its peak is its own): the direct
 two-channel W, M_W generator of the converged spectra (wind_loads.DirectWindLoad, the
 default), the wind field over N = 20, 40, 50, 100 and 200 strips (wind.WindField, used with
-the quadratic term; ``--baseline`` runs it with another source tree too) and one
-ground-motion filter.  The set-up includes filling the FIR
-stages (and, for the direct generator, integrating the converged spectra); throughput
+the quadratic term; ``--baseline`` runs it with another source tree too), the calibrated
+AR(1) chain field over N = 200 and 1000 strips (wind_chain.ChainField, used above 200
+strips; ``--chain`` other counts) and one ground-motion filter.  The set-up includes
+filling the FIR stages (for the direct generator integrating the converged spectra, for
+the chain calibrating it to them; the spectra's grid is read from the on-disk cache
+when a previous run left it there); throughput
 is timed over the following ``--minutes`` of simulated time, drawn 1 s at a time (the
 peak memory is the generator's, not that of a long output array).
 
     python bench/bench_excitation.py [--minutes 30] [--rates 200 1000] [--heights 20 40]
-        [--baseline DIR]
+        [--chain 200 1000] [--baseline DIR]
 """
 
 from __future__ import annotations
@@ -48,10 +51,12 @@ from building_vibration.excitation import build_scenario
 from building_vibration.ground import GroundMotionFilter
 from building_vibration.parameters import resolve
 from building_vibration.wind import WindField
-from building_vibration.wind_loads import DirectWindLoad
+from building_vibration.wind_chain import ChainField
+from building_vibration.wind_loads import DirectWindLoad, load_spectra
 
 CASES = [("direct W, M_W", 0), ("wind field", 20), ("wind field", 40), ("wind field", 50),
-         ("wind field", 100), ("wind field", 200), ("ground motion", 0)]
+         ("wind field", 100), ("wind field", 200), ("chain field", 200),
+         ("chain field", 1000), ("ground motion", 0)]
 
 
 def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
@@ -65,6 +70,9 @@ def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
     elif name == "wind field":
         gen = WindField(dataclasses.replace(scenario.wind, heights=heights), rate,
                         np.random.default_rng(0))
+    elif name == "chain field":
+        gen = ChainField(dataclasses.replace(scenario.wind, heights=heights), rate,
+                         np.random.default_rng(0), load_spectra)
     else:
         gen = GroundMotionFilter(scenario.horizontal, scenario.envelope, rate,
                                  np.random.default_rng(0))
@@ -88,6 +96,8 @@ def main() -> None:
                         help="sample rates [Hz] (default: 200 1000)")
     parser.add_argument("--heights", nargs="+", type=int, default=None,
                         help="the field's strip counts (default: 20 40 50 100 200)")
+    parser.add_argument("--chain", nargs="+", type=int, default=None,
+                        help="the chain field's strip counts (default: 200 1000)")
     parser.add_argument("--baseline", metavar="DIR", help="also run every field case with "
                         "the code of this source tree (e.g. a checkout of an older commit), "
                         "side by side")
@@ -102,9 +112,10 @@ def main() -> None:
           f"{platform.python_version()}, numpy {np.__version__}")
     print(f"{'generator':<24}{'rate':>7}{'set-up [s]':>12}{'samples/s':>14}"
           f"{'x real time':>13}{'peak MB':>10}")
-    cases = [(n, h) for n, h in CASES if n != "wind field"
-             or args.heights is None or h in args.heights]
-    cases += [("wind field", h) for h in (args.heights or []) if ("wind field", h) not in cases]
+    chosen = {"wind field": args.heights, "chain field": args.chain}
+    cases = [(n, h) for n, h in CASES if chosen.get(n) is None or h in chosen[n]]
+    for name, counts in chosen.items():
+        cases += [(name, h) for h in (counts or []) if (name, h) not in cases]
     for name, heights in cases:
         trees = [None] + ([args.baseline] if args.baseline and name == "wind field" else [])
         for rate in args.rates:
@@ -121,7 +132,7 @@ def main() -> None:
                     continue
                 r = json.loads(out.stdout)
                 print(f"{label:<24}{rate:>7.0f}{r['setup_s']:>12.2f}"
-                      f"{r['samples_per_s']:>14,.0f}{r['x_real_time']:>13,.0f}"
+                      f"{r['samples_per_s']:>14,.0f}{r['x_real_time']:>13,.3g}"
                       f"{r['peak_mb']:>10,.0f}", flush=True)
 
 if __name__ == "__main__":

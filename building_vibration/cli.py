@@ -73,7 +73,8 @@ from building_vibration.structure import (
     assemble,
     reaction_model,
 )
-from building_vibration.wind_loads import DirectWindLoad, discretisation
+from building_vibration.wind_loads import check_memory as check_wind_memory
+from building_vibration.wind_loads import discretisation
 
 __all__ = ["main", "build_parser"]
 
@@ -715,8 +716,8 @@ def _ensemble_spec(args: argparse.Namespace):
     params = resolve(config)
     scenario = build_scenario(config, params)
     rate = spec.rate or scenario.rate
-    if scenario.wind is not None and not scenario.wind.include_quadratic:
-        DirectWindLoad.check(scenario.wind, rate)
+    if scenario.wind is not None:
+        check_wind_memory(scenario.wind, rate)
     if args.only is not None and rate * spec.duration * EXCITE_BYTES_PER_SAMPLE > \
             memory_limit():
         raise CliError(f"--only with --duration {spec.duration:g}: the record needs about "
@@ -894,8 +895,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ["excitation.earthquake=true"] if args.earthquake else [])])
     config = _with_rate(config, args.rate)
     scenario = build_scenario(config, resolve(config))
-    if scenario.wind is not None and not scenario.wind.include_quadratic:
-        DirectWindLoad.check(scenario.wind, scenario.rate)  # before any node starts
+    if scenario.wind is not None:
+        check_wind_memory(scenario.wind, scenario.rate)  # before any node starts
     _require_ros("run")
     throughput = config["excitation"]["rate"] * args.real_time_factor
     limit = sustained_samples_per_s(link_batch(config["excitation"]["rate"],

@@ -156,20 +156,30 @@ class OverlapSave:
 
     ``apply(X, columns)`` multiplies the rfft (size 2 * block) of the input columns by
     the kernel's rfft.  With ``per_column`` the columns are transformed one at a time,
-    which bounds the temporaries of a long diagonal kernel to one column.
+    which bounds the temporaries of a long diagonal kernel to one column; with
+    ``group`` (for ``apply`` that treats every column alike) ``group`` columns at a
+    time, which bounds those of a field of many columns.
     """
 
     def __init__(self, block: int, apply, history: NDArray[np.float64],
-                 per_column: bool = False) -> None:
+                 per_column: bool = False, group: int | None = None) -> None:
         self.block = block
         self._apply = apply
         self._history = history
         self._per_column = per_column
+        self._group = group
 
     def process(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         seg = np.concatenate([self._history, x], axis=0)
         self._history = x
         n = 2 * self.block
+        if self._group is not None and seg.shape[1] > self._group:
+            out = np.empty_like(x)
+            for lo in range(0, seg.shape[1], self._group):
+                part = slice(lo, lo + self._group)
+                out[:, part] = irfft(self._apply(rfft(seg[:, part], axis=0), part), n=n,
+                                     axis=0)[self.block:]
+            return out
         if not self._per_column:
             spec = rfft(seg, axis=0)
             return irfft(self._apply(spec, slice(None)), n=n, axis=0)[self.block:]

@@ -65,12 +65,19 @@ from building_vibration.fir import (
 )
 from building_vibration.linalg import CubicSpline
 from building_vibration.quick import CACHE_VARIABLE, cache_dir
-from building_vibration.wind import WindLoad, WindParameters, force_spectra, psd_at
+from building_vibration.wind import (
+    FACTOR_MAX_HEIGHTS,
+    WindLoad,
+    WindParameters,
+    force_spectra,
+    psd_at,
+)
+from building_vibration.wind_chain import ChainField, calibrate, chain_loads, chain_memory
 
 __all__ = ["LoadSpectra", "load_spectra", "integrate_load_spectra", "CONVERGED_TOLERANCE",
            "cache_dir", "CACHE_VARIABLE",
            "DirectWindLoad", "ConvergedWindLoad", "spectral_root", "mean_loads", "wind_load",
-           "discretisation", "field_heights", "FIELD_HEIGHTS",
+           "discretisation", "field_heights", "check_memory", "FIELD_HEIGHTS",
            "FIELD_TOLERANCE", "FIELD_LOWEST_HZ"]
 
 #: the relative error the converged spectra are built to (checked by load_spectra)
@@ -457,6 +464,19 @@ class ConvergedWindLoad:
         return self.direct.next_block(n) + self._static
 
 
+def check_memory(params: WindParameters, rate: float) -> None:
+    """
+    Refuse (ConfigError) a wind generator that would not fit in memory at ``rate``.
+
+    The direct generator's kernel, or the chain field's blocks (the factor field's
+    at most 200 strips are bounded by the configuration).
+    """
+    if not params.include_quadratic:
+        DirectWindLoad.check(params, rate)
+    elif params.heights > FACTOR_MAX_HEIGHTS:
+        chain_memory(params, rate)
+
+
 def wind_load(params: WindParameters, rate: float, rng: np.random.Generator
               ) -> ConvergedWindLoad | WindLoad:
     """
@@ -466,9 +486,13 @@ def wind_load(params: WindParameters, rate: float, rng: np.random.Generator
     channels come directly from their converged spectra; with it, from the field at
     the N heights (:class:`~building_vibration.wind.WindLoad`), whose linear part has
     the spectra of the N-strip quadrature (:func:`~building_vibration.wind.
-    force_spectra`).
+    force_spectra`); above FACTOR_MAX_HEIGHTS strips the field is the calibrated chain
+    (:class:`~building_vibration.wind_chain.ChainField`), whose loads are the converged
+    ones.
     """
     if params.include_quadratic:
+        if params.heights > FACTOR_MAX_HEIGHTS:
+            return WindLoad(params, rate, rng, ChainField(params, rate, rng, load_spectra))
         return WindLoad(params, rate, rng)
     return ConvergedWindLoad(params, rate, rng)
 
@@ -507,7 +531,7 @@ def field_heights(params: WindParameters, rate: float) -> int:
             return heights
     raise ConfigError(f"wind.heights = 0: even {FIELD_HEIGHTS[-1]} strips leave the field's "
                       f"load spectra {worst:.1%} from the converged ones (allowed "
-                      f"{FIELD_TOLERANCE:.0%}); set wind.heights (at most 200)")
+                      f"{FIELD_TOLERANCE:.0%}); set wind.heights (at most 2000)")
 
 
 def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLike) -> dict:
@@ -526,9 +550,16 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
     # a stream at ``rate`` holds nothing at or above its Nyquist frequency: no error there
     n = asked[asked < rate / 2]
     converged, quadrature = integrate_load_spectra(params, n if len(n) else asked[:1])
-    if params.include_quadratic:
+    if params.include_quadratic and params.heights > FACTOR_MAX_HEIGHTS:
+        calibration = calibrate(params, rate / 2.0, load_spectra)
+        generated = chain_loads(params, n, calibration.at(n))
+        out: dict = {"generator": "chain", "description": (
+            f"the field over {params.heights} strips of {params.strip:.4g} m (their "
+            f"averages) by an AR(1) chain along the height calibrated to the converged "
+            f"loads, needed by the quadratic term; W and M_W by the sum over the strips")}
+    elif params.include_quadratic:
         generated = force_spectra(params, n)
-        out: dict = {"generator": "field", "description": (
+        out = {"generator": "field", "description": (
             f"the field over {params.heights} strips of {params.strip:.4g} m (their "
             f"averages, with the strip-averaged coherence), needed by the quadratic term; "
             f"W and M_W by the sum over the strips")}
