@@ -26,7 +26,9 @@ filling the FIR stages (for the direct generator integrating the converged spect
 the chain calibrating it to them; the spectra's grid is read from the on-disk cache
 when a previous run left it there); throughput
 is timed over the following ``--minutes`` of simulated time, drawn 1 s at a time (the
-peak memory is the generator's, not that of a long output array).
+peak memory is the generator's, not that of a long output array) - the direct generator
+over at least five of its kernels (100 minutes by default: it computes a whole kernel
+length of samples at once, so a shorter time would time its buffer, not its work).
 
     python bench/bench_excitation.py [--minutes 30] [--rates 200 1000] [--heights 20 40]
         [--chain 200 1000] [--baseline DIR]
@@ -78,6 +80,8 @@ def run_case(name: str, heights: int, rate: float, minutes: float) -> dict:
                                  np.random.default_rng(0))
     gen.next_block(1)
     setup = time.perf_counter() - start
+    if name == "direct W, M_W":
+        minutes = max(minutes, 5 * scenario.wind.load_kernel_duration / 60.0)
     n, chunk = int(minutes * 60 * rate), max(1, int(rate))
     start = time.perf_counter()
     for _ in range(n // chunk):  # 1 s at a time, as a node draws: the output is not kept
