@@ -44,7 +44,7 @@ wind:
   surface_drag:              0.005            # Davenport surface drag coefficient kappa (0.005 open country, 0.015-0.02 suburbs)
   roughness_length:          0.05             # m, terrain roughness length z0 (Kaimal friction velocity)
   coherence_decay:           10.0             # Davenport coherence decay C_z
-  heights:                   0                # number N of strips of the wind field (generated only with the quadratic term); 0: the fewest of 10, 20, 40, 80, 160 whose loads are within 1 % of the converged integrals over the height from 0.003 Hz to the Nyquist frequency
+  heights:                   0                # number N of strips of the wind field (generated only with the quadratic term); 0: the fewest of 10, 20, 40, 80, 160 whose loads are within 1 % of the converged integrals over the height from 0.003 Hz to the Nyquist frequency; up to 200 by the Cholesky factor of the strip coherence, above by the AR(1) chain along the height calibrated to the converged loads
   air_density:               1.25             # kg/m^3, air density rho
   pressure_coefficient:      1.3              # average load factor C_p of the building (paper assumption 11)
   include_mean:              false            # add the static mean wind load to W and M_W
