@@ -230,12 +230,18 @@ def chain_memory(p: WindParameters, rate: float) -> float:
 
     Raises ConfigError (before anything is allocated) above :data:`CHAIN_MEMORY_LIMIT`.
     """
-    need = CHAIN_BYTES_PER_SAMPLE * p.heights * kernel_length(CHAIN_HIGH_WINDOW, rate)
+    window = p.spectrum_kernel_duration + p.coherence_kernel_duration
+    if rate < SPLIT_RATE:
+        samples = kernel_length(window, rate)
+    else:   # the high band's blocks, and the low band's at about LOW_BAND_RATE
+        factor = int(rate // LOW_BAND_RATE)
+        samples = kernel_length(CHAIN_HIGH_WINDOW, rate) + kernel_length(window, rate / factor)
+    need = CHAIN_BYTES_PER_SAMPLE * p.heights * samples
     if need > CHAIN_MEMORY_LIMIT:
         raise ConfigError(f"wind.heights = {p.heights} at {rate:g} Hz: the field would "
                           f"need about {need / 1e9:.1f} GB (allowed "
-                          f"{CHAIN_MEMORY_LIMIT / 1e9:.0f} GB); use fewer strips or a "
-                          f"lower rate")
+                          f"{CHAIN_MEMORY_LIMIT / 1e9:.0f} GB); use fewer strips, a "
+                          f"lower rate or shorter kernels")
     return need
 
 
@@ -258,8 +264,8 @@ class ChainBand:
         self._theta = calibration.at(self._f)
         gain = np.sqrt(self.rate / 2.0) * (np.ones_like(self._f) if weight is None
                                            else weight(self._f))
-        # a delay of half the block centres the zero-phase kernels in it
-        self._gain = gain * np.exp(-0.5j * np.pi * np.arange(b + 1))
+        # a delay of half the block (whole samples) centres the zero-phase kernels in it
+        self._gain = gain * np.exp(-2j * np.pi * np.arange(b + 1) * (b // 2) / (2 * b))
         self._weight = weight
         self._calibration = calibration
         self._index = 0

@@ -97,7 +97,7 @@ def test_garbage_configuration_files_are_refused_in_one_line(tmp_path, content, 
      "needs about 8.1 GB for its kernel (4 GB allowed)"),
     (["run", "--rate", "5000", "--set", "wind.heights=2000", "--set",
       "wind.include_quadratic=true"], "wind.heights = 2000 at 5000 Hz: the field would "
-     "need about 8.0 GB (allowed 4 GB)"),
+     "need about 8.2 GB (allowed 4 GB)"),
     (["model", "--set", "wind.mean_speed="], "no value after '='"),
     (["model", "--set", "wind.mean_speed=null"], "no value after '='"),
 ])

@@ -225,3 +225,19 @@ def test_a_chain_too_large_for_memory_is_refused_before_anything_is_allocated():
     with pytest.raises(ConfigError, match=r"wind.heights = 2000 at 5000 Hz: the field would "
                                           r"need about 8\.\d GB \(allowed 4 GB\)"):
         ChainField(p, 5000.0, np.random.default_rng(0), load_spectra)
+    # one band below 16 Hz: its blocks are the long kernels' (3600 s + 3600 s at 15 Hz)
+    long = reference(heights=2000, spectrum_kernel_duration=3600.0,
+                     coherence_kernel_duration=3600.0)
+    with pytest.raises(ConfigError, match=r"at 15 Hz: the field would need about 8\.\d GB"):
+        ChainField(long, 15.0, np.random.default_rng(0), load_spectra)
+
+
+@pytest.mark.parametrize("changes", [dict(spectrum="kaimal"), dict(alpha=0.4)],
+                         ids=["kaimal", "alpha 0.4"])
+def test_other_winds_calibrate_too(changes):
+    p = reference(**changes)
+    cal = calibrate(p, 10.0, load_spectra)
+    n = np.sqrt(cal.grid[1:] * cal.grid[:-1])
+    got, want = chain_loads(p, n, cal.at(n)), load_spectra(p, n)
+    assert np.abs(got[:, 0, 0] / want[:, 0, 0] - 1).max() < CALIBRATION_TOLERANCE
+    assert np.abs(got[:, 1, 1] / want[:, 1, 1] - 1).max() < CALIBRATION_TOLERANCE
