@@ -24,10 +24,12 @@ the one-sided cross-spectral matrix
 (Davenport 1961 coherence, U_m the mean of the two mean speeds).  Turbulence spectra:
 Davenport (1961, height-independent, the paper's assumption 12) and Kaimal (1972).
 
-Generation: FIR factorisation streamed by overlap-save (docs/excitation.md).  Each
-column is a strip's average of U'; their cross-spectral matrix factor is
-H(n) = D(n) L(n), D = diag(sqrt(G_U(z_i, n))) and L the Cholesky factor of the strip
-coherence (full where strips two apart are still coherent, bidiagonal above).  Unit
+Generation (up to :data:`FACTOR_MAX_HEIGHTS` strips; more are the calibrated AR(1)
+chain of :mod:`building_vibration.wind_chain`): FIR factorisation streamed by
+overlap-save (docs/excitation.md).  Each column is a strip's average of U'; their
+cross-spectral matrix factor is H(n) = D(n) L(n), D = diag(sqrt(G_U(z_i, n))) and L
+the Cholesky factor of the strip coherence (full where strips two apart are still
+coherent, bidiagonal above).  Unit
 white noise streams pass first through L and then through D (one kernel per height, or
 one shared kernel for the height-independent Davenport spectrum).  Each stage is an
 exact linear convolution of continuous white noise with a fixed causal kernel, so
