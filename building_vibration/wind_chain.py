@@ -59,6 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from building_vibration.fields import ConfigError
 from building_vibration.fir import irfft, kernel_length, rfft, take_rows
 from building_vibration.wind import (
+    FACTOR_MAX_HEIGHTS,
     HIGH_BAND_KERNEL,
     LOW_BAND_RATE,
     SPLIT_RATE,
@@ -220,7 +221,7 @@ def calibrate(p: WindParameters, highest: float, converged: Converged,
         raise ConfigError(f"wind.heights = {p.heights}: the chain's loads could not be "
                           f"calibrated to the converged ones within "
                           f"{CALIBRATION_TOLERANCE:.1%} (worst {worst:.2g}); use at most "
-                          f"200 strips (the factor generator)")
+                          f"{FACTOR_MAX_HEIGHTS} strips (the factor generator)")
     return Calibration(grid, theta, error)
 
 

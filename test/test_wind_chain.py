@@ -241,3 +241,11 @@ def test_other_winds_calibrate_too(changes):
     got, want = chain_loads(p, n, cal.at(n)), load_spectra(p, n)
     assert np.abs(got[:, 0, 0] / want[:, 0, 0] - 1).max() < CALIBRATION_TOLERANCE
     assert np.abs(got[:, 1, 1] / want[:, 1, 1] - 1).max() < CALIBRATION_TOLERANCE
+
+
+def test_a_chain_that_cannot_be_calibrated_is_refused_with_its_worst_error():
+    """Few strips cannot match the loads at the lowest frequencies (docs/excitation.md)."""
+    with pytest.raises(ConfigError, match=r"wind.heights = 40: the chain's loads could not "
+                                          r"be calibrated to the converged ones within "
+                                          r"0\.1% \(worst 0\.0\d+\); use at most 200 strips"):
+        calibrate(reference(heights=40), 10.0, load_spectra)
