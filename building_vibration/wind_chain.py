@@ -50,6 +50,7 @@ of the loads' kernels exactly (below 1e-4 of their energy on the reference build
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Callable
 
@@ -225,6 +226,12 @@ def calibrate(p: WindParameters, highest: float, converged: Converged,
     return Calibration(grid, theta, error)
 
 
+@functools.lru_cache(maxsize=8)
+def _calibration(p: WindParameters, highest: float, converged: Converged) -> Calibration:
+    """:func:`calibrate`, once per wind and rate in a process (an ensemble's realisations)."""
+    return calibrate(p, highest, converged)
+
+
 def chain_memory(p: WindParameters, rate: float) -> float:
     """
     The estimated peak memory of a chain field [bytes], after checking that it fits.
@@ -372,7 +379,7 @@ class ChainField(WindField):
                  converged: Converged) -> None:
         self.params, self.rate = params, float(rate)
         chain_memory(params, self.rate)
-        self.calibration = calibrate(params, self.rate / 2.0, converged)
+        self.calibration = _calibration(params, self.rate / 2.0, converged)
         seed = np.random.SeedSequence([int(v) for v in rng.integers(0, 2 ** 63, size=4)])
         low_seed, high_seed = seed.spawn(2)
         window = params.spectrum_kernel_duration + params.coherence_kernel_duration

@@ -171,8 +171,10 @@ def test_the_kept_kernels_spectra_and_the_wrapped_share_are_small(chain_record):
 def test_same_seed_same_chain_samples_whatever_the_block_sizes():
     p = reference(heights=FACTOR_MAX_HEIGHTS + 1, spectrum_kernel_duration=50.0,
                   coherence_kernel_duration=20.0)
-    one = ChainField(p, FS, np.random.default_rng(3), load_spectra).next_block(5000)
+    first = ChainField(p, FS, np.random.default_rng(3), load_spectra)
+    one = first.next_block(5000)
     mixed = ChainField(p, FS, np.random.default_rng(3), load_spectra)
+    assert mixed.calibration is first.calibration   # calibrated once per wind and rate
     sizes = [1, 7, 1399, 0, 3, 3590]
     np.testing.assert_array_equal(one, np.concatenate([mixed.next_block(s) for s in sizes]))
     other = ChainField(p, FS, np.random.default_rng(4), load_spectra).next_block(5000)
