@@ -80,7 +80,7 @@ __all__ = ["WindParameters", "WindField", "WindLoad", "turbulence_psd", "coheren
            "strip_cross_spectral_matrix", "force_weights", "force_spectra", "admittances",
            "psd_at", "SPECTRA", "WIND_FIELDS", "WindSection", "crossover_weights",
            "SPLIT_RATE", "LOW_BAND_RATE", "CROSSOVER", "HIGH_BAND_KERNEL",
-           "INTERPOLATION_KERNEL", "FACTOR_MAX_HEIGHTS", "Band"]
+           "INTERPOLATION_KERNEL", "FACTOR_MAX_HEIGHTS", "Band", "strip_variance_factor"]
 
 SPECTRA = ("davenport", "kaimal")
 _COHERENCE_NEGLIGIBLE = 1e-7  # coherence below this is treated as zero
@@ -270,6 +270,19 @@ def coherence(p: WindParameters, z: ArrayLike, n: ArrayLike) -> NDArray[np.float
     return np.exp(-p.coherence_decay * n[:, None, None] * (dz / um)[None])
 
 
+def strip_variance_factor(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """
+    A strip average's variance over the point variance, 2 (x - 1 + e^(-x)) / x^2.
+
+    x = k dz (k = C_z n / U): the mean of exp(-k |z - z'|) over one strip squared; its
+    series 1 - x / 3 + x^2 / 12 below x = 1e-4, where the closed form cancels.
+    """
+    tiny = x < 1e-4
+    safe = np.where(tiny, 1.0, x)
+    return np.where(tiny, 1.0 - x / 3.0 + x ** 2 / 12.0,
+                    2.0 * (safe + np.expm1(-safe)) / safe ** 2)
+
+
 def _strip_average(k: NDArray[np.float64], d: NDArray[np.float64], dz: float
                    ) -> NDArray[np.float64]:
     """The mean of exp(-k |z - z'|) over two strips of height dz with centres d apart."""
@@ -280,11 +293,7 @@ def _strip_average(k: NDArray[np.float64], d: NDArray[np.float64], dz: float
         near = np.exp(-k * d) * sinhc ** 2              # x < 1: no cancellation
         far = (np.exp(-k * (d - dz)) - 2.0 * np.exp(-k * d) + np.exp(-k * (d + dz))) / x ** 2
         off = np.where(x < 1.0, near, far)
-        tiny = x < 1e-4
-        safe = np.where(tiny, 1.0, x)
-        diag = np.where(tiny, 1.0 - x / 3.0 + x ** 2 / 12.0,
-                        2.0 * (safe + np.expm1(-safe)) / safe ** 2)
-    return np.where(d < 0.5 * dz, diag, off)
+    return np.where(d < 0.5 * dz, strip_variance_factor(x), off)
 
 
 def strip_coherence(p: WindParameters, n: ArrayLike) -> NDArray[np.float64]:

@@ -70,6 +70,7 @@ from building_vibration.wind import (
     crossover_weights,
     force_weights,
     psd_at,
+    strip_variance_factor,
 )
 
 __all__ = ["ChainField", "ChainBand", "Calibration", "calibrate", "chain_loads",
@@ -94,13 +95,6 @@ CHAIN_MEMORY_LIMIT = 4e9
 Converged = Callable[[WindParameters, NDArray[np.float64]], NDArray[np.float64]]
 
 
-def _diagonal(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The strip average's variance factor 2 (x - 1 + e^(-x)) / x^2, x = k dz."""
-    tiny = x < 1e-4
-    safe = np.where(tiny, 1.0, x)
-    return np.where(tiny, 1.0 - x / 3.0 + x * x / 12.0, 2.0 * (safe + np.expm1(-safe)) / safe ** 2)
-
-
 def chain_coefficients(p: WindParameters, n: ArrayLike, theta: NDArray[np.float64],
                        lo: int = 0, hi: int | None = None
                        ) -> tuple[NDArray[np.float64], NDArray[np.float64],
@@ -121,7 +115,7 @@ def chain_coefficients(p: WindParameters, n: ArrayLike, theta: NDArray[np.float6
     z = p.z[first:hi]
     u = p.mean_profile(z)
     kdz = p.coherence_decay * p.strip
-    diag = _diagonal(n * (kdz / u)[None])
+    diag = strip_variance_factor(n * (kdz / u)[None])
     x = n * (kdz / (0.5 * (u[1:] + u[:-1])))[None]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(x > 0, -np.expm1(-x) / np.where(x > 0, x, 1.0), 1.0)
@@ -274,8 +268,6 @@ class ChainBand:
                                            else weight(self._f))
         # a delay of half the block (whole samples) centres the zero-phase kernels in it
         self._gain = gain * np.exp(-2j * np.pi * np.arange(b + 1) * (b // 2) / (2 * b))
-        self._weight = weight
-        self._calibration = calibration
         self._index = 0
         self._buffer = np.zeros((0, params.heights))
 
