@@ -82,6 +82,22 @@ def test_uniform_speed_equals_the_closed_form_at_every_frequency():
     assert error.max() < 1e-8
 
 
+def test_a_cheaper_pair_of_rules_still_bounds_its_error():
+    """8 points a panel checked against 6 (model's report): the estimate bounds the error."""
+    p = reference()
+    n = np.array([0.29, 1.21, 1.95, 2.95, 4.4])
+    exact, _ = integrate_load_spectra(p, n, points=16)
+    g, error = integrate_load_spectra(p, n, points=8, coarse=6)
+    truth = np.stack([np.abs(g[:, 0, 0] / exact[:, 0, 0] - 1),
+                      np.abs(g[:, 1, 1] / exact[:, 1, 1] - 1),
+                      np.abs(g[:, 0, 1] - exact[:, 0, 1])
+                      / np.sqrt(exact[:, 0, 0] * exact[:, 1, 1])], axis=1)
+    assert (truth <= error).all() and error.max() < 1e-8, (truth, error)
+    for coarse in (1, 8, 9):
+        with pytest.raises(ValueError, match=f"coarse = {coarse}: from 2 to points - 1 = 7"):
+            integrate_load_spectra(p, n, points=8, coarse=coarse)
+
+
 @pytest.mark.parametrize("spectrum", ["davenport", "kaimal"])
 def test_strip_quadratures_converge_to_the_integrals(spectrum):
     """
