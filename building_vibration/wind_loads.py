@@ -555,7 +555,7 @@ def discretisation(params: WindParameters, rate: float, frequencies_hz: ArrayLik
     # a stream at ``rate`` holds nothing at or above its Nyquist frequency: no error there
     n = asked[asked < rate / 2]
     # 8 Gauss points a panel, checked against 6: on the reference building 1e-11 from
-    # a rule of 16, the estimate about 1e-9, at a sixth of the cost of 12 against 8
+    # a rule of 16, the estimate about 1e-9, in 40 % of the time of 12 against 8
     converged, quadrature = integrate_load_spectra(params, n if len(n) else asked[:1],
                                                    points=8, coarse=6)
     if params.include_quadratic and params.heights > FACTOR_MAX_HEIGHTS:
