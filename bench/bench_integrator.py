@@ -106,21 +106,25 @@ def load_opensees():
             return None
 
 
-def best_wall_time(command: list[str], repeats: int, source: str | None = None) -> float:
+def best_wall_time(command: list[str], repeats: int, source: str | None = None,
+                   vary: list[list[str]] | None = None, env_extra: dict | None = None
+                   ) -> float:
     """
     The shortest wall time [s] of ``repeats`` runs of a command (each must succeed).
 
-    ``source``: a source tree whose package is imported instead (a baseline checkout).
+    ``source``: a source tree whose package is imported instead (a baseline checkout);
+    ``vary``: arguments appended to the command, one list per repeat (e.g. a new
+    configuration each time); ``env_extra``: variables set for it.
     """
-    env = dict(os.environ)
+    env = dict(os.environ, **(env_extra or {}))
     if source is not None:
         env["PYTHONPATH"] = os.pathsep.join([source] + [p for p in env.get(
             "PYTHONPATH", "").split(os.pathsep) if p])
     times = []
-    for _ in range(repeats):
+    for k in range(repeats):
         start = time.perf_counter()
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=env,
-                       cwd=source or os.getcwd())
+        subprocess.run(command + (vary[k] if vary else []), check=True,
+                       stdout=subprocess.DEVNULL, env=env, cwd=source or os.getcwd())
         times.append(time.perf_counter() - start)
     return min(times)
 
@@ -144,12 +148,20 @@ def compare_cli(p, ops, minutes: float, rate: float, repeats: int,
                                                target], repeats, tree)
             print(f"  simulate --input in.csv --output out.csv: {took[name]:.2f} s end to end "
                   f"({name})")
-            model = best_wall_time(cli + ["model", "--json"], repeats, tree)
-            print(f"  model --json:                             {model:.2f} s end to end "
-                  f"({name})")
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import numpy"], check=True)
-        print(f"  (python -c 'import numpy':                {time.perf_counter() - start:.2f} s)")
+            # a cache of its own, its wind's spectra integrated once beforehand: every
+            # repeat a configuration not seen before (its output not kept), then one
+            # repeated (the output kept by building_vibration.quick)
+            cache = {"BUILDING_VIBRATION_CACHE": os.path.join(tmp, f"cache-{name}")}
+            best_wall_time(cli + ["model", "--json"], 1, tree, env_extra=cache)
+            fresh = best_wall_time(cli + ["model", "--json"], repeats, tree, env_extra=cache,
+                                   vary=[["--set", f"soil.v_S={400 + k}"]
+                                         for k in range(repeats)])
+            kept = best_wall_time(cli + ["model", "--json"], repeats, tree, env_extra=cache)
+            print(f"  model --json, a new configuration:        {fresh:.2f} s end to end "
+                  f"({name}); repeated: {kept:.2f} s")
+        for what, code in (("pass", "pass"), ("import numpy", "import numpy")):
+            floor = best_wall_time([sys.executable, "-c", code], repeats)
+            print(f"  (python -c '{what}': {floor:.2f} s, best of {repeats})")
     sim = took["this tree"]
     if ops is None:
         return

@@ -31,7 +31,15 @@ side by side in the same run:
 - CPU per node: user + system time over the run / wall time, from /proc/<pid>/stat,
   with its child processes (the monitor's identification worker; since 2026-12-17);
 - each link in turn (``--links``): one message per sample everywhere, and the batched
-  links of building_vibration.link as ``building-vibration run`` sets them.
+  links of building_vibration.link as ``building-vibration run`` sets them;
+- the machine's share: CPU time the hypervisor took from this virtual machine (steal,
+  /proc/stat) and the CPU of every other process, over each case;
+- with ``--floor``, after each real-time case, the peer without ROS: the same pacer
+  (building_vibration.streaming.Pacer, fine timer slack, SCHED_FIFO as the case) in a
+  process of its own, whose per-sample work is a busy loop of the pipeline's median
+  wake-up-to-state time (``--floor-work-ms``, 0.45 ms measured).  Its due-to-done p99 is
+  what this machine allows a thread with that work to reach at that moment: a pipeline
+  cannot do better than its floor measured beside it.
 
 The monitor records every default topic into a temporary directory (``--no-record``:
 not).  The probe takes raw payloads (no Python message conversion), so it competes
@@ -47,7 +55,10 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -85,6 +96,102 @@ def cpu_seconds(pid: int, children: bool = False) -> float:
                 continue
             total += sum(cpu_seconds(int(kid), True) for kid in kids)
     return total
+
+
+def steal_seconds() -> float:
+    """CPU seconds the hypervisor has taken from this virtual machine so far (/proc/stat)."""
+    return int(Path("/proc/stat").read_text().split("\n", 1)[0].split()[8]) / CLOCK_TICKS
+
+
+def process_times() -> dict[int, float]:
+    """
+    CPU seconds of every process now, by pid.
+
+    Per process, not the machine's counters of /proc/stat: those are sampled at the
+    timer tick, and a thread woken every millisecond is seen at the same phase every
+    time (a 1 kHz loop busy 45 % of the time read as 10 % or 107 %); a process's
+    times are its exact run time (split by the samples).
+    """
+    out = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # gone meanwhile
+        out[int(stat.parent.name)] = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    return out
+
+
+def family(pid: int) -> set[int]:
+    """A process and its live descendants."""
+    out = {pid}
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for kid in kids:
+            out |= family(int(kid))
+    return out
+
+
+def others_since(before: dict[int, float], exclude: set[int]) -> float:
+    """CPU seconds since ``before`` of the processes alive then and now, less ``exclude``."""
+    now = process_times()
+    return sum(now[pid] - t for pid, t in before.items() if pid in now and pid not in exclude)
+
+
+def floor_child(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
+    """
+    The pacer without ROS: due-to-done and wake-up lateness of each sample [s].
+
+    Runs in the process of its own that :func:`floor` starts.  ``work_s`` of busy loop
+    per sample stands for the pipeline's publish-step-publish.
+    """
+    from building_vibration.streaming import Pacer, fine_timer_slack, use_fifo
+    fine_timer_slack()
+    if fifo:
+        done, line = use_fifo(fifo)
+        if not done:
+            print(line, file=sys.stderr)
+    total = int(round(seconds * rate))
+    period = 1.0 / rate
+    woke = np.empty(total)
+    finished = np.empty(total)
+
+    class Zeros:
+        def block(self, n: int):
+            return np.zeros((n, 1))
+
+    start = time.monotonic() + 0.2
+
+    def emit(k: int, _row) -> None:
+        now = time.monotonic()
+        woke[k] = now
+        end = now + work_s
+        while time.monotonic() < end:
+            pass
+        finished[k] = time.monotonic()
+
+    Pacer(period, max(1, int(rate / 100))).run(Zeros(), emit, threading.Event(), total,
+                                              start=start)
+    due = start + np.arange(total) * period
+    return {"done": (finished - due).tolist(), "woke": (woke - due).tolist()}
+
+
+def floor(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
+    """:func:`floor_child` in a fresh interpreter: p50 / p99 / max of due-to-done [ms]."""
+    before, steal0 = process_times(), steal_seconds()
+    proc = subprocess.run([sys.executable, __file__, "--floor-child",
+                           json.dumps([rate, seconds, work_s, fifo])],
+                          capture_output=True, text=True, timeout=seconds + 120, check=True)
+    others, steal = others_since(before, {os.getpid()}), steal_seconds() - steal0
+    got = json.loads(proc.stdout)
+    done, woke = np.array(got["done"]) * 1e3, np.array(got["woke"]) * 1e3
+    return {"p50": np.percentile(done, 50), "p99": np.percentile(done, 99),
+            "max": done.max(), "late": int((done > 1.0).sum()),
+            "woke_p99": np.percentile(woke, 99), "steal": steal / seconds,
+            "others": others / seconds, "warning": proc.stderr.strip()}
 
 
 def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
@@ -184,11 +291,15 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     wait_for(lambda: STREAM_STARTED in exc.log(), 120)
     start = time.monotonic()
     cpu0 = {n.name: cpu_seconds(n.proc.pid, True) for n in processes}
+    before, steal0 = process_times(), steal_seconds()
     wait_for(lambda: (tmp / f"exc{tag}.json").exists(), seconds / factor + 60)
     streamed = time.monotonic()
     done = wait_idle(processes[-2:], 600)  # the simulator and the monitor
     wall = done - start
     cpu = {n.name: (cpu_seconds(n.proc.pid, True) - cpu0[n.name]) / wall for n in processes}
+    steal = steal_seconds() - steal0
+    ours = {os.getpid()}.union(*(family(n.proc.pid) for n in processes))
+    others = others_since(before, ours) / wall
     codes = {n.name: n.stop() for n in processes}
     for n in processes:
         if codes[n.name] != 0:
@@ -209,6 +320,7 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
            "simulator_filled": sim_summary["gap_samples_filled"],
            "simulator_steps": sim_summary["steps"],
            "overruns": summary["overruns"], "cpu": cpu,
+           "steal": steal / wall, "others": max(0.0, others),
            "stream_p50_ms": sim_summary["stream_latency_p50_ms"],
            "stream_p99_ms": sim_summary["stream_latency_p99_ms"]}
     if reads:
@@ -262,6 +374,15 @@ def main() -> None:
                         "nodes of this source tree (e.g. a checkout of an older commit: "
                         "git worktree add /tmp/old <commit>), on each of the --links and "
                         "--processes")
+    parser.add_argument("--floor", action="store_true", help="after each real-time case "
+                        "the pacer alone, without ROS, with --floor-work-ms of busy work a "
+                        "sample (this machine's floor for the stamp-to-state latency)")
+    parser.add_argument("--floor-work-ms", type=float, default=0.45, help="work per sample "
+                        "of the floor [ms] (default 0.45: the pipeline's median wake-up to "
+                        "state at 1 kHz)")
+    if len(sys.argv) == 3 and sys.argv[1] == "--floor-child":
+        print(json.dumps(floor_child(*json.loads(sys.argv[2]))))
+        return
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -292,7 +413,9 @@ def main() -> None:
                           f"monitor received {r['monitor_received']}, missed "
                           f"{r['monitor_missing']}, recorded states {r['recorded_states']}; "
                           f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; "
-                          f"real-time factor reached {r['achieved_factor']:.1f}; CPU {cpu}")
+                          f"real-time factor reached {r['achieved_factor']:.1f}; CPU {cpu}; "
+                          f"other processes {100 * r['others']:.0f} %, steal "
+                          f"{100 * r['steal']:.1f} %")
                 if factor == 1.0 and args.no_probe:
                     print(f"{head} no probe; in the simulator, sample time to state "
                           f"published: p50 {r['stream_p50_ms']:.3f} ms, p99 "
@@ -306,6 +429,15 @@ def main() -> None:
                           f"{counts}", flush=True)
                 else:
                     print(f"{head} {counts}", flush=True)
+                if factor == 1.0 and args.floor:
+                    f = floor(rate, args.seconds, args.floor_work_ms * 1e-3, fifo)
+                    print(f"{'':>6}    floor (the pacer alone, no ROS, {args.floor_work_ms:g} ms "
+                          f"of work a sample{', fifo ' + str(fifo) if fifo else ''}): due to "
+                          f"done p50 {f['p50']:.3f} / p99 {f['p99']:.3f} / max "
+                          f"{f['max']:.1f} ms, {f['late']} later than 1 ms; wake-up p99 "
+                          f"{f['woke_p99']:.3f} ms; other processes {100 * f['others']:.0f} %, "
+                          f"steal {100 * f['steal']:.1f} %"
+                          + (f"; {f['warning']}" if f["warning"] else ""), flush=True)
 
 
 if __name__ == "__main__":
