@@ -151,12 +151,14 @@ def compare_cli(p, ops, minutes: float, rate: float, repeats: int,
             # a cache of its own, its wind's spectra integrated once beforehand: every
             # repeat a configuration not seen before (its output not kept), then one
             # repeated (the output kept by building_vibration.quick)
+            # (python -m building_vibration: the entry point that prints kept outputs)
             cache = {"BUILDING_VIBRATION_CACHE": os.path.join(tmp, f"cache-{name}")}
-            best_wall_time(cli + ["model", "--json"], 1, tree, env_extra=cache)
-            fresh = best_wall_time(cli + ["model", "--json"], repeats, tree, env_extra=cache,
+            model_cmd = [sys.executable, "-m", "building_vibration", "model", "--json"]
+            best_wall_time(model_cmd, 1, tree, env_extra=cache)
+            fresh = best_wall_time(model_cmd, repeats, tree, env_extra=cache,
                                    vary=[["--set", f"soil.v_S={400 + k}"]
                                          for k in range(repeats)])
-            kept = best_wall_time(cli + ["model", "--json"], repeats, tree, env_extra=cache)
+            kept = best_wall_time(model_cmd, repeats, tree, env_extra=cache)
             print(f"  model --json, a new configuration:        {fresh:.2f} s end to end "
                   f"({name}); repeated: {kept:.2f} s")
         for what, code in (("pass", "pass"), ("import numpy", "import numpy")):
