@@ -26,6 +26,7 @@ latencies the node reports.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -367,27 +368,66 @@ class LiveSimulation:
 
 
 class LatencyLog:
-    """A bounded record of latencies [s] with their percentiles [ms] and maximum."""
+    """
+    Latencies [s]: percentiles [ms] of the whole run and of the most recent ones.
+
+    The whole run is kept as a histogram of 1 us bins up to :attr:`HISTOGRAM_S`
+    (0.8 MB; longer values in its last bin, which reads as the maximum, negative ones -
+    a clock step - in its first), so a summary's p99 covers every sample of an hour at
+    1 kHz to within 1 us; the most recent ``keep`` values are kept as they are for the
+    live diagnostics (``last``).  Until 2026-12-20 only those were kept, and a run's
+    percentiles were of its last 50,000-100,000 values.
+    """
+
+    #: the histogram's range [s]; its bins are 1 us wide
+    HISTOGRAM_S = 0.1
+    _BIN_S = 1e-6
 
     def __init__(self, keep: int = 100_000) -> None:
         self._keep = keep
         self._values: list[float] = []
+        self._bins = int(round(self.HISTOGRAM_S / self._BIN_S))
+        self._counts = array("q", bytes(8 * (self._bins + 1)))
+        self.count = 0
         self.max = 0.0
 
     def add(self, seconds: float) -> None:
-        """Record one latency [s] (the oldest half is dropped when full)."""
+        """Record one latency [s] (of the recent ones the oldest half goes when full)."""
         self._values.append(seconds)
-        self.max = max(self.max, seconds)
+        if seconds > self.max:
+            self.max = seconds
+        i = int(seconds / self._BIN_S)
+        self._counts[min(max(i, 0), self._bins)] += 1
+        self.count += 1
         if len(self._values) > self._keep:
             del self._values[:self._keep // 2]
 
     def percentile_ms(self, q: float, last: int | None = None,
                       empty: float = 0.0) -> float:
-        """The q-th percentile [ms] (of the ``last`` values), ``empty`` with none yet."""
-        values = self._values[-last:] if last else self._values
-        return 1e3 * float(np.percentile(values, q)) if values else 1e3 * empty
+        """
+        The q-th percentile [ms] of the whole run (``last``: of the last values only).
+
+        ``empty`` with none yet.  The whole run's is interpolated between bin centres as
+        numpy's linear percentile is between values (exact to half a bin, 0.5 us).
+        """
+        if last:
+            values = self._values[-last:]
+            return 1e3 * float(np.percentile(values, q)) if values else 1e3 * empty
+        if not self.count:
+            return 1e3 * empty
+        rank = q / 100.0 * (self.count - 1)
+        below = int(math.floor(rank))
+        cum = np.cumsum(np.frombuffer(self._counts, dtype=np.int64))
+        lo, hi = (int(np.searchsorted(cum, k, side="right"))
+                  for k in (below, min(below + 1, self.count - 1)))
+        value_lo, value_hi = (self.max if j == self._bins else (j + 0.5) * self._BIN_S
+                              for j in (lo, hi))
+        return 1e3 * (value_lo + (rank - below) * (value_hi - value_lo))
 
     def count_above(self, seconds: float, last: int | None = None) -> int:
-        """How many (of the ``last``) latencies exceed ``seconds``."""
-        values = self._values[-last:] if last else self._values
-        return int(np.count_nonzero(np.asarray(values) > seconds))
+        """How many latencies exceed ``seconds`` (``last``: of the last values only)."""
+        if last:
+            return int(np.count_nonzero(np.asarray(self._values[-last:]) > seconds))
+        first = int(seconds / self._BIN_S) + 1  # bins wholly above ``seconds``
+        counts = np.frombuffer(self._counts, dtype=np.int64)
+        return int(counts[min(first, self._bins):].sum())

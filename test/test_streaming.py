@@ -182,9 +182,37 @@ def test_the_live_simulation_steps_as_the_offline_one_and_reads_every_output(par
     log = LatencyLog(keep=4)
     for s in (0.001, 0.002, 0.003, 0.004, 0.005):
         log.add(s)
-    assert log.max == 0.005 and log.count_above(0.0025) == 3  # the oldest half dropped
-    assert log.percentile_ms(50) == pytest.approx(4.0)
+    assert log.max == 0.005 and log.count == 5
+    # the whole run: all five, though only the newest are kept as values
+    assert log.count_above(0.0025) == 3
+    assert log.percentile_ms(50) == pytest.approx(3.0, abs=1e-3)
+    # the recent values: the oldest half went when the fifth came
+    assert log.percentile_ms(50, last=10) == pytest.approx(4.0)
+    assert log.percentile_ms(50, last=2) == pytest.approx(4.5)
+    assert log.count_above(0.0025, last=2) == 2
     assert np.isnan(LatencyLog().percentile_ms(50, empty=np.nan))
+
+
+def test_the_latency_percentiles_cover_the_whole_run_to_a_microsecond():
+    """An hour at 1 kHz in a log that keeps 1000 values: numpy's percentiles within 1 us."""
+    from building_vibration.simulation import LatencyLog
+    values = np.random.default_rng(3).lognormal(np.log(4e-4), 0.6, 360_000)
+    values[::997] = 0.2  # beyond the histogram: they count, at the maximum
+    values[5] = -1e-5  # a clock step backwards: the first bin
+    log = LatencyLog(keep=1000)
+    for v in values:
+        log.add(float(v))
+    for q in (1, 50, 90, 99, 99.9):
+        assert abs(log.percentile_ms(q) - 1e3 * np.percentile(values, q)) < 1e-3, q
+    assert log.percentile_ms(0) == pytest.approx(5e-4)  # the first bin's centre
+    assert log.percentile_ms(100) == pytest.approx(200.0) and log.max == 0.2
+    for limit in (5e-4, 1e-3, 0.15):
+        got, want = log.count_above(limit), int((values > limit).sum())
+        # the bin holding the limit is not counted: at most its own values short
+        assert 0 <= want - got <= int(((values > limit) & (values < limit + 1e-6)).sum())
+    recent = values[-1000:]
+    assert log.percentile_ms(99, last=500) == pytest.approx(
+        1e3 * np.percentile(recent[-500:], 99))
 
 
 def test_a_far_jump_restarts_the_stream_at_once_and_absurd_inputs_are_refused(params):
