@@ -99,7 +99,7 @@ def cpu_seconds(pid: int, children: bool = False) -> float:
 
 
 def steal_seconds() -> float:
-    """CPU seconds the hypervisor has taken from this virtual machine so far (/proc/stat)."""
+    """CPU seconds the hypervisor has taken from this machine's processors, all together."""
     return int(Path("/proc/stat").read_text().split("\n", 1)[0].split()[8]) / CLOCK_TICKS
 
 
@@ -415,7 +415,7 @@ def main() -> None:
                           f"drain {r['drain_s']:.1f} s; overruns {r['overruns']}; "
                           f"real-time factor reached {r['achieved_factor']:.1f}; CPU {cpu}; "
                           f"other processes {100 * r['others']:.0f} %, steal "
-                          f"{100 * r['steal']:.1f} %")
+                          f"{100 * r['steal']:.1f} % of a core")
                 if factor == 1.0 and args.no_probe:
                     print(f"{head} no probe; in the simulator, sample time to state "
                           f"published: p50 {r['stream_p50_ms']:.3f} ms, p99 "
@@ -436,7 +436,7 @@ def main() -> None:
                           f"done p50 {f['p50']:.3f} / p99 {f['p99']:.3f} / max "
                           f"{f['max']:.1f} ms, {f['late']} later than 1 ms; wake-up p99 "
                           f"{f['woke_p99']:.3f} ms; other processes {100 * f['others']:.0f} %, "
-                          f"steal {100 * f['steal']:.1f} %"
+                          f"steal {100 * f['steal']:.1f} % of a core"
                           + (f"; {f['warning']}" if f["warning"] else ""), flush=True)
 
 
