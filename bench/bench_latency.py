@@ -141,12 +141,15 @@ def others_since(before: dict[int, float], exclude: set[int]) -> float:
     return sum(now[pid] - t for pid, t in before.items() if pid in now and pid not in exclude)
 
 
-def floor_child(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
+def floor_child(rate: float, seconds: float, work_s: float, fifo: int,
+                spin: bool = False) -> dict:
     """
     The pacer without ROS: due-to-done and wake-up lateness of each sample [s].
 
     Runs in the process of its own that :func:`floor` starts.  ``work_s`` of busy loop
-    per sample stands for the pipeline's publish-step-publish.
+    per sample stands for the pipeline's publish-step-publish.  ``spin``: wait for each
+    sample by reading the clock instead of sleeping (a whole core busy; the processor
+    never idles, so a virtual machine's host never has to wake it).
     """
     from building_vibration.streaming import Pacer, fine_timer_slack, use_fifo
     fine_timer_slack()
@@ -158,14 +161,9 @@ def floor_child(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
     period = 1.0 / rate
     woke = np.empty(total)
     finished = np.empty(total)
-
-    class Zeros:
-        def block(self, n: int):
-            return np.zeros((n, 1))
-
     start = time.monotonic() + 0.2
 
-    def emit(k: int, _row) -> None:
+    def emit(k: int, _row=None) -> None:
         now = time.monotonic()
         woke[k] = now
         end = now + work_s
@@ -173,17 +171,29 @@ def floor_child(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
             pass
         finished[k] = time.monotonic()
 
-    Pacer(period, max(1, int(rate / 100))).run(Zeros(), emit, threading.Event(), total,
-                                              start=start)
+    if spin:
+        for k in range(total):
+            due = start + k * period
+            while time.monotonic() < due:
+                pass
+            emit(k)
+    else:
+        class Zeros:
+            def block(self, n: int):
+                return np.zeros((n, 1))
+
+        Pacer(period, max(1, int(rate / 100))).run(Zeros(), emit, threading.Event(), total,
+                                                  start=start)
     due = start + np.arange(total) * period
     return {"done": (finished - due).tolist(), "woke": (woke - due).tolist()}
 
 
-def floor(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
+def floor(rate: float, seconds: float, work_s: float, fifo: int, spin: bool = False
+          ) -> dict:
     """:func:`floor_child` in a fresh interpreter: p50 / p99 / max of due-to-done [ms]."""
     before, steal0 = process_times(), steal_seconds()
     proc = subprocess.run([sys.executable, __file__, "--floor-child",
-                           json.dumps([rate, seconds, work_s, fifo])],
+                           json.dumps([rate, seconds, work_s, fifo, spin])],
                           capture_output=True, text=True, timeout=seconds + 120, check=True)
     others, steal = others_since(before, {os.getpid()}), steal_seconds() - steal0
     got = json.loads(proc.stdout)
@@ -192,6 +202,38 @@ def floor(rate: float, seconds: float, work_s: float, fifo: int) -> dict:
             "max": done.max(), "late": int((done > 1.0).sum()),
             "woke_p99": np.percentile(woke, 99), "steal": steal / seconds,
             "others": others / seconds, "warning": proc.stderr.strip()}
+
+
+def _burn(seconds: float, duty: float) -> None:
+    """Busy ``duty`` of every 10 ms (sleeping the rest) for ``seconds``."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        busy_until = time.monotonic() + duty * 0.01
+        while time.monotonic() < busy_until:
+            pass
+        if duty < 1.0:
+            time.sleep((1.0 - duty) * 0.01)
+
+
+def duty_steal(seconds: float = 8.0) -> None:
+    """
+    The steal under loads that sleep and wake against loads that never sleep.
+
+    One or two processes busy 30-100 % of every 10 ms; the hypervisor's steal over each
+    (a virtual processor that idles has to be woken by its host, one that spins does not).
+    """
+    import multiprocessing
+    for count, duty in [(1, 0.3), (1, 0.6), (1, 1.0), (2, 0.5), (2, 1.0)]:
+        steal0, start = steal_seconds(), time.monotonic()
+        workers = [multiprocessing.Process(target=_burn, args=(seconds, duty))
+                   for _ in range(count)]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+        steal = (steal_seconds() - steal0) / (time.monotonic() - start)
+        print(f"  {count} process{'es' if count > 1 else ''} busy {duty:.0%} of every 10 ms "
+              f"({count * duty:.1f} cores): steal {steal:.2f} cores", flush=True)
 
 
 def wait_idle(nodes, timeout: float, step: float = 0.5) -> float:
@@ -223,7 +265,8 @@ def summary_of(path: Path) -> dict:
 def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         factor: float = 1.0, depth: int = 200, batch: int | None = 1, record: bool = True,
         code: str | None = None, fifo: int = 0, one_process: bool | str = False,
-        input_thread: bool | None = None, reader: bool = True) -> dict:
+        input_thread: bool | None = None, reader: bool = True, busy_wait: bool = False
+        ) -> dict:
     """
     One pipeline run streaming ``seconds`` of simulated time.
 
@@ -240,11 +283,12 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     the simulator's ``input_thread`` parameter (its one-sample input taken on a thread of
     its own; None: the node's default); ``reader``: in real time the probe takes the
     per-sample topics (False: nothing reads them in another process, and the latency is
-    the simulator's stamp-to-state alone).
+    the simulator's stamp-to-state alone); ``busy_wait``: the excitation node's
+    ``busy_wait`` (its pacer waits by reading the clock instead of sleeping).
     """
     link = link_parameters(factor, batch)
     tag = (f"{executor}{rate:g}x{factor:g}d{depth}k{batch or 'auto'}{'b' if code else ''}f{fifo}"
-           f"{'p' if one_process else ''}{input_thread}"
+           f"{'p' if one_process else ''}{input_thread}{'w' if busy_wait else ''}"
            f"-{time.monotonic_ns()}")  # a case given twice gets its own files
     env = {"PYTHONPATH": code} if code else None
     real_time = factor == 1.0
@@ -265,7 +309,8 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
         "excitation": [("real_time_factor", factor), ("duration", seconds),
                        ("wait_for_subscribers", 3 if reads else 2),
                        ("executor", executor), *link["excitation"].items(),
-                       ("fifo_priority", fifo), ("summary_file", tmp / f"exc{tag}.json")]}
+                       ("fifo_priority", fifo), ("summary_file", tmp / f"exc{tag}.json"),
+                       *([("busy_wait", True)] if busy_wait else [])]}
     if one_process:  # True: the three nodes; "two": the monitor in its own process
         inside = ["excitation", "simulator"] if one_process == "two" else list(per_node)
         params = tmp / f"pipeline{tag}.yaml"
@@ -374,40 +419,55 @@ def main() -> None:
                         "nodes of this source tree (e.g. a checkout of an older commit: "
                         "git worktree add /tmp/old <commit>), on each of the --links and "
                         "--processes")
+    parser.add_argument("--busy-wait", nargs="+", default=["off"], choices=["off", "on"],
+                        help="the excitation node's busy_wait compared in real time (on: "
+                        "its pacer reads the clock instead of sleeping; default: off)")
     parser.add_argument("--floor", action="store_true", help="after each real-time case "
                         "the pacer alone, without ROS, with --floor-work-ms of busy work a "
                         "sample (this machine's floor for the stamp-to-state latency)")
     parser.add_argument("--floor-work-ms", type=float, default=0.45, help="work per sample "
                         "of the floor [ms] (default 0.45: the pipeline's median wake-up to "
                         "state at 1 kHz)")
+    parser.add_argument("--floor-spin", action="store_true", help="with --floor, also the "
+                        "floor of a pacer that waits by reading the clock instead of "
+                        "sleeping (a whole core busy; the normal scheduler)")
+    parser.add_argument("--duty-steal", action="store_true", help="only measure the "
+                        "steal under loads that sleep and wake and loads that never sleep "
+                        "(no pipeline)")
     if len(sys.argv) == 3 and sys.argv[1] == "--floor-child":
         print(json.dumps(floor_child(*json.loads(sys.argv[2]))))
         return
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
+    if args.duty_steal:
+        duty_steal()
+        return
     cases = [tuple(float(v) for v in c.split("x")) for c in args.cases]
     with tempfile.TemporaryDirectory() as tmp:
         for rate, factor in cases:
             links = [None if k == "auto" else int(k) for k in args.links]
-            variants = [(e, d, k, None, f, n, t) for e in args.executors
+            variants = [(e, d, k, None, f, n, t, w) for e in args.executors
                         for d in args.depths for k in links for f in args.fifo
                         for n in args.processes
                         for t in [{"auto": None, "true": True, "false": False}[v]
-                                  for v in args.input_thread]]
+                                  for v in args.input_thread]
+                        for w in [v == "on" for v in args.busy_wait]]
             if args.baseline:  # the older nodes on the same links and process layouts
-                variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, n, None)
+                variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, n, None, False)
                              for k in links for n in args.processes]
-            for executor, depth, batch, code, fifo, n, thread in variants:
+            for executor, depth, batch, code, fifo, n, thread, wait in variants:
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
                         executor, factor, depth, batch, not args.no_record, code, fifo,
-                        {1: True, 2: "two", 3: False}[n], thread, not args.no_probe)
+                        {1: True, 2: "two", 3: False}[n], thread, not args.no_probe,
+                        wait and factor == 1.0)
                 cpu = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["cpu"].items())
                 head = (f"{rate:6.0f} Hz x{factor:g} {executor:<7} depth {depth:<5} link "
                         f"{batch or 'auto':<4}{' fifo ' + str(fifo) if fifo else ''}"
                         f"{' one process' if n == 1 else ' two processes' if n == 2 else ''}"
                         f"{'' if thread is None else ' input_thread ' + str(thread)}"
+                        f"{' busy wait' if wait and factor == 1.0 else ''}"
                         f"{' baseline ' + code if code else ''}:")
                 counts = (f"simulator filled {r['simulator_filled']} of {r['expected']}; "
                           f"monitor received {r['monitor_received']}, missed "
@@ -429,10 +489,15 @@ def main() -> None:
                           f"{counts}", flush=True)
                 else:
                     print(f"{head} {counts}", flush=True)
-                if factor == 1.0 and args.floor:
-                    f = floor(rate, args.seconds, args.floor_work_ms * 1e-3, fifo)
-                    print(f"{'':>6}    floor (the pacer alone, no ROS, {args.floor_work_ms:g} ms "
-                          f"of work a sample{', fifo ' + str(fifo) if fifo else ''}): due to "
+                floors = [] if factor != 1.0 or not args.floor else (
+                    [False, True] if args.floor_spin else [False])
+                for spin in floors:  # a spinning floor under the normal scheduler only
+                    f = floor(rate, args.seconds, args.floor_work_ms * 1e-3,
+                              0 if spin else fifo, spin)
+                    print(f"{'':>6}    floor ({'spinning, ' if spin else ''}the pacer alone, "
+                          f"no ROS, {args.floor_work_ms:g} ms "
+                          f"of work a sample{', fifo ' + str(fifo) if fifo and not spin else ''}"
+                          f"): due to "
                           f"done p50 {f['p50']:.3f} / p99 {f['p99']:.3f} / max "
                           f"{f['max']:.1f} ms, {f['late']} later than 1 ms; wake-up p99 "
                           f"{f['woke_p99']:.3f} ms; other processes {100 * f['others']:.0f} %, "

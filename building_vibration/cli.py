@@ -341,6 +341,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "priority P (1-99) where the OS permits it (root, CAP_SYS_NICE or "
                      "'ulimit -r'), else a warning from the node and the normal scheduler; "
                      "default 0: off")
+    run.add_argument("--busy-wait", action="store_true", help="in real time the pacer "
+                     "waits for each sample by reading the clock instead of sleeping: a "
+                     "whole core busy, for a virtual machine whose host is slow to wake an "
+                     "idle processor (stamp-to-state p99 1.7 -> 0.7 ms at 1 kHz measured "
+                     "on one; README Benchmarks)")
     run.add_argument("--processes", type=int, choices=(1, 2, 3), default=None, metavar="N",
                      help="how many processes the three nodes run in: 3 (default) one each; "
                      "2 the excitation and the simulator in one (the pipeline executable "
@@ -919,7 +924,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       seed=args.seed, config=config, log_dir=args.log_dir,
                       record_dir=record_dir, record_name=record_name,
                       executor=args.executor, link_batch=args.link_batch,
-                      fifo_priority=args.fifo_priority, processes=processes)
+                      fifo_priority=args.fifo_priority, busy_wait=args.busy_wait,
+                      processes=processes)
     codes, summaries = run_pipeline(opts)
     print(format_summary(summaries))
     signum = codes.pop("interrupted", None)

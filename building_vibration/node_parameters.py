@@ -124,6 +124,9 @@ EXCITATION = (
               "generators' block bursts at any real_time_factor; at most 600 s of "
               "simulated wind)", 1.0, 600.0),
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
+    Parameter("busy_wait", False, "in real time wait for each sample by reading the clock "
+              "instead of sleeping: a whole core busy, for a virtual machine whose host is "
+              "slow to wake an idle processor (docs/realtime.md)"),
     Parameter("mean_wind_speed", float, "mean wind speed U(H) at the top [m/s] (live: "
               "cross-faded in after the prefetch horizon)", 0.1, 100.0, read_only=False,
               config_key="wind.mean_speed"),

@@ -114,6 +114,7 @@ class RunOptions:
     executor: str = EXECUTORS[0]  # of the simulator and the excitation node
     link_batch: int | None = None  # samples per link message; None: link.link_batch
     fifo_priority: int = 0  # SCHED_FIFO of the pacer and the stepping (0: off)
+    busy_wait: bool = False  # the pacer reads the clock instead of sleeping (real time)
     processes: int = 3  # 3: one per node; 2: excitation + simulator, monitor; 1: all
 
 
@@ -133,6 +134,8 @@ def _parameters(name: str, opts: RunOptions, summary: Path, building: Path) -> d
         values.update(duration=float(opts.duration),
                       real_time_factor=float(opts.real_time_factor), seed=int(opts.seed),
                       wait_for_subscribers=2)
+        if opts.busy_wait:
+            values["busy_wait"] = True
     elif opts.real_time_factor != 1.0:
         values["use_sim_time"] = True
     if name == "monitor":

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import queue
 import threading
 import time
@@ -191,6 +192,10 @@ class SampleSource:
         return values
 
 
+#: give the processor to another thread if one is waiting (and the interpreter lock)
+_yield: Callable[[], None] = getattr(os, "sched_yield", None) or (lambda: time.sleep(0))
+
+
 class Pacer:
     """
     Hand samples to ``emit(k, row)`` at ``start + k * period`` of wall time.
@@ -214,15 +219,18 @@ class Pacer:
 
     def run(self, source: SampleSource, emit: Callable[[int, NDArray[np.float64]], None],
             stop: threading.Event, total: int | None = None, batch: int = 1,
-            start: float | None = None) -> bool:
+            start: float | None = None, busy_wait: bool = False) -> bool:
         """
         Pace ``total`` samples (None: until stopped or a replay ends).
 
         ``emit(k, row)`` gets sample k when it is due, at monotonic time ``start`` (the
         second clock reading of :meth:`origin`; None: now) + k * period; with ``batch``
         > 1, ``emit(k, rows)`` gets samples k, k+1, ... (up to ``batch`` rows, 2-D) when
-        the last of them is due (one sleep per group).  Returns True when every sample
-        was handed over, False when stopped first.
+        the last of them is due (one sleep per group).  ``busy_wait``: wait by reading
+        the clock, yielding the processor and the interpreter lock between readings,
+        instead of sleeping - a whole core busy, but the processor never idles (on a
+        virtual machine whose host is slow to wake an idle processor; docs/realtime.md).
+        Returns True when every sample was handed over, False when stopped first.
         """
         start = time.monotonic() if start is None else float(start)
         k = 0
@@ -237,8 +245,12 @@ class Pacer:
                 return True  # a replay ended
             for i in range(0, len(values), batch):
                 rows = values[i:i + batch]
-                delay = start + (k + len(rows) - 1) * self.period - time.monotonic()
-                if delay > 0:
+                due = start + (k + len(rows) - 1) * self.period
+                delay = due - time.monotonic()
+                if delay > 0 and busy_wait:
+                    while time.monotonic() < due:
+                        _yield()  # lets the interpreter lock go, too
+                elif delay > 0:
                     time.sleep(delay)
                 else:
                     self.max_lateness = max(self.max_lateness, -delay)

@@ -160,6 +160,19 @@ def test_the_nodes_run_their_threads_under_sched_fifo_where_permitted(start, tmp
     assert summary["samples_published"] == 200
 
 
+@pytest.mark.timed
+def test_a_busy_waiting_excitation_node_streams_every_sample_and_says_how_it_waits(
+        start, tmp_path):
+    exc = start("excitation", [("rate", 200.0), ("duration", 1.0), ("busy_wait", True),
+                               ("wait_for_subscribers", 0),
+                               ("summary_file", tmp_path / "exc.json")])
+    assert wait_for(lambda: (tmp_path / "exc.json").exists(), 60), exc.log()
+    stop_all(exc)
+    assert "pacer: waiting for each sample by reading the clock (busy_wait" in exc.log()
+    summary = json.loads((tmp_path / "exc.json").read_text())
+    assert summary["samples_published"] == 200
+
+
 def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):
     # Through the package's own pytest fixture (building_vibration.nodes.testing).
     run = building_pipeline(params={"excitation": {"wind": False, "earthquake": False,

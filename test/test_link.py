@@ -238,6 +238,31 @@ def test_the_pacer_hands_every_sample_once_in_order_in_groups(batch):
     assert all(g == batch for g in groups[:-1])
 
 
+def test_a_busy_waiting_pacer_never_sleeps_and_hands_each_sample_when_due(monkeypatch):
+    """busy_wait: the clock read (yielding between readings), no sleep; nothing early."""
+    import building_vibration.streaming as streaming
+
+    def no_sleep(_):
+        raise AssertionError("slept")
+
+    yields = []
+    monkeypatch.setattr(streaming.time, "sleep", no_sleep)
+    monkeypatch.setattr(streaming, "_yield", lambda: yields.append(1))
+    period, start, got = 0.002, time.monotonic() + 0.01, []
+
+    def emit(k, row):
+        got.append((k, row[0], time.monotonic() - (start + k * period)))
+
+    pacer = Pacer(period, chunk=4)
+    assert pacer.run(Rows(), emit, threading.Event(), 50, start=start, busy_wait=True)
+    assert [k for k, _, _ in got] == list(range(50)) == [int(v) for _, v, _ in got]
+    assert min(late for _, _, late in got) >= 0.0  # none handed over before it is due
+    assert len(yields) > 50  # it waited by reading the clock, many times a period
+    with pytest.raises(AssertionError, match="slept"):  # the default sleeps
+        Pacer(period, chunk=4).run(Rows(), emit, threading.Event(), 3,
+                                   start=time.monotonic() + 0.01)
+
+
 # -- the pre-serialised messages against rclpy's own serialisation --------------------------
 def _rclpy():
     pytest.importorskip("rclpy", reason="rclpy is not importable")

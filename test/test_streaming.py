@@ -474,6 +474,17 @@ def test_the_runner_passes_the_executor_to_the_simulator_and_the_excitation(tmp_
                                             tmp_path / "b.yaml")
 
 
+def test_the_runner_asks_only_the_excitation_for_a_busy_wait_and_only_when_told(tmp_path):
+    from building_vibration.cli import build_parser
+    from building_vibration.runner import RunOptions, _arguments
+    assert build_parser().parse_args(["run", "--busy-wait"]).busy_wait is True
+    assert build_parser().parse_args(["run"]).busy_wait is False
+    for opts, wanted in ((RunOptions(busy_wait=True), True), (RunOptions(), False)):
+        for name in ("simulator", "excitation", "monitor"):
+            args = _arguments(name, opts, tmp_path / "s.json", tmp_path / "b.yaml")
+            assert ("busy_wait:=true" in args) == (wanted and name == "excitation"), args
+
+
 def test_the_runner_lays_the_nodes_out_in_one_two_or_three_processes(tmp_path, monkeypatch):
     import signal
     import subprocess

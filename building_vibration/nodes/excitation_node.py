@@ -178,6 +178,11 @@ class ExcitationNode(Node):
         if self.p["fifo_priority"]:  # this thread only: not the wind producer
             done, line = use_fifo(self.p["fifo_priority"])
             (self.get_logger().info if done else self.get_logger().warn)(f"pacer: {line}")
+        if self.p["busy_wait"]:
+            self.get_logger().info(
+                "pacer: waiting for each sample by reading the clock (busy_wait; a whole "
+                "core)" if self.rtf == 1.0 else
+                "pacer: busy_wait is for real time; off it the pacer sleeps")
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         wanted, timeout = self.p["wait_for_subscribers"], self.p["wait_timeout"]
@@ -200,7 +205,8 @@ class ExcitationNode(Node):
         self._t0_ns = 0 if self.rtf != 1.0 else origin_ns
         try:  # paced one by one in real time: a sample is published when it is due
             done = self.pacer.run(self.source, emit, self._stop, total,
-                                  self.batch if self.rtf != 1.0 else 1, start=start)
+                                  self.batch if self.rtf != 1.0 else 1, start=start,
+                                  busy_wait=self.p["busy_wait"] and self.rtf == 1.0)
             flush()
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
