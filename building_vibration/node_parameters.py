@@ -126,7 +126,8 @@ EXCITATION = (
     _SUMMARY, _DIAGNOSTICS, _EXECUTOR, _FIFO,
     Parameter("busy_wait", False, "in real time wait for each sample by reading the clock "
               "instead of sleeping: a whole core busy, for a virtual machine whose host is "
-              "slow to wake an idle processor (docs/realtime.md)"),
+              "slow to wake an idle processor (docs/realtime.md); not under SCHED_FIFO "
+              "(fifo_priority), where the pacer sleeps and says so"),
     Parameter("mean_wind_speed", float, "mean wind speed U(H) at the top [m/s] (live: "
               "cross-faded in after the prefetch horizon)", 0.1, 100.0, read_only=False,
               config_key="wind.mean_speed"),

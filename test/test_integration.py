@@ -171,6 +171,16 @@ def test_a_busy_waiting_excitation_node_streams_every_sample_and_says_how_it_wai
     assert "pacer: waiting for each sample by reading the clock (busy_wait" in exc.log()
     summary = json.loads((tmp_path / "exc.json").read_text())
     assert summary["samples_published"] == 200
+    # never at a real-time priority: the pacer sleeps there, and says so (or the refusal)
+    exc = start("excitation", [("rate", 200.0), ("duration", 0.5), ("busy_wait", True),
+                               ("fifo_priority", 10), ("wait_for_subscribers", 0),
+                               ("summary_file", tmp_path / "fifo.json")])
+    assert wait_for(lambda: (tmp_path / "fifo.json").exists(), 60), exc.log()
+    stop_all(exc)
+    log = exc.log()
+    assert ("busy_wait is for real time under the normal scheduler (here: SCHED_FIFO)"
+            in log) == ("running under SCHED_FIFO priority 10" in log), log
+    assert json.loads((tmp_path / "fifo.json").read_text())["samples_published"] == 100
 
 
 def test_zero_excitation_keeps_the_state_exactly_at_rest(building_pipeline):

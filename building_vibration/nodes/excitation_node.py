@@ -175,14 +175,18 @@ class ExcitationNode(Node):
         return self.link.readers(self._local[name]) if self.link is not None else 0
 
     def _stream(self) -> None:
+        fifo = False
         if self.p["fifo_priority"]:  # this thread only: not the wind producer
-            done, line = use_fifo(self.p["fifo_priority"])
-            (self.get_logger().info if done else self.get_logger().warn)(f"pacer: {line}")
+            fifo, line = use_fifo(self.p["fifo_priority"])
+            (self.get_logger().info if fifo else self.get_logger().warn)(f"pacer: {line}")
+        # a busy wait at a real-time priority would hold a core from every normal thread
+        busy_wait = self.p["busy_wait"] and self.rtf == 1.0 and not fifo
         if self.p["busy_wait"]:
-            self.get_logger().info(
+            (self.get_logger().info if busy_wait else self.get_logger().warn)(
                 "pacer: waiting for each sample by reading the clock (busy_wait; a whole "
-                "core)" if self.rtf == 1.0 else
-                "pacer: busy_wait is for real time; off it the pacer sleeps")
+                "core)" if busy_wait else "pacer: busy_wait is for real time under the "
+                "normal scheduler (here: " + ("off real time" if self.rtf != 1.0 else
+                                             "SCHED_FIFO") + "); the pacer sleeps")
         while not self.source.ready and not self._stop.is_set():
             time.sleep(0.05)  # the wind generated ahead first: no burst at the start
         wanted, timeout = self.p["wait_for_subscribers"], self.p["wait_timeout"]
@@ -206,7 +210,7 @@ class ExcitationNode(Node):
         try:  # paced one by one in real time: a sample is published when it is due
             done = self.pacer.run(self.source, emit, self._stop, total,
                                   self.batch if self.rtf != 1.0 else 1, start=start,
-                                  busy_wait=self.p["busy_wait"] and self.rtf == 1.0)
+                                  busy_wait=busy_wait)
             flush()
         except Exception as exc:  # the context goes away under us at shutdown
             if not self._stop.is_set() and self.context.ok():
