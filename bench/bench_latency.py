@@ -382,6 +382,21 @@ def run(rate: float, seconds: float, tmp: Path, executor: str = "single",
     return out
 
 
+def print_floors(args: argparse.Namespace, rate: float, factor: float, fifo: int) -> None:
+    """The floors (--floor, --floor-spin) of a real-time case, a line each."""
+    floors = [] if factor != 1.0 or not (args.floor or args.floor_only) else (
+        [False, True] if args.floor_spin else [False])
+    for spin in floors:  # a spinning floor under the normal scheduler only
+        f = floor(rate, args.seconds, args.floor_work_ms * 1e-3, 0 if spin else fifo, spin)
+        print(f"{'':>6}    floor ({'spinning, ' if spin else ''}the pacer alone, no ROS, "
+              f"{args.floor_work_ms:g} ms of work a sample"
+              f"{', fifo ' + str(fifo) if fifo and not spin else ''}): due to done p50 "
+              f"{f['p50']:.3f} / p99 {f['p99']:.3f} / max {f['max']:.1f} ms, {f['late']} "
+              f"later than 1 ms; wake-up p99 {f['woke_p99']:.3f} ms; other processes "
+              f"{100 * f['others']:.0f} %, steal {100 * f['steal']:.1f} % of a core"
+              + (f"; {f['warning']}" if f["warning"] else ""), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=30.0,
@@ -428,6 +443,8 @@ def main() -> None:
     parser.add_argument("--floor-work-ms", type=float, default=0.45, help="work per sample "
                         "of the floor [ms] (default 0.45: the pipeline's median wake-up to "
                         "state at 1 kHz)")
+    parser.add_argument("--floor-only", action="store_true", help="the floors of the "
+                        "real-time cases alone, without running the pipeline")
     parser.add_argument("--floor-spin", action="store_true", help="with --floor, also the "
                         "floor of a pacer that waits by reading the clock instead of "
                         "sleeping (a whole core busy; the normal scheduler)")
@@ -457,6 +474,10 @@ def main() -> None:
                 variants += [(EXECUTORS[0], args.depths[0], k, args.baseline, 0, n, None, False)
                              for k in links for n in args.processes]
             for executor, depth, batch, code, fifo, n, thread, wait in variants:
+                if args.floor_only:  # the machine alone, no pipeline
+                    print(f"{rate:6.0f} Hz{' fifo ' + str(fifo) if fifo else ''}:", flush=True)
+                    print_floors(args, rate, factor, fifo)
+                    continue
                 # side by side, case by case
                 r = run(rate, args.seconds * (factor if factor > 1 else 1.0), Path(tmp),
                         executor, factor, depth, batch, not args.no_record, code, fifo,
@@ -489,20 +510,7 @@ def main() -> None:
                           f"{counts}", flush=True)
                 else:
                     print(f"{head} {counts}", flush=True)
-                floors = [] if factor != 1.0 or not args.floor else (
-                    [False, True] if args.floor_spin else [False])
-                for spin in floors:  # a spinning floor under the normal scheduler only
-                    f = floor(rate, args.seconds, args.floor_work_ms * 1e-3,
-                              0 if spin else fifo, spin)
-                    print(f"{'':>6}    floor ({'spinning, ' if spin else ''}the pacer alone, "
-                          f"no ROS, {args.floor_work_ms:g} ms "
-                          f"of work a sample{', fifo ' + str(fifo) if fifo and not spin else ''}"
-                          f"): due to "
-                          f"done p50 {f['p50']:.3f} / p99 {f['p99']:.3f} / max "
-                          f"{f['max']:.1f} ms, {f['late']} later than 1 ms; wake-up p99 "
-                          f"{f['woke_p99']:.3f} ms; other processes {100 * f['others']:.0f} %, "
-                          f"steal {100 * f['steal']:.1f} % of a core"
-                          + (f"; {f['warning']}" if f["warning"] else ""), flush=True)
+                print_floors(args, rate, factor, fifo)
 
 
 if __name__ == "__main__":
