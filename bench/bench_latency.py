@@ -76,26 +76,27 @@ from building_vibration.streaming import STREAM_STARTED
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
 
+def _stat_fields(pid: int | str) -> list[str] | None:
+    """The fields of /proc/<pid>/stat after the command's name (None: gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
 def cpu_seconds(pid: int, children: bool = False) -> float:
     """
     CPU time [s] of a process (0 once it is gone).
 
-    With ``children`` also that of its live child processes (the monitor's
-    identification worker, a niced process of its own) and of those it has waited for.
+    With ``children`` also that of its live descendants (the monitor's identification
+    worker, a niced process of its own) and of those they have waited for.
     """
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    total = sum(int(v) for v in fields[11:15 if children else 13]) / CLOCK_TICKS
-    if children:
-        for task in Path(f"/proc/{pid}/task").glob("*"):
-            try:
-                kids = (task / "children").read_text().split()
-            except OSError:
-                continue
-            total += sum(cpu_seconds(int(kid), True) for kid in kids)
-    return total
+    total = 0
+    for member in family(pid) if children else {pid}:
+        fields = _stat_fields(member)
+        if fields is not None:
+            total += sum(int(v) for v in fields[11:15 if children else 13])
+    return total / CLOCK_TICKS
 
 
 def steal_seconds() -> float:
@@ -113,12 +114,10 @@ def process_times() -> dict[int, float]:
     times are its exact run time (split by the samples).
     """
     out = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue  # gone meanwhile
-        out[int(stat.parent.name)] = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    for entry in Path("/proc").glob("[0-9]*"):
+        fields = _stat_fields(entry.name)
+        if fields is not None:  # not gone meanwhile
+            out[int(entry.name)] = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
     return out
 
 
